@@ -1,0 +1,241 @@
+"""MADDPG (Lowe et al. 2017): N actors with decentralised inputs, N centralised critics.
+
+This module holds the actor-critic group that all three algorithms are built from, and its
+update. A group is the N agents of one level; their actors and critics are batched networks
+(`nets.BatchedMLP`), so one update of all N agents is a handful of batched ops.
+
+- MADDPG: one group whose critic i sees all observations and all actions
+  `Q_i(o_1..o_N, a_1..a_N)` (centralised).
+- DDPG (`ddpg.py`): the same group with local critics `Q_i(o_i, a_i)`, as the MADDPG reference
+  code's `local_q_func` option.
+- MH-DDPG (`mhddpg.py`): one centralised group per level.
+
+Exploration and the actor's reparameterisation are Gumbel-softmax as in the MADDPG reference
+code (see `nets`). The critic target is `y_i = r_i + gamma * Q'_i(x', a'_1..a'_N)` with
+`a'_j = pi'_j(o'_j)`; bootstrapping never stops at the time limit (done = False throughout).
+
+The hyper-parameter profiles live here, in `PROFILES`.
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass
+
+import torch
+from torch import nn
+
+from mh_mujoco.learn.nets import BatchedMLP, clip_grad_per_member, gumbel_softmax, soft_update
+
+ACTION_DIM = 5
+
+
+@dataclass(frozen=True, kw_only=True)
+class Profile:
+    """Learner hyper-parameters, identical for every level and algorithm of a run."""
+
+    name: str
+    """Profile name (a key of PROFILES)."""
+    hidden_layers: int
+    """Hidden ReLU layers of every actor and critic."""
+    hidden_units: int = 64
+    """Units per hidden layer."""
+    lr: float = 1e-2
+    """Adam learning rate of actors and critics."""
+    gamma: float = 0.97
+    """Discount factor of every level."""
+    tau: float = 0.01
+    """Polyak rate of the target networks."""
+    batch_size: int = 1024
+    """Minibatch rows per update (shared by the N agents of a level)."""
+    buffer_capacity: int = 1_000_000
+    """Replay rows per level."""
+    grad_clip: float | None = None
+    """Clip each gradient variable's norm per agent to this (None: no clipping)."""
+    update_every: int = 512
+    """Transitions added to a level's buffer between two update rounds of that level (with
+    B parallel envs, one batched step adds B)."""
+    learning_starts: int = 1024
+    """Rows a level's buffer must hold before that level is updated."""
+    actor_logit_reg: float = 1e-3
+    """Weight of mean(logits^2) in the actor loss (MADDPG reference)."""
+    sample_target_actions: bool = False
+    """Gumbel-sample the target policy's actions in the critic target (MADDPG reference)
+    instead of the deterministic softmax(logits') (paper eq. 20)."""
+
+
+PROFILES: dict[str, Profile] = {
+    "paper": Profile(
+        name="paper",
+        hidden_layers=1,
+        gamma=0.97,
+        # Not given in the paper: one update round per 512 transitions of a level, i.e. every 8
+        # real steps with B = 64 (the MADDPG reference does 1 per 100 transitions).
+        update_every=512,
+        learning_starts=1024,
+    ),
+    "maddpg-reference": Profile(
+        name="maddpg-reference",
+        hidden_layers=2,
+        gamma=0.95,
+        grad_clip=0.5,
+        update_every=100,
+        learning_starts=1024 * 25,
+        sample_target_actions=True,
+    ),
+}
+
+
+class ActorCriticGroup(nn.Module):
+    """The N actor-critic pairs of one level, as batched networks, with targets and optimisers.
+
+    Args:
+        num_agents: N.
+        obs_dim: D, the level's observation size.
+        profile: hyper-parameters.
+        centralised: critics see all observations and actions (MADDPG) or only their own (DDPG).
+        generator: torch generator for the initial weights.
+    """
+
+    def __init__(
+        self,
+        *,
+        num_agents: int,
+        obs_dim: int,
+        profile: Profile,
+        centralised: bool,
+        generator: torch.Generator | None = None,
+    ) -> None:
+        super().__init__()
+        self.num_agents = num_agents
+        self.obs_dim = obs_dim
+        self.profile = profile
+        self.centralised = centralised
+        per_agent = obs_dim + ACTION_DIM
+        critic_in = num_agents * per_agent if centralised else per_agent
+        shape = dict(hidden_units=profile.hidden_units, hidden_layers=profile.hidden_layers)
+        self.actor = BatchedMLP(num_agents, obs_dim, ACTION_DIM, generator=generator, **shape)
+        self.critic = BatchedMLP(num_agents, critic_in, 1, generator=generator, **shape)
+        self.target_actor = copy.deepcopy(self.actor).requires_grad_(False)
+        self.target_critic = copy.deepcopy(self.critic).requires_grad_(False)
+        # One Adam over the batched parameters == N independent Adams (Adam is elementwise).
+        self.actor_optimizer = torch.optim.Adam(self.actor.parameters(), lr=profile.lr)
+        self.critic_optimizer = torch.optim.Adam(self.critic.parameters(), lr=profile.lr)
+
+    def logits(self, obs: torch.Tensor, target: bool = False) -> torch.Tensor:
+        """Actor logits. obs `(S, N, D)` -> `(N, S, 5)`."""
+        actor = self.target_actor if target else self.actor
+        return actor(obs.transpose(0, 1))
+
+    @torch.no_grad()
+    def act(self, obs: torch.Tensor, explore: bool, generator: torch.Generator | None) -> torch.Tensor:
+        """Actions of all agents. obs `(B, N, D)` -> `(B, N, 5)` in [0, 1].
+
+        explore=True: Gumbel-softmax sample; False: softmax(logits) (deterministic)."""
+        logits = self.logits(obs)
+        action = gumbel_softmax(logits, generator) if explore else torch.softmax(logits, dim=-1)
+        return action.transpose(0, 1)
+
+    def critic_input(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        """Critic input for stored joint actions.
+
+        Args:
+            obs: `(S, N, D)`.
+            action: `(S, N, 5)`.
+
+        Returns:
+            centralised: `(S, N*D + N*5)` shared by all critics; local: `(N, S, D + 5)`.
+        """
+        if self.centralised:
+            return torch.cat((obs.flatten(1), action.flatten(1)), dim=1)
+        return torch.cat((obs, action), dim=2).transpose(0, 1)
+
+    def critic_input_own_action(
+        self, obs: torch.Tensor, action: torch.Tensor, own: torch.Tensor
+    ) -> torch.Tensor:
+        """Critic input where agent i's action is replaced by `own[i]` in critic i's input.
+
+        Args:
+            obs: `(S, N, D)`.
+            action: `(S, N, 5)` the other agents' (stored) actions.
+            own: `(N, S, 5)` agent i's new action for critic i.
+
+        Returns:
+            `(N, S, in)`.
+        """
+        n, s = own.shape[0], own.shape[1]
+        if not self.centralised:
+            return torch.cat((obs.transpose(0, 1), own), dim=2)
+        eye = torch.eye(n, dtype=torch.bool).view(n, 1, n, 1)
+        joint = torch.where(eye, own.unsqueeze(2), action.unsqueeze(0))  # (N, S, N, 5)
+        obs_flat = obs.flatten(1).unsqueeze(0).expand(n, s, -1)
+        return torch.cat((obs_flat, joint.flatten(2)), dim=2)
+
+
+def critic_targets(
+    group: ActorCriticGroup, batch: dict[str, torch.Tensor], generator: torch.Generator | None
+) -> torch.Tensor:
+    """`y_i = r_i + gamma * Q'_i(x', pi'_1(o'_1), .., pi'_N(o'_N))`, `(N, S, 1)`, no grad."""
+    with torch.no_grad():
+        next_logits = group.logits(batch["next_obs"], target=True)
+        if group.profile.sample_target_actions:
+            next_action = gumbel_softmax(next_logits, generator)
+        else:
+            next_action = torch.softmax(next_logits, dim=-1)
+        next_q = group.target_critic(group.critic_input(batch["next_obs"], next_action.transpose(0, 1)))
+        return batch["reward"].transpose(0, 1).unsqueeze(-1) + group.profile.gamma * next_q
+
+
+def update_group(
+    group: ActorCriticGroup, batch: dict[str, torch.Tensor], generator: torch.Generator | None
+) -> dict[str, float]:
+    """One update round of all N agents of a group on one minibatch (critic, actor, targets).
+
+    Args:
+        group: the level's actor-critics.
+        batch: `obs (S, N, D)`, `action (S, N, 5)`, `reward (S, N)`, `next_obs (S, N, D)`.
+        generator: torch generator for the Gumbel noise.
+
+    Returns:
+        `loss/critic` (mean over agents of each critic's MSE, before the step), `loss/actor`
+        (mean over agents of -Q + the logit regulariser), `q/mean` (mean Q of stored actions).
+    """
+    profile = group.profile
+    target = critic_targets(group, batch, generator)
+    q = group.critic(group.critic_input(batch["obs"], batch["action"]))  # (N, S, 1)
+    # Sum over agents of each agent's mean loss: agent i's gradient is its own loss's gradient.
+    critic_loss = (q - target).pow(2).mean(dim=(1, 2)).sum()
+    group.critic_optimizer.zero_grad(set_to_none=True)
+    critic_loss.backward()
+    if profile.grad_clip is not None:
+        clip_grad_per_member(list(group.critic.parameters()), profile.grad_clip)
+    group.critic_optimizer.step()
+
+    logits = group.logits(batch["obs"])  # (N, S, 5)
+    own = gumbel_softmax(logits, generator)
+    q_pi = group.critic(group.critic_input_own_action(batch["obs"], batch["action"], own))
+    actor_loss = (-q_pi.mean(dim=(1, 2)) + profile.actor_logit_reg * logits.pow(2).mean(dim=(1, 2))).sum()
+    group.actor_optimizer.zero_grad(set_to_none=True)
+    actor_params = list(group.actor.parameters())
+    actor_loss.backward(inputs=actor_params)
+    if profile.grad_clip is not None:
+        clip_grad_per_member(actor_params, profile.grad_clip)
+    group.actor_optimizer.step()
+
+    soft_update(group.target_actor, group.actor, profile.tau)
+    soft_update(group.target_critic, group.critic, profile.tau)
+    n = group.num_agents
+    return {
+        "loss/critic": critic_loss.item() / n,
+        "loss/actor": actor_loss.item() / n,
+        "q/mean": q.mean().item(),
+    }
+
+
+def make_maddpg(
+    *, num_agents: int, obs_dim: int, profile: Profile, generator: torch.Generator | None
+) -> ActorCriticGroup:
+    """MADDPG's single group: centralised critics."""
+    return ActorCriticGroup(
+        num_agents=num_agents, obs_dim=obs_dim, profile=profile, centralised=True, generator=generator
+    )

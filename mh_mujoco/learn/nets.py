@@ -1,0 +1,133 @@
+"""Batched networks: N actors (or N critics) as one module with the agents as a batch dimension.
+
+Every layer holds a weight of shape `(A, in, out)` and a bias of shape `(A, 1, out)` where A is
+the number of members (agents). One forward pass is one `torch.baddbmm` per layer for all
+members together, instead of a Python loop over A separate modules.
+
+Exploration is Gumbel-softmax, as in the MADDPG reference code (openai/maddpg,
+`SoftCategoricalPdType`): an actor outputs 5 logits; the exploring action is
+`softmax(logits + gumbel_noise)` (temperature 1), the deterministic action `softmax(logits)`.
+Both lie in [0, 1]^5 and sum to 1, which is what the environment expects.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+from torch import nn
+
+GUMBEL_EPS = 1e-20
+
+
+class BatchedMLP(nn.Module):
+    """A members' worth of MLPs with identical shapes evaluated as one batched op per layer.
+
+    Args:
+        members: A, the number of independent networks (agents).
+        in_dim: input features of each member.
+        out_dim: output features of each member.
+        hidden_units: width of every hidden layer.
+        hidden_layers: number of hidden ReLU layers (>= 0).
+        generator: torch random generator for the initial weights (PyTorch's nn.Linear
+            default: uniform in +-1/sqrt(in) for weight and bias).
+    """
+
+    def __init__(
+        self,
+        members: int,
+        in_dim: int,
+        out_dim: int,
+        hidden_units: int,
+        hidden_layers: int,
+        generator: torch.Generator | None = None,
+    ) -> None:
+        super().__init__()
+        self.members = members
+        self.in_dim = in_dim
+        self.out_dim = out_dim
+        dims = [in_dim] + [hidden_units] * hidden_layers + [out_dim]
+        self.weights = nn.ParameterList()
+        self.biases = nn.ParameterList()
+        for fan_in, fan_out in zip(dims[:-1], dims[1:], strict=True):
+            bound = 1.0 / math.sqrt(fan_in)
+            weight = (torch.rand(members, fan_in, fan_out, generator=generator) * 2 - 1) * bound
+            bias = (torch.rand(members, 1, fan_out, generator=generator) * 2 - 1) * bound
+            self.weights.append(nn.Parameter(weight))
+            self.biases.append(nn.Parameter(bias))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """Evaluate every member.
+
+        Args:
+            x: `(A, S, in)` one input per member, or `(S, in)` one input shared by all members
+                (a centralised critic: the first layer is then one matmul for all members).
+
+        Returns:
+            `(A, S, out)`.
+        """
+        last = len(self.weights) - 1
+        for index, (weight, bias) in enumerate(zip(self.weights, self.biases, strict=True)):
+            if x.dim() == 2:
+                x = torch.matmul(x, weight) + bias
+            else:
+                x = torch.baddbmm(bias, x, weight)
+            if index < last:
+                x = torch.relu(x)
+        return x
+
+    def member_modules(self) -> list[nn.Sequential]:
+        """The same networks as A separate `nn.Sequential` of `nn.Linear` (copies of the weights),
+        for the naive-loop benchmark and equivalence tests."""
+        modules = []
+        last = len(self.weights) - 1
+        for member in range(self.members):
+            layers: list[nn.Module] = []
+            for index, (weight, bias) in enumerate(zip(self.weights, self.biases, strict=True)):
+                linear = nn.Linear(weight.shape[1], weight.shape[2])
+                with torch.no_grad():
+                    linear.weight.copy_(weight[member].T)
+                    linear.bias.copy_(bias[member, 0])
+                layers.append(linear)
+                if index < last:
+                    layers.append(nn.ReLU())
+            modules.append(nn.Sequential(*layers))
+        return modules
+
+
+def gumbel_softmax(logits: torch.Tensor, generator: torch.Generator | None) -> torch.Tensor:
+    """Exploring action: `softmax(logits - log(-log(u)))`, u ~ U(0, 1); differentiable in logits.
+
+    Args:
+        logits: `(..., 5)`.
+        generator: the torch generator for the noise.
+
+    Returns:
+        `(..., 5)` in [0, 1], summing to 1.
+    """
+    uniform = torch.rand(logits.shape, generator=generator, dtype=logits.dtype)
+    noise = -torch.log(-torch.log(uniform + GUMBEL_EPS) + GUMBEL_EPS)
+    return torch.softmax(logits + noise, dim=-1)
+
+
+def soft_update(target: nn.Module, source: nn.Module, tau: float) -> None:
+    """Polyak averaging `target <- tau * source + (1 - tau) * target`, in place."""
+    with torch.no_grad():
+        target_params = list(target.parameters())
+        source_params = list(source.parameters())
+        torch._foreach_lerp_(target_params, source_params, tau)
+
+
+def clip_grad_per_member(params: list[nn.Parameter], max_norm: float) -> None:
+    """Clip each parameter's gradient to `max_norm` separately for each member (agent).
+
+    This is the MADDPG reference's `clip_by_norm` on every variable of every agent; here a
+    parameter of shape `(A, ...)` holds A agents' variables, so the norm is taken per slice.
+    """
+    for param in params:
+        if param.grad is None:
+            continue
+        grad = param.grad
+        norms = grad.flatten(1).norm(dim=1)
+        scale = (max_norm / (norms + 1e-6)).clamp(max=1.0)
+        grad.mul_(scale.view(-1, *([1] * (grad.dim() - 1))))

@@ -1,0 +1,141 @@
+"""Batched networks, replay buffer and the actor-critic update on hand-checkable problems."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+import torch
+
+from mh_mujoco.learn.buffer import ReplayBuffer, buffer_bytes
+from mh_mujoco.learn.maddpg import PROFILES, ActorCriticGroup, critic_targets, update_group
+from mh_mujoco.learn.nets import BatchedMLP, clip_grad_per_member, gumbel_softmax
+
+
+def numpy_mlp(net: BatchedMLP, member: int, x: np.ndarray) -> np.ndarray:
+    """Reference forward of one member, written out in numpy."""
+    layers = list(zip(net.weights, net.biases, strict=True))
+    for index, (w, b) in enumerate(layers):
+        x = x @ w[member].detach().numpy() + b[member, 0].detach().numpy()
+        if index < len(layers) - 1:
+            x = np.maximum(x, 0.0)
+    return x
+
+
+def test_batched_mlp_matches_per_member_modules():
+    g = torch.Generator().manual_seed(0)
+    net = BatchedMLP(3, 7, 5, hidden_units=16, hidden_layers=2, generator=g)
+    x = torch.randn(3, 11, 7, generator=g)
+    out = net(x)
+    assert out.shape == (3, 11, 5)
+    for member, module in enumerate(net.member_modules()):
+        torch.testing.assert_close(out[member], module(x[member]))
+        np.testing.assert_allclose(out[member].detach().numpy(), numpy_mlp(net, member, x[member].numpy()), rtol=1e-5, atol=1e-5)
+    shared = torch.randn(11, 7, generator=g)
+    torch.testing.assert_close(net(shared), net(shared.expand(3, 11, 7)))
+
+
+def test_gumbel_softmax_is_a_distribution_in_unit_box():
+    g = torch.Generator().manual_seed(1)
+    a = gumbel_softmax(torch.zeros(1000, 5), g)
+    assert torch.all((a >= 0) & (a <= 1))
+    torch.testing.assert_close(a.sum(-1), torch.ones(1000))
+    # uniform logits: each component's argmax frequency ~ 1/5
+    freq = torch.bincount(a.argmax(-1), minlength=5).float() / 1000
+    assert torch.all((freq > 0.14) & (freq < 0.26))
+
+
+def test_clip_grad_per_member_clips_each_agent_separately():
+    p = torch.nn.Parameter(torch.zeros(2, 3))
+    p.grad = torch.tensor([[3.0, 4.0, 0.0], [0.3, 0.0, 0.0]])
+    clip_grad_per_member([p], 1.0)
+    torch.testing.assert_close(p.grad[0].norm(), torch.tensor(1.0), rtol=1e-4, atol=1e-4)
+    torch.testing.assert_close(p.grad[1], torch.tensor([0.3, 0.0, 0.0]))
+
+
+def test_replay_buffer_ring_and_state_round_trip():
+    buf = ReplayBuffer(5, num_agents=2, obs_dim=3)
+    for step in range(3):  # 3 x 2 rows into capacity 5: wraps
+        obs = np.full((2, 2, 3), step, np.float32)
+        buf.add(obs, np.zeros((2, 2, 5)), np.full((2, 2), step), obs + 1)
+    assert len(buf) == 5 and buf.added == 6 and buf.cursor == 1
+    assert buf.obs[0, 0, 0] == 2  # the oldest row (step 0, first env) was overwritten
+    batch = buf.sample(64, np.random.default_rng(0))
+    assert batch["obs"].shape == (64, 2, 3) and batch["reward"].shape == (64, 2)
+    torch.testing.assert_close(batch["next_obs"], batch["obs"] + 1)
+    other = ReplayBuffer(5, num_agents=2, obs_dim=3)
+    other.load_state_dict(buf.state_dict())
+    np.testing.assert_array_equal(other.obs, buf.obs)
+    assert (other.size, other.cursor, other.added) == (5, 1, 6)
+
+
+def test_full_level0_buffer_of_three_robots_fits_in_well_under_2gb():
+    assert buffer_bytes(1_000_000, num_agents=3, obs_dim=14) == 408_000_000
+    buf = ReplayBuffer(1_000_000, num_agents=3, obs_dim=14)  # lazily backed by the OS
+    assert sum(a.nbytes for a in (buf.obs, buf.action, buf.reward, buf.next_obs)) < 0.5e9
+
+
+def small_group(centralised: bool, **overrides) -> ActorCriticGroup:
+    profile = dataclasses.replace(PROFILES["paper"], hidden_units=8, **overrides)
+    return ActorCriticGroup(
+        num_agents=2, obs_dim=3, profile=profile, centralised=centralised,
+        generator=torch.Generator().manual_seed(3),
+    )
+
+
+@pytest.mark.parametrize("centralised", [False, True])
+def test_critic_target_equals_hand_computation(centralised):
+    group = small_group(centralised)
+    g = torch.Generator().manual_seed(4)
+    s = 6
+    batch = {
+        "obs": torch.randn(s, 2, 3, generator=g), "action": torch.rand(s, 2, 5, generator=g),
+        "reward": torch.randn(s, 2, generator=g), "next_obs": torch.randn(s, 2, 3, generator=g),
+    }
+    y = critic_targets(group, batch, None).squeeze(-1).numpy()  # (N, S)
+    nxt = batch["next_obs"].numpy()
+    for i in range(2):
+        for row in range(s):
+            logits = [numpy_mlp(group.target_actor, j, nxt[row, j]) for j in range(2)]
+            acts = [np.exp(lg) / np.exp(lg).sum() for lg in logits]
+            if centralised:
+                x = np.concatenate([nxt[row].ravel(), np.concatenate(acts)])
+            else:
+                x = np.concatenate([nxt[row, i], acts[i]])
+            q_next = numpy_mlp(group.target_critic, i, x)[0]
+            expected = batch["reward"][row, i].item() + 0.97 * q_next
+            assert y[i, row] == pytest.approx(expected, rel=1e-5, abs=1e-5)
+    # and the reported critic loss is the MSE against exactly these targets
+    q = group.critic(group.critic_input(batch["obs"], batch["action"])).squeeze(-1).detach().numpy()
+    stats = update_group(group, batch, torch.Generator().manual_seed(0))
+    assert stats["loss/critic"] == pytest.approx(((q - y) ** 2).mean(), rel=1e-5)
+
+
+def test_centralised_own_action_input_replaces_only_agent_i():
+    group = small_group(True)
+    obs, act = torch.randn(4, 2, 3), torch.rand(4, 2, 5)
+    own = torch.full((2, 4, 5), 9.0)
+    x = group.critic_input_own_action(obs, act, own)  # (N, S, 2*3 + 2*5)
+    assert x.shape == (2, 4, 16)
+    torch.testing.assert_close(x[0, :, 6:11], own[0])
+    torch.testing.assert_close(x[0, :, 11:], act[:, 1])
+    torch.testing.assert_close(x[1, :, 6:11], act[:, 0])
+    torch.testing.assert_close(x[1, :, 11:], own[1])
+
+
+@pytest.mark.parametrize("centralised", [False, True])
+def test_actor_moves_toward_higher_q(centralised):
+    """A one-step bandit: reward_i = a_i[2] (gamma 0). The critic learns it; the actors must
+    put most of their mass on component 2."""
+    group = small_group(centralised, gamma=0.0, lr=1e-2, tau=0.05)
+    g = torch.Generator().manual_seed(5)
+    rng = np.random.default_rng(5)
+    obs = torch.randn(256, 2, 3, generator=g)
+    start = group.act(obs, explore=False, generator=None)[..., 2].mean().item()
+    for _ in range(300):
+        o = torch.from_numpy(rng.standard_normal((128, 2, 3)).astype(np.float32))
+        a = torch.from_numpy(rng.dirichlet(np.ones(5), size=(128, 2)).astype(np.float32))
+        update_group(group, {"obs": o, "action": a, "reward": a[..., 2], "next_obs": o}, g)
+    end = group.act(obs, explore=False, generator=None)[..., 2].mean().item()
+    assert start < 0.35 and end > 0.8, (start, end)
