@@ -1,0 +1,254 @@
+"""HierarchyEnv: the batched K-level environment of DESIGN.md.
+
+Level 0 is the real MuJoCo level, levels 1..K-1 are kinematic abstract levels. Levels act in
+the order of the paper's Algorithm 1: the top level acts, its next abstract positions become the
+subgoals of the level below, which then runs H_{k-1} steps, and so on down to the real robots.
+All B environments run in lockstep (episodes have the same fixed length T), so one `step` call
+advances one level of every environment.
+
+Observation of robot i at level k (float32, D_k = 4 + 2 G_k + 2 (N - 1)):
+    [x, y, vx, vy, (distance, angle) to each of the level's G_k targets, (distance, angle) to each
+    other robot of the level]. Targets are the task goals at the top level (G = M) and the N
+    subgoals below it, robot i's own subgoal first. Other robots are in the order i+1, ..., i-1.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from mh_mujoco.abstract import AbstractLevel
+from mh_mujoco.sim.arena import load_arena
+from mh_mujoco.sim.real import RealLevel
+from mh_mujoco.sim.robots import ACTION_DIM, check_actions
+from mh_mujoco.sim.scene import compose_scene
+from mh_mujoco import rewards
+from mh_mujoco.task import TaskSpec, load_task
+
+
+@dataclass(frozen=True)
+class LevelStep:
+    """One step of one level, for every environment (leading dims B, N).
+
+    Attributes:
+        level: the level that stepped.
+        obs: (B, N, D_k) what its policy saw.
+        action: (B, N, 5) what it did (clipped to [0, 1]).
+        reward: (B, N) float32.
+        next_obs: (B, N, D_k) after the step (before any later subgoal change).
+        segment_end: this was the level's H_k-th step under the current step of the level above.
+        episode_end: the episode's last real step has been taken; call reset().
+        episode: at episode_end, per-env (B,) float64 arrays "return", "success", "coverage",
+            "collisions", "obstacle_hits"; else None.
+        info: scalar means of the reward terms, for logging.
+    """
+
+    level: int
+    obs: np.ndarray
+    action: np.ndarray
+    reward: np.ndarray
+    next_obs: np.ndarray
+    segment_end: bool
+    episode_end: bool
+    episode: dict[str, np.ndarray] | None
+    info: dict[str, float]
+
+
+def _other_indices(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """(N, N) own-first order and (N, N-1) others order: robot i sees i, i+1, ..., i-1."""
+    rolled = (np.arange(n)[:, None] + np.arange(n)[None, :]) % n
+    return rolled, rolled[:, 1:]
+
+
+def polar(origins: np.ndarray, targets: np.ndarray) -> np.ndarray:
+    """(B, N, 2) origins, (B, N, G, 2) targets -> (B, N, G, 2) (distance, angle)."""
+    delta = targets - origins[:, :, None, :]
+    return np.stack((np.linalg.norm(delta, axis=-1), np.arctan2(delta[..., 1], delta[..., 0])), -1)
+
+
+class HierarchyEnv:
+    """B environments x N robots x K levels. Build it with `make_env`."""
+
+    def __init__(self, task: TaskSpec, *, num_envs: int, seed: int, nthread: int = 0):
+        if not (isinstance(num_envs, int) and num_envs >= 1):
+            raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
+        self.task = task
+        self.num_envs, self.num_robots, self.num_goals = num_envs, task.num_robots, task.num_goals
+        self.num_levels = task.num_levels
+        self.horizons = tuple(level.horizon for level in task.levels)
+        self.episode_steps = task.episode_steps
+        self.action_dim = ACTION_DIM
+        self.arena = load_arena(task.arena_path())
+        mu0 = task.levels[0].sensitivity
+        self.scene = compose_scene(self.arena, task.robot, task.num_robots, task.num_goals,
+                                   timestep=task.control_dt / task.physics_substeps)
+        self.real = RealLevel(self.scene, self.arena, num_envs=num_envs, mu0=mu0,
+                              substeps=task.physics_substeps, num_robots=task.num_robots,
+                              num_goals=task.num_goals, nthread=nthread)
+        top_speed = self.scene.robot.top_speed(mu0)
+        self.abstract = [
+            AbstractLevel(num_envs=num_envs, num_robots=task.num_robots, bounds=self.arena.bounds,
+                          sensitivity_ratio=level.sensitivity / mu0, top_speed=top_speed,
+                          dt=task.control_dt, margin=self.scene.robot.radius)
+            for level in task.levels[1:]
+        ]
+        self._own_first, self._others = _other_indices(task.num_robots)
+        self.rng = np.random.default_rng(seed)
+        self.goals = np.zeros((num_envs, task.num_goals, 2))
+        # subgoals[k]: (B, N, 2) targets of level k < K-1, set by level k+1
+        self.subgoals = [np.zeros((num_envs, task.num_robots, 2)) for _ in range(self.num_levels - 1)]
+        self._counts = np.zeros(self.num_levels, dtype=np.int64)
+        self.acting_level = self.num_levels - 1
+        self._needs_reset = True
+        self._real_velocities = np.zeros((num_envs, task.num_robots, 2))
+
+    # -- observations --------------------------------------------------------------------------
+    def obs_dim(self, level: int) -> int:
+        """D_k, the observation size of level k."""
+        targets = self.num_goals if level == self.num_levels - 1 else self.num_robots
+        return 4 + 2 * targets + 2 * (self.num_robots - 1)
+
+    def level_state(self, level: int) -> tuple[np.ndarray, np.ndarray]:
+        """(B, N, 2) positions and velocities of level k's robots."""
+        if level == 0:
+            return self.real.positions(), self._real_velocities
+        abstract = self.abstract[level - 1]
+        return abstract.positions, abstract.velocities
+
+    def targets(self, level: int) -> np.ndarray:
+        """(B, G_k, 2): the task goals at the top level, the subgoals below."""
+        return self.goals if level == self.num_levels - 1 else self.subgoals[level]
+
+    def observe(self, level: int) -> np.ndarray:
+        """(B, N, D_k) float32 observation of level k."""
+        if not 0 <= level < self.num_levels:
+            raise ValueError(f"level must be in [0, {self.num_levels - 1}], got {level}")
+        positions, velocities = self.level_state(level)
+        targets = self.targets(level)
+        if level < self.num_levels - 1:
+            targets = targets[:, self._own_first]  # (B, N, N, 2), own subgoal first
+        else:
+            targets = np.broadcast_to(targets[:, None], (self.num_envs, self.num_robots) + targets.shape[1:])
+        others = positions[:, self._others]  # (B, N, N-1, 2)
+        parts = [positions, velocities, polar(positions, targets).reshape(self.num_envs, self.num_robots, -1),
+                 polar(positions, others).reshape(self.num_envs, self.num_robots, -1)]
+        return np.concatenate(parts, axis=-1).astype(np.float32)
+
+    # -- episode -------------------------------------------------------------------------------
+    def reset(self, seed: int | None = None) -> np.ndarray:
+        """Start a new episode in every environment; returns the top level's observation."""
+        if seed is not None:
+            self.rng = np.random.default_rng(seed)
+        every = np.arange(self.num_envs)
+        spawns = self.real.sample_spawns(self.rng, self.num_envs)
+        self.goals = self.real.sample_goals(self.rng, self.num_envs, self.task.min_goal_separation)
+        headings = self.rng.uniform(-np.pi, np.pi, size=spawns.shape[:2]) if self.scene.robot.free_joint else None
+        self.real.reset(every, spawns, self.goals, headings)
+        self._real_velocities = np.zeros_like(spawns)
+        for abstract in self.abstract:
+            abstract.reset(every, spawns)
+        for subgoal in self.subgoals:
+            subgoal[:] = spawns
+        self._counts[:] = 0
+        self.acting_level = self.num_levels - 1
+        self._totals = {name: np.zeros(self.num_envs) for name in ("return", "collisions", "obstacle_hits")}
+        self._needs_reset = False
+        self._enter(self.acting_level)
+        return self.observe(self.acting_level)
+
+    def _enter(self, level: int) -> None:
+        """Level k is about to act; in anchor mode it first re-syncs to the level below."""
+        if self.task.anchor and level > 0:
+            below, _ = self.level_state(level - 1)
+            self.abstract[level - 1].reset(np.arange(self.num_envs), below)
+
+    def step(self, actions: np.ndarray) -> LevelStep:
+        """Advance the acting level of every environment by one step with (B, N, 5) actions."""
+        if self._needs_reset:
+            raise RuntimeError("call reset() before step() (and after an episode ends)")
+        level = self.acting_level
+        obs = self.observe(level)
+        if level == 0:
+            reward, info, actions = self._step_real(actions)
+        else:
+            reward, info, actions = self._step_abstract(level, actions)
+        next_obs = self.observe(level)
+        self._counts[level] += 1
+        segment_end = bool(self._counts[level] >= self.horizons[level])
+        episode = None
+        if level > 0:
+            self.subgoals[level - 1] = self.abstract[level - 1].positions.copy()
+            self._counts[level - 1] = 0
+            self.acting_level = level - 1
+            self._enter(level - 1)
+        elif segment_end:
+            above = 1
+            while above < self.num_levels and self._counts[above] >= self.horizons[above]:
+                above += 1
+            if above == self.num_levels:
+                episode = self._finish()
+            else:
+                self.acting_level = above
+                self._enter(above)
+        return LevelStep(level=level, obs=obs, action=actions, reward=reward, next_obs=next_obs,
+                         segment_end=segment_end, episode_end=episode is not None,
+                         episode=episode, info=info)
+
+    def _step_real(self, actions: np.ndarray) -> tuple[np.ndarray, dict[str, float], np.ndarray]:
+        actions = check_actions(actions, self.num_envs, self.num_robots)
+        result = self.real.step(actions)
+        self._real_velocities = result.velocities
+        spec = self.task.reward
+        penalty = rewards.contact_penalty(result.robot_contacts, result.obstacle_contacts, spec)
+        if self.num_levels == 1:
+            goal_term = rewards.coverage_term(result.positions, self.goals)
+        else:
+            goal_term = rewards.subgoal_term(result.positions, self.subgoals[0])
+        reward = spec.goal_weight * goal_term[:, None] + penalty
+        task_reward = spec.goal_weight * rewards.coverage_term(result.positions, self.goals)[:, None] + penalty
+        self._totals["return"] += task_reward.mean(axis=1)
+        self._totals["collisions"] += result.robot_contacts.sum(axis=1) / 2  # pairs
+        self._totals["obstacle_hits"] += result.obstacle_contacts.sum(axis=1)
+        info = {"reward/goal": float(goal_term.mean()), "reward/contact": float(penalty.mean()),
+                "contacts/robot": float(result.robot_contacts.mean()),
+                "contacts/obstacle": float(result.obstacle_contacts.mean())}
+        return reward.astype(np.float32), info, actions
+
+    def _step_abstract(self, level: int, actions: np.ndarray) -> tuple[np.ndarray, dict[str, float], np.ndarray]:
+        actions = check_actions(actions, self.num_envs, self.num_robots)
+        positions = self.abstract[level - 1].step(actions)
+        if level == self.num_levels - 1:
+            goal_term = rewards.coverage_term(positions, self.goals)
+        else:
+            goal_term = rewards.subgoal_term(positions, self.subgoals[level])
+        reward = self.task.reward.goal_weight * np.repeat(goal_term[:, None], self.num_robots, axis=1)
+        return reward.astype(np.float32), {"reward/goal": float(goal_term.mean())}, actions
+
+    def _finish(self) -> dict[str, np.ndarray]:
+        covered = rewards.covered_goals(self.real.positions(), self.goals, self.task.success_radius)
+        self._needs_reset = True
+        return {"return": self._totals["return"].copy(),
+                "success": covered.all(axis=1).astype(np.float64),
+                "coverage": covered.mean(axis=1),
+                "collisions": self._totals["collisions"].copy(),
+                "obstacle_hits": self._totals["obstacle_hits"].copy()}
+
+
+def make_env(task: str | Path | TaskSpec, num_envs: int = 1, seed: int = 0, *, flat: bool = False,
+             nthread: int = 0) -> HierarchyEnv:
+    """The batched HierarchyEnv of a task (name, task file or TaskSpec).
+
+    Args:
+        task: a task name in `tasks/`, a path to a task file, or a TaskSpec.
+        num_envs: B, environments stepped together.
+        seed: seeds the env's Generator (spawns, goals).
+        flat: use one level (task.flat()): the real level runs all T steps against the task
+            goals, as DDPG and MADDPG do.
+        nthread: threads for MuJoCo's batch (0: all CPUs).
+    """
+    spec = load_task(task)
+    if flat:
+        spec = spec.flat()
+    return HierarchyEnv(spec, num_envs=num_envs, seed=seed, nthread=nthread)

@@ -1,0 +1,186 @@
+"""Tasks as data: frozen, keyword-only dataclasses and the registry of `tasks/`.
+
+A task file in `tasks/` defines one module-level `TASK = TaskSpec(...)`; its file stem is the
+task's name. Each parameter is defined once here, with its default and a one-line docstring.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib.util
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from mh_mujoco.errors import UserError
+
+PACKAGE_ROOT = Path(__file__).resolve().parent
+REPO_ROOT = PACKAGE_ROOT.parent
+ASSETS_DIR = REPO_ROOT / "assets"
+ARENAS_DIR = ASSETS_DIR / "arenas"
+TASKS_DIR = REPO_ROOT / "tasks"
+
+ROBOT_KINDS = ("point_mass", "diff_drive")
+
+
+class TaskError(UserError):
+    """A task name, file or spec that is not valid; the message says what is valid."""
+
+
+@dataclass(frozen=True, kw_only=True)
+class LevelSpec:
+    """One level of the hierarchy: 0 is the real MuJoCo level, K-1 the top."""
+
+    sensitivity: float
+    """mu_k: the level's action scale. Level 0's is the force gain; level k>0 moves
+    (mu_k / mu_0) * v0 * dt per step at full command."""
+    horizon: int
+    """H_k: steps this level takes per step of the level above (per episode for the top)."""
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.sensitivity) and self.sensitivity > 0):
+            raise TaskError(f"level sensitivity must be a finite number > 0, got {self.sensitivity}")
+        if not (isinstance(self.horizon, int) and self.horizon >= 1):
+            raise TaskError(f"level horizon must be an integer >= 1, got {self.horizon!r}")
+
+
+@dataclass(frozen=True, kw_only=True)
+class RewardSpec:
+    """Reward terms (paper eqs. 21-25)."""
+
+    robot_collision: float = -1.0
+    """Added to a robot's level-0 reward for each other robot it touches in a step."""
+    obstacle_hit: float = -10.0
+    """Added to a robot's level-0 reward in a step where it touches an obstacle."""
+    goal_weight: float = 1.0
+    """Scale of the distance term (coverage at the top level, subgoal distance below)."""
+
+
+@dataclass(frozen=True, kw_only=True)
+class TaskSpec:
+    """Everything that defines a benchmark task. Build one per file in `tasks/`."""
+
+    name: str
+    """Task name: the file stem in `tasks/`."""
+    arena: str
+    """Arena file: a name in `assets/arenas/` (without .xml) or a path to an MJCF file."""
+    robot: str = "point_mass"
+    """Robot kind: one of ROBOT_KINDS."""
+    num_robots: int = 3
+    """N, robots in each environment."""
+    num_goals: int = 3
+    """M, goals in each environment."""
+    levels: tuple[LevelSpec, ...] = (
+        LevelSpec(sensitivity=5.0, horizon=8),
+        LevelSpec(sensitivity=30.0, horizon=5),
+    )
+    """The hierarchy, level 0 (real) first. The episode is prod(horizon) real steps."""
+    reward: RewardSpec = field(default_factory=RewardSpec)
+    """Reward terms."""
+    success_radius: float = 0.1
+    """A goal is covered when a robot's centre is within this distance (m)."""
+    control_dt: float = 0.1
+    """Seconds of simulated time per real step."""
+    physics_substeps: int = 5
+    """MuJoCo steps per real step (timestep = control_dt / substeps)."""
+    anchor: bool = False
+    """False: paper mode, abstract robots evolve on their own. True: re-sync each abstract
+    level to the level below at every one of its steps (HAC-style)."""
+    min_goal_separation: float = 0.3
+    """Goals of one episode are at least this far apart (m)."""
+
+    def __post_init__(self) -> None:
+        if self.robot not in ROBOT_KINDS:
+            raise TaskError(f"unknown robot kind {self.robot!r}; valid: {', '.join(ROBOT_KINDS)}")
+        for what, value in (("num_robots", self.num_robots), ("num_goals", self.num_goals)):
+            if not (isinstance(value, int) and value >= 1):
+                raise TaskError(f"{what} must be an integer >= 1, got {value!r}")
+        if len(self.levels) < 1:
+            raise TaskError("a task needs at least one level (levels=(LevelSpec(...), ...))")
+        for k in range(1, len(self.levels)):
+            if self.levels[k].sensitivity < self.levels[k - 1].sensitivity:
+                raise TaskError(
+                    f"level {k} sensitivity {self.levels[k].sensitivity} is below level {k - 1}'s "
+                    f"{self.levels[k - 1].sensitivity}; sensitivities must not decrease upwards"
+                )
+        if not (self.success_radius > 0 and math.isfinite(self.success_radius)):
+            raise TaskError(f"success_radius must be > 0, got {self.success_radius}")
+        if not (self.control_dt > 0 and math.isfinite(self.control_dt)):
+            raise TaskError(f"control_dt must be > 0, got {self.control_dt}")
+        if not (isinstance(self.physics_substeps, int) and self.physics_substeps >= 1):
+            raise TaskError(f"physics_substeps must be an integer >= 1, got {self.physics_substeps!r}")
+
+    @property
+    def num_levels(self) -> int:
+        """K."""
+        return len(self.levels)
+
+    @property
+    def episode_steps(self) -> int:
+        """T, real steps per episode: the product of the horizons."""
+        return math.prod(level.horizon for level in self.levels)
+
+    def flat(self) -> TaskSpec:
+        """The same task with one level (for DDPG and MADDPG): the real level runs the whole
+        episode (T steps) against the task goals."""
+        base = self.levels[0]
+        return dataclasses.replace(
+            self, levels=(LevelSpec(sensitivity=base.sensitivity, horizon=self.episode_steps),)
+        )
+
+    def arena_path(self) -> Path:
+        """The arena file this task uses."""
+        path = Path(self.arena)
+        if path.suffix == ".xml":
+            return path if path.is_absolute() else (Path.cwd() / path)
+        return ARENAS_DIR / f"{self.arena}.xml"
+
+    def to_dict(self) -> dict:
+        """A JSON-ready dict of every field."""
+        return dataclasses.asdict(self)
+
+    @staticmethod
+    def from_dict(data: dict) -> TaskSpec:
+        """Inverse of to_dict."""
+        data = dict(data)
+        data["levels"] = tuple(LevelSpec(**level) for level in data["levels"])
+        data["reward"] = RewardSpec(**data["reward"])
+        return TaskSpec(**data)
+
+
+def task_names() -> list[str]:
+    """Names of the tasks in `tasks/`, sorted."""
+    return sorted(p.stem for p in TASKS_DIR.glob("*.py") if not p.stem.startswith("_"))
+
+
+def _load_task_file(path: Path) -> TaskSpec:
+    spec = importlib.util.spec_from_file_location(f"mh_mujoco_task_{path.stem}", path)
+    if spec is None or spec.loader is None:
+        raise TaskError(f"cannot import task file {path}")
+    module = importlib.util.module_from_spec(spec)
+    try:
+        spec.loader.exec_module(module)
+    except TaskError:
+        raise
+    except Exception as exc:  # a user's task file: report, do not crash
+        raise TaskError(f"task file {path} failed to import: {type(exc).__name__}: {exc}") from exc
+    task = getattr(module, "TASK", None)
+    if not isinstance(task, TaskSpec):
+        raise TaskError(f"task file {path} must define TASK = TaskSpec(...)")
+    return task
+
+
+def load_task(task: str | Path | TaskSpec) -> TaskSpec:
+    """Resolve a task name (a file stem in `tasks/`), a task file path, or a TaskSpec."""
+    if isinstance(task, TaskSpec):
+        return task
+    text = str(task)
+    path = Path(text)
+    if path.suffix == ".py":
+        if not path.is_file():
+            raise TaskError(f"task file {text} does not exist")
+        return _load_task_file(path)
+    names = task_names()
+    if text not in names:
+        raise TaskError(f"unknown task {text!r}; known tasks: {', '.join(names)} (or a path to a task .py file)")
+    return _load_task_file(TASKS_DIR / f"{text}.py")
