@@ -1,0 +1,1 @@
+"""The MuJoCo layer: arenas, robots, composed scenes, the real level and rendering."""

@@ -1,0 +1,536 @@
+"""Arenas: load and validate an arena MJCF, its XY footprints and a free-space grid.
+
+An arena is one MJCF file that follows the conventions of `docs/ARENAS.md`: a plane `floor`,
+a box site `bounds` (the playable rectangle), static bodies `walls` and `obstacles` holding
+every collidable geom, optional box sites `spawn_region*` / `goal_region*`. `check_arena`
+reports every violated rule by name; `load_arena` returns an `Arena` or raises `ArenaError`.
+"""
+
+from __future__ import annotations
+
+import os
+
+if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
+    os.environ["MUJOCO_GL"] = "egl"  # before mujoco is first imported (DESIGN.md)
+
+import xml.etree.ElementTree as ET  # noqa: E402
+from dataclasses import dataclass, field  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+from scipy import ndimage  # noqa: E402
+from scipy.spatial import ConvexHull  # noqa: E402
+
+from mh_mujoco.errors import UserError  # noqa: E402
+
+ROBOT_RADIUS = 0.1
+"""Robot disc radius in metres, the shared convention of every robot model."""
+SPAWN_CLEARANCE = ROBOT_RADIUS + 0.02
+"""Clearance (m) of the free-space grid used by the `spawn-room` and `reachable` rules."""
+MIN_BOUNDS_SIZE = 1.0
+"""Smallest playable width and depth (m)."""
+CONVEX_VOLUME_RATIO = 0.97
+"""A mesh whose volume is below this fraction of its convex hull's is non-convex."""
+_OBSTACLE_TYPES = {
+    int(kind)
+    for kind in (
+        mujoco.mjtGeom.mjGEOM_BOX,
+        mujoco.mjtGeom.mjGEOM_CYLINDER,
+        mujoco.mjtGeom.mjGEOM_CAPSULE,
+        mujoco.mjtGeom.mjGEOM_SPHERE,
+        mujoco.mjtGeom.mjGEOM_ELLIPSOID,
+        mujoco.mjtGeom.mjGEOM_MESH,
+    )
+}
+_POLYGON_SIDES = 16
+
+
+@dataclass(frozen=True)
+class ArenaIssue:
+    """One violated arena rule."""
+
+    rule: str
+    """Rule name, as in docs/ARENAS.md (e.g. 'floor', 'mesh-convex')."""
+    element: str
+    """The offending element, e.g. "geom 'rock_1'" or the file name."""
+    message: str
+    """What is wrong and what is valid."""
+
+    def __str__(self) -> str:
+        return f"rule '{self.rule}': {self.element}: {self.message}"
+
+
+class ArenaError(UserError):
+    """An arena file that breaks a rule; `str()` is one line "rule 'X': <element>: <message>"."""
+
+    def __init__(self, issue: ArenaIssue, issues: list[ArenaIssue] | None = None) -> None:
+        super().__init__(str(issue))
+        self.rule = issue.rule
+        self.element = issue.element
+        self.issues = issues or [issue]
+
+
+@dataclass(frozen=True, kw_only=True)
+class Arena:
+    """A validated arena: the geometry the scene, abstract levels and samplers need."""
+
+    path: Path
+    """The MJCF file."""
+    name: str
+    """File stem."""
+    bounds: np.ndarray
+    """(2, 2) float64 playable rectangle [[xmin, ymin], [xmax, ymax]]."""
+    spawn_regions: np.ndarray
+    """(R, 2, 2) float64 spawn rectangles; the bounds when the file has none."""
+    goal_regions: np.ndarray
+    """(Q, 2, 2) float64 goal rectangles; the bounds when the file has none."""
+    obstacle_footprints: tuple[np.ndarray, ...]
+    """XY convex polygons (P_i, 2), counter-clockwise, world frame, one per obstacle geom."""
+    wall_footprints: tuple[np.ndarray, ...]
+    """The same for the wall geoms."""
+    obstacle_geom_names: tuple[str, ...]
+    """Obstacle geom names, in the order of `obstacle_footprints`."""
+
+
+@dataclass(frozen=True)
+class FreeSpaceGrid:
+    """Cells of the bounds where a disc of radius `clearance` fits."""
+
+    origin: np.ndarray
+    """(2,) world xy of the centre of cell (0, 0)."""
+    resolution: float
+    """Metres per cell."""
+    free: np.ndarray
+    """(H, W) bool indexed [iy, ix]: a disc of radius `clearance` centred at the cell touches no
+    obstacle or wall footprint and stays inside the bounds."""
+    clearance: float
+    """Disc radius (m) the grid was built for."""
+
+    def cell_of(self, points: np.ndarray) -> np.ndarray:
+        """(..., 2) world xy -> (..., 2) int [iy, ix] of the nearest cell, clipped to the grid."""
+        index = np.rint((np.asarray(points, dtype=np.float64) - self.origin) / self.resolution)
+        index = index[..., ::-1].astype(np.int64)
+        return np.clip(index, 0, np.array(self.free.shape) - 1)
+
+    def is_free(self, points: np.ndarray) -> np.ndarray:
+        """(..., 2) world xy -> (...) bool: inside the grid and in a free cell."""
+        points = np.asarray(points, dtype=np.float64)
+        low = self.origin - self.resolution / 2
+        high = low + np.array(self.free.shape[::-1]) * self.resolution
+        inside = np.all((points >= low) & (points <= high), axis=-1)
+        cells = self.cell_of(points)
+        return inside & self.free[cells[..., 0], cells[..., 1]]
+
+    def centre_of(self, cells: np.ndarray) -> np.ndarray:
+        """(..., 2) int [iy, ix] -> (..., 2) world xy of the cell centres."""
+        return self.origin + np.asarray(cells)[..., ::-1] * self.resolution
+
+
+def free_space_grid(arena: Arena, clearance: float, resolution: float = 0.05) -> FreeSpaceGrid:
+    """Rasterise the free space of an arena for a disc robot.
+
+    Args:
+        arena: a loaded arena.
+        clearance: disc radius in metres (e.g. `ROBOT_RADIUS` plus a margin).
+        resolution: cell size in metres.
+
+    Returns:
+        The grid over the bounds; cell centres start half a cell inside the lower corner.
+    """
+    low, high = arena.bounds
+    shape = np.maximum(np.floor((high - low) / resolution + 1e-9).astype(np.int64), 1)
+    origin = low + resolution / 2
+    xs = origin[0] + resolution * np.arange(shape[0])
+    ys = origin[1] + resolution * np.arange(shape[1])
+    centres = np.stack(np.meshgrid(xs, ys, indexing="xy"), axis=-1).reshape(-1, 2)
+    free = np.all((centres - clearance >= low) & (centres + clearance <= high), axis=-1)
+    for polygon in arena.obstacle_footprints + arena.wall_footprints:
+        candidates = np.flatnonzero(free)
+        distance = signed_distance(centres[candidates], polygon)
+        free[candidates[distance <= clearance]] = False
+    return FreeSpaceGrid(
+        origin=origin, resolution=resolution, free=free.reshape(shape[1], shape[0]),
+        clearance=clearance,
+    )  # fmt: skip
+
+
+def signed_distance(points: np.ndarray, polygon: np.ndarray) -> np.ndarray:
+    """Signed distance from points to a convex polygon (negative inside).
+
+    Args:
+        points: (N, 2) query points.
+        polygon: (P, 2) convex polygon, counter-clockwise.
+
+    Returns:
+        (N,) distances in metres.
+    """
+    start = polygon
+    edge = np.roll(polygon, -1, axis=0) - start  # (P, 2)
+    offset = points[:, None, :] - start[None]  # (N, P, 2)
+    length2 = np.maximum(np.einsum("pi,pi->p", edge, edge), 1e-18)
+    t = np.clip(np.einsum("npi,pi->np", offset, edge) / length2, 0.0, 1.0)
+    nearest = offset - t[..., None] * edge
+    distance = np.sqrt(np.einsum("npi,npi->np", nearest, nearest).min(axis=1))
+    cross = edge[None, :, 0] * offset[..., 1] - edge[None, :, 1] * offset[..., 0]
+    inside = np.all(cross >= 0.0, axis=1)
+    return np.where(inside, -distance, distance)
+
+
+def region_mask(grid: FreeSpaceGrid, regions: np.ndarray) -> np.ndarray:
+    """(H, W) bool: cells whose centre lies inside any of `regions` (R, 2, 2)."""
+    height, width = grid.free.shape
+    cells = np.stack(np.meshgrid(np.arange(height), np.arange(width), indexing="ij"), axis=-1)
+    centres = grid.centre_of(cells)[:, :, None, :]  # (H, W, 1, 2)
+    regions = np.asarray(regions, dtype=np.float64).reshape(-1, 2, 2)
+    inside = (centres >= regions[:, 0] - 1e-9) & (centres <= regions[:, 1] + 1e-9)
+    return np.all(inside, axis=-1).any(axis=-1)
+
+
+def check_arena(path: str | Path) -> list[ArenaIssue]:
+    """Every rule the arena file violates; an empty list means it is valid. Never raises."""
+    return _inspect(Path(path))[0]
+
+
+def load_arena(path: str | Path) -> Arena:
+    """Load and validate an arena file.
+
+    Raises:
+        ArenaError: for the first violated rule (all of them are in `error.issues`).
+    """
+    issues, arena = _inspect(Path(path))
+    if issues or arena is None:
+        raise ArenaError(issues[0], issues)
+    return arena
+
+
+@dataclass
+class _Report:
+    """Issues collected while inspecting one file."""
+
+    issues: list[ArenaIssue] = field(default_factory=list)
+
+    def add(self, rule: str, element: str, message: str) -> None:
+        self.issues.append(ArenaIssue(rule, element, message))
+
+
+def _inspect(path: Path) -> tuple[list[ArenaIssue], Arena | None]:
+    """Run every rule; return the issues and, when there are none, the arena."""
+    report = _Report()
+    root = _parse_xml(path, report)
+    if root is None:
+        return report.issues, None
+    _check_names(root, report)
+    _check_mesh_files(root, path, report)
+    if report.issues and report.issues[-1].rule == "mesh-file":
+        return report.issues, None
+    try:
+        model = mujoco.MjModel.from_xml_path(str(path))
+    except ValueError as error:
+        message = " ".join(str(error).split())
+        report.add("mjcf", path.name, f"MuJoCo cannot compile it: {message}")
+        return report.issues, None
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    _check_static(model, report)
+    _check_floor(model, report)
+    bounds = _find_bounds(model, report)
+    obstacles, walls = _classify_geoms(model, report)
+    spawn = _find_regions(model, "spawn_region", bounds, report)
+    goal = _find_regions(model, "goal_region", bounds, report)
+    if bounds is None or spawn is None or goal is None:
+        return report.issues, None
+    arena = Arena(
+        path=path.resolve(),
+        name=path.stem,
+        bounds=bounds,
+        spawn_regions=spawn,
+        goal_regions=goal,
+        obstacle_footprints=tuple(_footprint(model, data, g) for g in obstacles),
+        wall_footprints=tuple(_footprint(model, data, g) for g in walls),
+        obstacle_geom_names=tuple(model.geom(g).name for g in obstacles),
+    )
+    _check_room(arena, report)
+    return report.issues, (None if report.issues else arena)
+
+
+def _parse_xml(path: Path, report: _Report) -> ET.Element | None:
+    """Rules `file`, `xml` and the root half of `mjcf`."""
+    if not path.is_file():
+        report.add("file", str(path), "no such arena file; give the path of an MJCF .xml file")
+        return None
+    try:
+        root = ET.parse(path).getroot()
+    except ET.ParseError as error:
+        line, column = error.position
+        report.add("xml", path.name, f"malformed XML at line {line}, column {column}: {error}")
+        return None
+    if root.tag != "mujoco":
+        report.add("mjcf", path.name, f"the root element is <{root.tag}>, expected <mujoco>")
+        return None
+    return root
+
+
+def _check_names(root: ET.Element, report: _Report) -> None:
+    """Rule `reserved-name`: `robot*` and `goal*` belong to the scene (but `goal_region*` sites)."""
+    for element in root.iter():
+        name = element.get("name", "")
+        if element.tag == "site" and name.startswith("goal_region"):
+            continue
+        if name.startswith(("robot", "goal")):
+            report.add(
+                "reserved-name", f"{element.tag} '{name}'",
+                "names starting with 'robot' or 'goal' are reserved for the scene "
+                "(only sites may be named 'goal_region*'); rename it",
+            )  # fmt: skip
+
+
+def _check_mesh_files(root: ET.Element, path: Path, report: _Report) -> None:
+    """Rule `mesh-file`: every `<mesh file=...>` exists (resolved as MuJoCo does)."""
+    mesh_dir = asset_dir = ""
+    for compiler in root.iter("compiler"):
+        mesh_dir = compiler.get("meshdir", mesh_dir)
+        asset_dir = compiler.get("assetdir", asset_dir)
+    base = path.parent / (mesh_dir or asset_dir)
+    for mesh in root.iter("mesh"):
+        file = mesh.get("file")
+        if file is None or (base / file).is_file():
+            continue
+        label = f"mesh '{mesh.get('name', Path(file).stem)}'"
+        report.add("mesh-file", label, f"mesh file '{file}' not found (looked in {base})")
+
+
+def _check_static(model: mujoco.MjModel, report: _Report) -> None:
+    """Rule `static`: no joints, actuators or mocap bodies; the scene adds the robots."""
+    for joint in range(model.njnt):
+        body = model.body(model.jnt_bodyid[joint]).name
+        report.add(
+            "static", f"joint '{model.joint(joint).name}' in body '{body}'",
+            "an arena is static: remove joints and freejoints (robots are added by the scene)",
+        )  # fmt: skip
+    for actuator in range(model.nu):
+        report.add("static", f"actuator '{model.actuator(actuator).name}'", "remove actuators")
+    for body in np.flatnonzero(model.body_mocapid >= 0):
+        report.add("static", f"body '{model.body(body).name}'", "remove mocap bodies")
+
+
+def _check_floor(model: mujoco.MjModel, report: _Report) -> None:
+    """Rule `floor`: a plane geom named `floor` in worldbody."""
+    floor = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "floor")
+    if floor < 0:
+        message = "no geom named 'floor'; add <geom name='floor' type='plane'/> to worldbody"
+    elif model.geom_type[floor] != mujoco.mjtGeom.mjGEOM_PLANE or model.geom_bodyid[floor]:
+        message = "must be a geom of type 'plane' directly in worldbody"
+    else:
+        return
+    report.add("floor", "geom 'floor'", message)
+
+
+def _box_site(model: mujoco.MjModel, name: str, rule: str, report: _Report) -> np.ndarray | None:
+    """(2, 2) rectangle of an axis-aligned box site in worldbody, or None (issue reported)."""
+    site = model.site(name)
+    if model.site_bodyid[site.id] != 0 or model.site_type[site.id] != mujoco.mjtGeom.mjGEOM_BOX:
+        report.add(rule, f"site '{name}'", "must be a site of type 'box' directly in worldbody")
+        return None
+    if not np.allclose(model.site_quat[site.id], [1, 0, 0, 0], atol=1e-9):
+        report.add(rule, f"site '{name}'", "must be axis aligned: remove its quat/euler/axisangle")
+        return None
+    centre, half = model.site_pos[site.id, :2], model.site_size[site.id, :2]
+    return np.array([centre - half, centre + half])
+
+
+def _find_bounds(model: mujoco.MjModel, report: _Report) -> np.ndarray | None:
+    """Rule `bounds`: the box site `bounds`, at least 1 m x 1 m."""
+    if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, "bounds") < 0:
+        report.add(
+            "bounds", "site 'bounds'",
+            "no site named 'bounds'; add <site name='bounds' type='box' size='2 2 0.01'/> "
+            "to worldbody (pos x y and size[0], size[1] give the playable rectangle)",
+        )  # fmt: skip
+        return None
+    bounds = _box_site(model, "bounds", "bounds", report)
+    if bounds is not None and np.any(bounds[1] - bounds[0] < MIN_BOUNDS_SIZE - 1e-9):
+        size = bounds[1] - bounds[0]
+        report.add(
+            "bounds", "site 'bounds'",
+            f"playable area {size[0]:g} x {size[1]:g} m is below {MIN_BOUNDS_SIZE:g} m x "
+            f"{MIN_BOUNDS_SIZE:g} m",
+        )  # fmt: skip
+        return None
+    return bounds
+
+
+def _find_regions(
+    model: mujoco.MjModel, prefix: str, bounds: np.ndarray | None, report: _Report
+) -> np.ndarray | None:
+    """Rule `region`: (R, 2, 2) box sites named `prefix*` inside bounds; the bounds if none."""
+    regions, ok = [], True
+    for site in range(model.nsite):
+        name = model.site(site).name
+        if not name.startswith(prefix):
+            continue
+        region = _box_site(model, name, "region", report)
+        if region is None:
+            ok = False
+        elif bounds is not None and (
+            np.any(region[0] < bounds[0] - 1e-9) or np.any(region[1] > bounds[1] + 1e-9)
+        ):
+            report.add(
+                "region", f"site '{name}'",
+                f"spans {region.tolist()}, not inside the bounds {bounds.tolist()}",
+            )  # fmt: skip
+            ok = False
+        else:
+            regions.append(region)
+    if not ok or bounds is None:
+        return None
+    return np.array(regions) if regions else bounds[None].copy()
+
+
+def _geom_label(model: mujoco.MjModel, geom: int) -> str:
+    """A readable name for a geom, also when it has none."""
+    name = model.geom(geom).name
+    body = model.body(model.geom_bodyid[geom]).name or "world"
+    return f"geom '{name}'" if name else f"geom #{geom} (unnamed, in body '{body}')"
+
+
+def _classify_geoms(model: mujoco.MjModel, report: _Report) -> tuple[list[int], list[int]]:
+    """Rules `stray-geom`, `obstacle-type`, `obstacle-collision`, `mesh-convex`.
+
+    Returns:
+        Obstacle geom ids and wall geom ids (collidable geoms of those bodies).
+    """
+    top = np.arange(model.nbody)  # the direct child of worldbody above each body
+    while np.any(model.body_parentid[top] != 0):
+        top = np.where(model.body_parentid[top] != 0, model.body_parentid[top], top)
+    groups: dict[str, list[int]] = {"obstacles": [], "walls": []}
+    for geom in range(model.ngeom):
+        contype, conaffinity = model.geom_contype[geom], model.geom_conaffinity[geom]
+        if contype == 0 and conaffinity == 0 or model.geom(geom).name == "floor":
+            continue  # visual-only geoms are fine anywhere; the floor has its own rule
+        body = model.geom_bodyid[geom]
+        group = model.body(top[body]).name if body else ""
+        label = _geom_label(model, geom)
+        if group not in groups:
+            report.add(
+                "stray-geom", label,
+                "collidable geoms must be in the body 'obstacles' or 'walls' (direct children "
+                "of worldbody); or make it visual-only with contype='0' conaffinity='0'",
+            )  # fmt: skip
+            continue
+        if int(model.geom_type[geom]) not in _OBSTACLE_TYPES:
+            kind = mujoco.mjtGeom(model.geom_type[geom]).name.removeprefix("mjGEOM_").lower()
+            report.add(
+                "obstacle-type", label,
+                f"type '{kind}' is not allowed in '{group}'; use box, cylinder, sphere, "
+                "capsule, ellipsoid or a convex mesh",
+            )  # fmt: skip
+            continue
+        if not (contype & 1 and conaffinity & 1):
+            report.add(
+                "obstacle-collision", label,
+                f"contype={contype} conaffinity={conaffinity} cannot collide with robots; "
+                "both need bit 1 set (the default contype='1' conaffinity='1')",
+            )  # fmt: skip
+        if model.geom_type[geom] == mujoco.mjtGeom.mjGEOM_MESH:
+            _check_convex(model, geom, label, report)
+        groups[group].append(geom)
+    return groups["obstacles"], groups["walls"]
+
+
+def mesh_volumes(model: mujoco.MjModel, mesh: int) -> tuple[float, float]:
+    """Volume of a compiled mesh (from its faces) and of its convex hull, in m^3.
+
+    MuJoCo 4 keeps the file's own faces in `mesh_face` (the hull is stored separately), so the
+    face volume is that of the mesh as written.
+    """
+    start, count = model.mesh_vertadr[mesh], model.mesh_vertnum[mesh]
+    vertices = model.mesh_vert[start : start + count].astype(np.float64)
+    start, count = model.mesh_faceadr[mesh], model.mesh_facenum[mesh]
+    faces = model.mesh_face[start : start + count]
+    a, b, c = (vertices[faces[:, k]] for k in range(3))
+    volume = abs(np.einsum("fi,fi->f", a, np.cross(b, c)).sum()) / 6.0
+    return float(volume), float(ConvexHull(vertices).volume)
+
+
+def _check_convex(model: mujoco.MjModel, geom: int, label: str, report: _Report) -> None:
+    """Rule `mesh-convex`: MuJoCo collides a mesh through its hull, so it must be convex."""
+    mesh = model.geom_dataid[geom]
+    volume, hull = mesh_volumes(model, mesh)
+    if volume < CONVEX_VOLUME_RATIO * hull:
+        report.add(
+            "mesh-convex", f"mesh '{model.mesh(mesh).name}' of {label}",
+            f"is not convex (volume {volume:.4g} m^3 is {volume / hull:.0%} of its convex "
+            "hull's); MuJoCo collides through the hull: split it into convex pieces",
+        )  # fmt: skip
+
+
+def _footprint(model: mujoco.MjModel, data: mujoco.MjData, geom: int) -> np.ndarray:
+    """(P, 2) counter-clockwise XY convex polygon containing the geom's projection."""
+    kind, size = model.geom_type[geom], model.geom_size[geom]
+    centre, rotation = data.geom_xpos[geom], data.geom_xmat[geom].reshape(3, 3)
+    angles = 2 * np.pi * np.arange(_POLYGON_SIDES) / _POLYGON_SIDES
+    circle = np.column_stack([np.cos(angles), np.sin(angles)]) / np.cos(np.pi / _POLYGON_SIDES)
+    if kind == mujoco.mjtGeom.mjGEOM_BOX:
+        signs = np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).reshape(3, -1).T
+        points = centre[:2] + (signs * size) @ rotation.T[:, :2]
+    elif kind == mujoco.mjtGeom.mjGEOM_MESH:
+        mesh = model.geom_dataid[geom]
+        start, count = model.mesh_vertadr[mesh], model.mesh_vertnum[mesh]
+        vertices = model.mesh_vert[start : start + count].astype(np.float64)
+        points = centre[:2] + vertices @ rotation.T[:, :2]
+    elif kind == mujoco.mjtGeom.mjGEOM_CYLINDER:  # two end discs, circumscribed 16-gons
+        rim = size[0] * circle @ rotation[:, :2].T  # (16, 3) in the disc plane
+        ends = centre + np.outer([-1.0, 1.0], size[1] * rotation[:, 2])
+        points = (ends[:, None, :] + rim[None]).reshape(-1, 3)[:, :2]
+    elif kind == mujoco.mjtGeom.mjGEOM_CAPSULE:  # two end spheres project to circles
+        ends = centre + np.outer([-1.0, 1.0], size[1] * rotation[:, 2])
+        points = (ends[:, None, :2] + size[0] * circle[None]).reshape(-1, 2)
+    else:  # sphere, ellipsoid: the projected ellipse is L @ unit circle, L L^T = P R S^2 R^T P^T
+        semi = size if kind == mujoco.mjtGeom.mjGEOM_ELLIPSOID else np.full(3, size[0])
+        shape = (rotation[:2] * semi**2) @ rotation[:2].T
+        points = centre[:2] + circle @ np.linalg.cholesky(shape).T
+    hull = ConvexHull(points)
+    return points[hull.vertices].copy()  # scipy orders 2D hull vertices counter-clockwise
+
+
+def _greedy_spread(centres: np.ndarray, spacing: float, wanted: int) -> int:
+    """How many of `centres` (N, 2), taken in order, are >= `spacing` apart (up to `wanted`)."""
+    chosen: list[np.ndarray] = []
+    for point in centres:
+        if all(np.hypot(*(point - other)) >= spacing for other in chosen):
+            chosen.append(point)
+            if len(chosen) == wanted:
+                break
+    return len(chosen)
+
+
+def _check_room(arena: Arena, report: _Report) -> None:
+    """Rules `spawn-room` (4 robots fit, 4 goals fit) and `reachable` (one connected space)."""
+    grid = free_space_grid(arena, SPAWN_CLEARANCE)
+    spawn = grid.free & region_mask(grid, arena.spawn_regions)
+    goal = grid.free & region_mask(grid, arena.goal_regions)
+    checks = (("spawn_region", spawn, 2 * ROBOT_RADIUS + 0.05), ("goal_region", goal, 0.3))
+    room = True
+    for prefix, cells, spacing in checks:
+        if _greedy_spread(grid.centre_of(np.argwhere(cells)), spacing, 4) < 4:
+            report.add(
+                "spawn-room", f"site '{prefix}*' (or the bounds)",
+                f"no free room to spawn: fewer than 4 free spots {spacing:g} m apart, at "
+                f"{SPAWN_CLEARANCE:g} m clearance from obstacles, walls and bounds",
+            )  # fmt: skip
+            room = False
+    if not room:
+        return
+    labels, _ = ndimage.label(grid.free, structure=np.ones((3, 3), dtype=bool))
+    for name, cells, other in (("goal", goal, spawn), ("spawn", spawn, goal)):
+        stuck = cells & ~np.isin(labels, np.unique(labels[other]))
+        if stuck.any():
+            where = grid.centre_of(np.argwhere(stuck)[0])
+            report.add(
+                "reachable", f"site '{name}_region*' (or the bounds)",
+                f"{stuck.sum()} free cells (e.g. x={where[0]:.2f}, y={where[1]:.2f}) cannot "
+                f"be reached from the {'spawn' if name == 'goal' else 'goal'} regions by a "
+                f"robot of radius {SPAWN_CLEARANCE:g} m; widen the passages (>= "
+                f"{2 * SPAWN_CLEARANCE:g} m)",
+            )  # fmt: skip
