@@ -4,7 +4,7 @@ Action (paper IV.C): 5 values in [0, 1] for (no-op, left, right, down, up); the 
 is u = (right - left, up - down) in [-1, 1]^2, world frame.
 
 * point mass: ctrl = mu_0 * u, a force in N on each slide joint (MPE semantics). With the
-  joints' damping of 5 N s/m the top speed is v0 = mu_0 / 5 m/s.
+  joints' damping of 2.5 N s/m the top speed is v0 = mu_0 / 2.5 m/s (2 m/s at mu_0 = 5, as in MPE).
 * differential drive: u is the desired world-frame velocity direction, scaled to v0. A unicycle
   law turns it into forward speed v = v0 * <u, heading> and turn rate w = k * (heading x u),
   then into wheel speeds (v -+ w * track / 2) / wheel_radius for the velocity actuators.
@@ -21,7 +21,7 @@ from mh_mujoco.task import ASSETS_DIR, ROBOT_KINDS
 
 ROBOTS_DIR = ASSETS_DIR / "robots"
 ACTION_DIM = 5
-DAMPING = 5.0  # N s/m on the point mass's slide joints; the diff-drive's speed matches it
+DAMPING = 2.5  # N s/m per kg (MPE: 0.25 per 0.1 s step); the diff-drive's speed matches it
 ROBOT_RADIUS = 0.1  # m, both kinds
 
 

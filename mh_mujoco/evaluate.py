@@ -1,0 +1,49 @@
+"""Run episodes of a policy on a batched env and summarise them (the `eval` figures)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from mh_mujoco.env import HierarchyEnv
+
+EPISODE_KEYS = ("return", "success", "coverage", "collisions", "obstacle_hits")
+
+
+def run_episodes(env: HierarchyEnv, policy, episodes: int, seed: int,
+                 on_step: Callable | None = None) -> dict[str, np.ndarray]:
+    """Run `episodes` episodes (in rounds of env.num_envs) with `policy` (reset(env), act(env)).
+
+    Episode r of a round uses reset seed `seed + round`, so figures do not depend on wall time.
+    Returns (episodes,) arrays of EPISODE_KEYS.
+    """
+    if episodes < 1:
+        raise ValueError(f"episodes must be >= 1, got {episodes}")
+    results: dict[str, list[np.ndarray]] = {key: [] for key in EPISODE_KEYS}
+    rounds = -(-episodes // env.num_envs)
+    for r in range(rounds):
+        env.reset(seed=seed + r)
+        policy.reset(env)
+        while True:
+            step = env.step(policy.act(env))
+            if on_step is not None:
+                on_step(env, step)
+            if step.episode_end:
+                break
+        for key in EPISODE_KEYS:
+            results[key].append(step.episode[key])
+    return {key: np.concatenate(value)[:episodes] for key, value in results.items()}
+
+
+def summarise(results: dict[str, np.ndarray]) -> dict[str, float]:
+    """The `eval --json` figures of per-episode results."""
+    return {
+        "success_rate": float(results["success"].mean()),
+        "coverage": float(results["coverage"].mean()),
+        "return_mean": float(results["return"].mean()),
+        "return_std": float(results["return"].std()),
+        "collisions_mean": float(results["collisions"].mean()),
+        "obstacle_hits_mean": float(results["obstacle_hits"].mean()),
+        "episodes": int(len(results["success"])),
+    }
