@@ -1,0 +1,215 @@
+"""MH-DDPG (paper Algorithm 1): N x K actor-critics, one replay per level, learning at all levels.
+
+Level k's group is a MADDPG group (centralised critics over the N agents of that level). The
+environment (`HierarchyEnv`) runs the hierarchy: the top level acts on the task goals; each
+step of a level k > 0 sets the subgoals of level k-1 to its next abstract positions, and level
+k-1 then runs H_{k-1} steps (recursively, down to the H_0 real steps of level 0). This module
+drives one episode of that loop from the learner's side: at every step it asks the env which
+level acts (`env.acting_level`), lets that level's actors act, stores the transition in that
+level's buffer and, every `update_every` transitions of that level, runs one update round of
+all its agents.
+
+DDPG and MADDPG are the K = 1 case of the same loop on the flat task (`TaskSpec.flat()`): one
+group, one buffer, the real level runs the whole episode against the task goals.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+from torch import nn
+
+from mh_mujoco.learn.buffer import ReplayBuffer
+from mh_mujoco.learn.ddpg import make_ddpg
+from mh_mujoco.learn.maddpg import ActorCriticGroup, Profile, make_maddpg, update_group
+
+ALGORITHMS = ("ddpg", "maddpg", "mhddpg")
+
+
+class HierarchicalLearner(nn.Module):
+    """One actor-critic group per level (index k = level; DDPG and MADDPG have one).
+
+    Args:
+        algo: one of ALGORITHMS.
+        groups: the level groups, level 0 first.
+    """
+
+    def __init__(self, algo: str, groups: Sequence[ActorCriticGroup]) -> None:
+        super().__init__()
+        self.algo = algo
+        self.groups = nn.ModuleList(groups)
+
+    @property
+    def num_levels(self) -> int:
+        """K (1 for DDPG and MADDPG)."""
+        return len(self.groups)
+
+    def act(
+        self, level: int, obs: np.ndarray, explore: bool, generator: torch.Generator | None
+    ) -> np.ndarray:
+        """Actions of level `level`'s agents. obs `(B, N, D_k)` -> float32 `(B, N, 5)` in [0, 1]."""
+        obs_t = torch.from_numpy(np.ascontiguousarray(obs, dtype=np.float32))
+        return self.groups[level].act(obs_t, explore, generator).numpy()
+
+    def training_state(self) -> dict:
+        """Weights (incl. targets) and optimiser states, tensors and primitives only."""
+        return {
+            "model": self.state_dict(),
+            "optimizers": [
+                {"actor": g.actor_optimizer.state_dict(), "critic": g.critic_optimizer.state_dict()}
+                for g in self.groups
+            ],
+        }
+
+    def load_training_state(self, state: dict) -> None:
+        """Inverse of `training_state()`."""
+        self.load_state_dict(state["model"])
+        for group, optim_state in zip(self.groups, state["optimizers"], strict=True):
+            group.actor_optimizer.load_state_dict(optim_state["actor"])
+            group.critic_optimizer.load_state_dict(optim_state["critic"])
+
+
+def make_learner(
+    algo: str,
+    *,
+    num_agents: int,
+    obs_dims: Sequence[int],
+    profile: Profile,
+    generator: torch.Generator | None,
+) -> HierarchicalLearner:
+    """Build the learner of an algorithm.
+
+    Args:
+        algo: "ddpg" | "maddpg" (obs_dims of length 1, the flat task) | "mhddpg" (any K >= 1).
+        num_agents: N.
+        obs_dims: D_k per level, level 0 first.
+        profile: hyper-parameters.
+        generator: torch generator for the initial weights.
+    """
+    if algo not in ALGORITHMS:
+        raise ValueError(f"unknown algorithm {algo!r}; valid: {', '.join(ALGORITHMS)}")
+    if algo != "mhddpg" and len(obs_dims) != 1:
+        raise ValueError(f"{algo} runs on the flat task (one level), got {len(obs_dims)} levels")
+    build = {"ddpg": make_ddpg, "maddpg": make_maddpg, "mhddpg": make_maddpg}[algo]
+    groups = [
+        build(num_agents=num_agents, obs_dim=d, profile=profile, generator=generator) for d in obs_dims
+    ]
+    return HierarchicalLearner(algo, groups)
+
+
+@dataclass
+class LearningState:
+    """Replay buffers and update bookkeeping of every level (everything a resume needs besides
+    the networks and random states).
+
+    Args:
+        buffers: one ReplayBuffer per level, level 0 first.
+        update_every: transitions of a level between two of its update rounds.
+        learning_starts: rows a level's buffer needs before it is updated.
+    """
+
+    buffers: list[ReplayBuffer]
+    update_every: int
+    learning_starts: int
+    pending: list[int] = field(default_factory=list)
+    """Transitions added to each level since its last update round."""
+    updates: list[int] = field(default_factory=list)
+    """Update rounds done per level."""
+    env_steps: int = 0
+    """Real (level-0) env steps taken, summed over the B envs."""
+    last_stats: dict[str, float] = field(default_factory=dict)
+    """The latest update's scalars, keys prefixed with the level (`level0/loss/critic`)."""
+
+    def __post_init__(self) -> None:
+        levels = len(self.buffers)
+        self.pending = self.pending or [0] * levels
+        self.updates = self.updates or [0] * levels
+
+    def counters(self) -> dict:
+        """Primitive counters for a checkpoint."""
+        return {"pending": list(self.pending), "updates": list(self.updates), "env_steps": self.env_steps}
+
+    def load_counters(self, counters: dict) -> None:
+        """Inverse of counters()."""
+        self.pending = [int(x) for x in counters["pending"]]
+        self.updates = [int(x) for x in counters["updates"]]
+        self.env_steps = int(counters["env_steps"])
+
+
+def make_learning_state(
+    *, capacity: int, num_agents: int, obs_dims: Sequence[int], update_every: int, learning_starts: int
+) -> LearningState:
+    """Empty buffers (one per level) and zeroed counters."""
+    buffers = [ReplayBuffer(capacity, num_agents, d) for d in obs_dims]
+    return LearningState(buffers=buffers, update_every=update_every, learning_starts=learning_starts)
+
+
+def run_episode(
+    env,
+    learner: HierarchicalLearner,
+    *,
+    seed: int,
+    explore: bool,
+    generator: torch.Generator | None,
+    learning: LearningState | None = None,
+    sample_rng: np.random.Generator | None = None,
+) -> dict[str, np.ndarray]:
+    """Run one synchronous episode in all B envs (Algorithm 1's `Train(K-1, S, G)`).
+
+    Args:
+        env: a HierarchyEnv with `env.num_levels == learner.num_levels`.
+        learner: acts at every level.
+        seed: passed to `env.reset(seed=...)`.
+        explore: Gumbel noise on the actions (training) or deterministic (evaluation).
+        generator: torch generator for the action and update noise.
+        learning: buffers and counters; None: do not store or learn (evaluation).
+        sample_rng: numpy generator for the minibatch indices (needed when learning).
+
+    Returns:
+        The env's episode statistics: `(B,)` arrays `return`, `success`, `coverage`,
+        `collisions`, `obstacle_hits`.
+    """
+    if env.num_levels != learner.num_levels:
+        raise ValueError(f"env has {env.num_levels} levels, learner {learner.num_levels}")
+    env.reset(seed=seed)
+    num_envs = env.num_envs
+    while True:
+        level = env.acting_level
+        action = learner.act(level, env.observe(level), explore, generator)
+        step = env.step(action)
+        if step.level == 0:
+            if learning is not None:
+                learning.env_steps += num_envs
+        if learning is not None:
+            learning.buffers[step.level].add(step.obs, step.action, step.reward, step.next_obs)
+            _maybe_update(learner, learning, step.level, num_envs, generator, sample_rng)
+        if step.episode_end:
+            return step.episode
+
+
+def _maybe_update(
+    learner: HierarchicalLearner,
+    learning: LearningState,
+    level: int,
+    added: int,
+    generator: torch.Generator | None,
+    sample_rng: np.random.Generator | None,
+) -> None:
+    """Count `added` transitions of `level`; run the update rounds that are due."""
+    if sample_rng is None:
+        raise ValueError("learning needs a sample_rng for the minibatch indices")
+    buffer = learning.buffers[level]
+    group = learner.groups[level]
+    learning.pending[level] += added
+    if len(buffer) < max(learning.learning_starts, group.profile.batch_size):
+        learning.pending[level] %= learning.update_every
+        return
+    while learning.pending[level] >= learning.update_every:
+        learning.pending[level] -= learning.update_every
+        batch = buffer.sample(group.profile.batch_size, sample_rng)
+        stats = update_group(group, batch, generator)
+        learning.updates[level] += 1
+        learning.last_stats.update({f"level{level}/{k}": v for k, v in stats.items()})

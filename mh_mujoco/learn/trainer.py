@@ -1,0 +1,425 @@
+"""Training and evaluation runs: the run dir contract of DESIGN.md.
+
+A run dir holds `config.json` (resolved task, algorithm, profile, seed, versions), `metrics.csv`
+(one row per finished episode), `checkpoints/ckpt_<episodes>.pt` (written atomically: tmp file,
+fsync, os.replace; only tensors and primitive containers, loaded with `weights_only=True`),
+TensorBoard events when `tensorboard` is importable, and `eval.json` after `evaluate`.
+
+Episodes run in rounds of B synchronous envs. Every algorithm gets the same real-step budget per
+episode, T = prod(H_k) (DDPG and MADDPG run the flat task, T real steps against the goals).
+With `--episodes` not a multiple of B the last round's surplus episodes are played (and learned
+from) but not recorded; resuming is bit-identical to training straight through when each
+chunk's total is a multiple of B.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+import os
+import platform
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from mh_mujoco.errors import UserError
+from mh_mujoco.learn.maddpg import PROFILES, Profile
+from mh_mujoco.learn.mhddpg import (
+    ALGORITHMS,
+    HierarchicalLearner,
+    LearningState,
+    make_learner,
+    make_learning_state,
+    run_episode,
+)
+from mh_mujoco.task import TaskSpec, load_task
+
+METRIC_COLUMNS = ("episode", "env_steps", "return", "success", "coverage", "collisions", "obstacle_hits", "wall_s")
+STAT_KEYS = ("return", "success", "coverage", "collisions", "obstacle_hits")
+
+CHECKPOINT_FORMAT = 1
+CHECKPOINTS_KEPT = 2
+
+
+# -- files ------------------------------------------------------------------------------------
+def _fsync_dir(path: Path) -> None:
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def _atomic_write(path: Path, write) -> None:
+    """Write via `write(file)` to a tmp file beside `path`, fsync, then os.replace."""
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    try:
+        with tmp.open("wb") as handle:
+            write(handle)
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+    _fsync_dir(path.parent)
+
+
+def atomic_write_text(path: Path, text: str) -> None:
+    """Replace `path` by `text` atomically (a kill leaves the old or the new file)."""
+    _atomic_write(path, lambda handle: handle.write(text.encode()))
+
+
+def save_checkpoint(directory: Path, episodes: int, state: dict) -> Path:
+    """Write `ckpt_<episodes>.pt` atomically; keep the newest CHECKPOINTS_KEPT."""
+    path = directory / f"ckpt_{episodes:09d}.pt"
+    _atomic_write(path, lambda handle: torch.save(state, handle))
+    for old in sorted(directory.glob("ckpt_*.pt"))[:-CHECKPOINTS_KEPT]:
+        old.unlink()
+    return path
+
+
+def latest_checkpoint(directory: Path) -> Path | None:
+    """The newest checkpoint in `directory`, or None."""
+    found = sorted(directory.glob("ckpt_*.pt")) if directory.is_dir() else []
+    return found[-1] if found else None
+
+
+def load_checkpoint(path: Path) -> dict:
+    """Load a checkpoint (weights_only); UserError when it is corrupt, truncated or foreign."""
+    try:
+        state = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # zip, pickle, EOF and unpickler errors alike
+        raise UserError(
+            f"checkpoint {path} is corrupt or truncated ({type(exc).__name__}: {exc}); "
+            "delete it to fall back to an earlier checkpoint"
+        ) from exc
+    if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT:
+        raise UserError(f"{path} is not an mh_mujoco checkpoint of format {CHECKPOINT_FORMAT}")
+    return state
+
+
+def truncate_metrics(path: Path, episodes: int, columns: tuple[str, ...]) -> None:
+    """Keep the header and the well-formed rows of episodes 1..episodes (after a resume)."""
+    rows: list[list[str]] = []
+    if path.is_file():
+        with path.open(newline="") as handle:
+            for row in list(csv.reader(handle))[1:]:
+                if len(row) == len(columns) and row[0].isdigit() and int(row[0]) <= episodes:
+                    rows.append(row)
+    lines = [",".join(columns)] + [",".join(row) for row in rows]
+    atomic_write_text(path, "\n".join(lines) + "\n")
+
+
+@dataclass(frozen=True, kw_only=True)
+class TrainConfig:
+    """One training run; the CLI flags map onto these fields."""
+
+    task: str | Path | TaskSpec
+    """Task name in tasks/, a task file, or a TaskSpec."""
+    algo: str
+    """One of ALGORITHMS."""
+    episodes: int = 1000
+    """The run's total of recorded episodes (with resume: train up to this total)."""
+    seed: int = 0
+    """Seeds weights, noise, minibatches and the episodes' spawns and goals."""
+    num_envs: int | None = None
+    """B, parallel envs (None: min(64, episodes); on resume: the run's own)."""
+    out: Path | None = None
+    """Run dir (None: runs/<task>_<algo>_s<seed>)."""
+    resume: bool = False
+    """Continue the run in `out` from its latest checkpoint."""
+    profile: str = "paper"
+    """Hyper-parameter profile: a key of PROFILES."""
+    update_every: int | None = None
+    """Override the profile's transitions per update round."""
+    learning_starts: int | None = None
+    """Override the profile's buffer rows before updates start."""
+    buffer_capacity: int | None = None
+    """Override the profile's replay rows per level."""
+    checkpoint_every: int = 1000
+    """Checkpoint after the round that crosses each multiple of this many episodes (and at the end)."""
+    progress: bool = True
+    """Show a tqdm bar on stderr."""
+    num_threads: int = 2
+    """torch.set_num_threads."""
+
+
+def episode_seed(seed: int, round_index: int) -> int:
+    """The env reset seed of round `round_index` of a run (or an evaluation) seeded `seed`."""
+    return int(np.random.SeedSequence([seed, round_index]).generate_state(1)[0])
+
+
+def _validate(config: TrainConfig) -> None:
+    if config.algo not in ALGORITHMS:
+        raise UserError(f"unknown algorithm {config.algo!r}; valid: {', '.join(ALGORITHMS)}")
+    if config.profile not in PROFILES:
+        raise UserError(f"unknown profile {config.profile!r}; valid: {', '.join(PROFILES)}")
+    if not (isinstance(config.episodes, int) and config.episodes >= 1):
+        raise UserError(f"--episodes must be a positive integer, got {config.episodes!r}")
+    if config.num_envs is not None and not (isinstance(config.num_envs, int) and config.num_envs >= 1):
+        raise UserError(f"--num-envs must be a positive integer, got {config.num_envs!r}")
+    for name in ("update_every", "learning_starts", "buffer_capacity"):
+        value = getattr(config, name)
+        if value is not None and value < 1:
+            raise UserError(f"{name} must be >= 1, got {value}")
+
+
+def resolve_profile(config: TrainConfig) -> Profile:
+    """The profile with the config's overrides applied."""
+    overrides = {
+        name: getattr(config, name)
+        for name in ("update_every", "learning_starts", "buffer_capacity")
+        if getattr(config, name) is not None
+    }
+    return dataclasses.replace(PROFILES[config.profile], **overrides)
+
+
+def _versions() -> dict[str, str]:
+    import mujoco
+
+    import mh_mujoco
+
+    return {
+        "mh_mujoco": mh_mujoco.__version__, "torch": torch.__version__, "numpy": np.__version__,
+        "mujoco": mujoco.__version__, "python": platform.python_version(),
+    }
+
+
+def _default_run_dir(task: TaskSpec, algo: str, seed: int) -> Path:
+    return Path("runs") / f"{task.name}_{algo}_s{seed}"
+
+
+class Run:
+    """Everything live in a training run: env, learner, buffers, random states."""
+
+    def __init__(self, task: TaskSpec, algo: str, profile: Profile, seed: int, num_envs: int) -> None:
+        import mh_mujoco
+
+        self.task, self.algo, self.profile, self.seed = task, algo, profile, seed
+        self.env = mh_mujoco.make_env(task, num_envs=num_envs, seed=seed, flat=algo != "mhddpg")
+        obs_dims = [self.env.obs_dim(k) for k in range(self.env.num_levels)]
+        init_seed, noise_seed, sample_seed = np.random.SeedSequence(seed).generate_state(3, np.uint64)
+        self.learner: HierarchicalLearner = make_learner(
+            algo, num_agents=self.env.num_robots, obs_dims=obs_dims, profile=profile,
+            generator=torch.Generator().manual_seed(int(init_seed)),
+        )
+        self.noise = torch.Generator().manual_seed(int(noise_seed))
+        self.sample_rng = np.random.default_rng(int(sample_seed))
+        self.learning: LearningState = make_learning_state(
+            capacity=profile.buffer_capacity, num_agents=self.env.num_robots, obs_dims=obs_dims,
+            update_every=profile.update_every, learning_starts=profile.learning_starts,
+        )
+        self.rounds = 0
+        self.episodes = 0
+        self.wall_s = 0.0
+
+    def play_round(self) -> dict[str, np.ndarray]:
+        """One training round of B episodes."""
+        stats = run_episode(
+            self.env, self.learner, seed=episode_seed(self.seed, self.rounds), explore=True,
+            generator=self.noise, learning=self.learning, sample_rng=self.sample_rng,
+        )
+        self.rounds += 1
+        return stats
+
+    def state(self) -> dict:
+        """A checkpoint: tensors and primitive containers only."""
+        return {
+            "format": CHECKPOINT_FORMAT,
+            "algo": self.algo,
+            "rounds": self.rounds,
+            "episodes": self.episodes,
+            "wall_s": self.wall_s,
+            "learner": self.learner.training_state(),
+            "buffers": [b.state_dict() for b in self.learning.buffers],
+            "counters": self.learning.counters(),
+            "rng": {"noise": self.noise.get_state(), "sample": self.sample_rng.bit_generator.state},
+        }
+
+    def load(self, state: dict) -> None:
+        """Inverse of state()."""
+        self.learner.load_training_state(state["learner"])
+        for buffer, buffer_state in zip(self.learning.buffers, state["buffers"], strict=True):
+            buffer.load_state_dict(buffer_state)
+        self.learning.load_counters(state["counters"])
+        self.noise.set_state(state["rng"]["noise"])
+        self.sample_rng.bit_generator.state = state["rng"]["sample"]
+        self.rounds, self.episodes = int(state["rounds"]), int(state["episodes"])
+        self.wall_s = float(state["wall_s"])
+
+
+def _prepare_run_dir(config: TrainConfig, task: TaskSpec) -> tuple[Path, dict | None]:
+    """Check the run dir against --resume; returns (run_dir, stored config or None)."""
+    run_dir = Path(config.out) if config.out is not None else _default_run_dir(task, config.algo, config.seed)
+    if not config.resume:
+        if run_dir.exists() and (not run_dir.is_dir() or any(run_dir.iterdir())):
+            raise UserError(f"run dir {run_dir} already exists; pass --resume to continue it or choose another --out")
+        return run_dir, None
+    config_path = run_dir / "config.json"
+    if not config_path.is_file():
+        raise UserError(f"cannot resume: {run_dir} is not a run dir (no config.json)")
+    try:
+        stored = json.loads(config_path.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise UserError(f"cannot resume: {config_path} is not valid JSON ({exc})") from exc
+    for key, value in (("algo", config.algo), ("profile", config.profile), ("seed", config.seed)):
+        if stored.get(key) != value:
+            raise UserError(f"cannot resume: {run_dir} was trained with {key}={stored.get(key)!r}, not {value!r}")
+    if stored["task"]["name"] != task.name:
+        raise UserError(f"cannot resume: {run_dir} was trained on task {stored['task']['name']!r}, not {task.name!r}")
+    if config.num_envs is not None and config.num_envs != stored["num_envs"]:
+        raise UserError(f"cannot resume: {run_dir} was trained with --num-envs {stored['num_envs']}, not {config.num_envs}")
+    return run_dir, stored
+
+
+def train(config: TrainConfig) -> Path:
+    """Train (or resume) a run; returns its run dir. Raises UserError for a user's mistake."""
+    _validate(config)
+    task = load_task(config.task)
+    run_dir, stored = _prepare_run_dir(config, task)
+    checkpoint_state = None
+    if stored is not None:
+        latest = latest_checkpoint(run_dir / "checkpoints")
+        if latest is None:
+            raise UserError(f"cannot resume: {run_dir / 'checkpoints'} holds no checkpoint")
+        checkpoint_state = load_checkpoint(latest)  # UserError when corrupt
+        task = TaskSpec.from_dict(stored["task"])
+        profile = Profile(**stored["profile"])
+        num_envs = int(stored["num_envs"])
+        if config.episodes < checkpoint_state["episodes"]:
+            raise UserError(
+                f"--episodes {config.episodes} is below the {checkpoint_state['episodes']} episodes "
+                f"{run_dir} already has; give a larger total"
+            )
+    else:
+        profile = resolve_profile(config)
+        num_envs = config.num_envs if config.num_envs is not None else min(64, config.episodes)
+
+    torch.set_num_threads(config.num_threads)
+    run = Run(task, config.algo, profile, config.seed, num_envs)
+    metrics_path = run_dir / "metrics.csv"
+    if checkpoint_state is not None:
+        run.load(checkpoint_state)
+        truncate_metrics(metrics_path, run.episodes, METRIC_COLUMNS)
+    else:
+        run_dir.mkdir(parents=True, exist_ok=True)
+        (run_dir / "checkpoints").mkdir(exist_ok=True)
+        stored = {
+            "task": task.to_dict(), "algo": config.algo, "profile": dataclasses.asdict(profile),
+            "seed": config.seed, "num_envs": num_envs, "versions": _versions(),
+            "flat": config.algo != "mhddpg", "episode_steps": task.episode_steps,
+        }
+        atomic_write_text(run_dir / "config.json", json.dumps(stored, indent=2) + "\n")
+        atomic_write_text(metrics_path, ",".join(METRIC_COLUMNS) + "\n")
+    _train_loop(run, config, run_dir, metrics_path)
+    return run_dir
+
+
+def _tensorboard(run_dir: Path):
+    try:
+        from torch.utils.tensorboard import SummaryWriter
+    except ImportError:
+        return None
+    return SummaryWriter(log_dir=str(run_dir / "tensorboard"))
+
+
+def _train_loop(run: Run, config: TrainConfig, run_dir: Path, metrics_path: Path) -> None:
+    from tqdm import tqdm
+
+    writer = _tensorboard(run_dir)
+    bar = tqdm(total=config.episodes, initial=run.episodes, disable=not config.progress,
+               desc=f"{run.task.name} {run.algo}", unit="ep", dynamic_ncols=True)
+    next_checkpoint = (run.episodes // config.checkpoint_every + 1) * config.checkpoint_every
+    try:
+        with metrics_path.open("a", newline="") as metrics_file:
+            out = csv.writer(metrics_file)
+            while run.episodes < config.episodes:
+                start = time.perf_counter()
+                stats = run.play_round()
+                run.wall_s += time.perf_counter() - start
+                keep = min(run.env.num_envs, config.episodes - run.episodes)
+                for b in range(keep):
+                    run.episodes += 1
+                    out.writerow([run.episodes, run.learning.env_steps]
+                                 + [f"{float(stats[k][b]):.6g}" for k in STAT_KEYS] + [f"{run.wall_s:.3f}"])
+                metrics_file.flush()
+                success, ret = float(stats["success"].mean()), float(stats["return"].mean())
+                bar.update(keep)
+                bar.set_postfix(success=f"{success:.2f}", ret=f"{ret:.1f}")
+                if writer is not None:
+                    writer.add_scalar("perf/return", ret, run.episodes)
+                    writer.add_scalar("perf/success", success, run.episodes)
+                    for key, value in run.learning.last_stats.items():
+                        writer.add_scalar(key, value, run.episodes)
+                if run.episodes >= next_checkpoint or run.episodes >= config.episodes:
+                    save_checkpoint(run_dir / "checkpoints", run.episodes, run.state())
+                    next_checkpoint = (run.episodes // config.checkpoint_every + 1) * config.checkpoint_every
+    finally:
+        bar.close()
+        if writer is not None:
+            writer.close()
+
+
+def evaluate(run_dir: Path, episodes: int, seed: int) -> dict:
+    """Evaluate a run's latest checkpoint deterministically (softmax of the logits, no noise) on
+    episodes seeded from `seed`; writes and returns `eval.json`."""
+    import mh_mujoco
+
+    run_dir = Path(run_dir)
+    if not (isinstance(episodes, int) and episodes >= 1):
+        raise UserError(f"--episodes must be a positive integer, got {episodes!r}")
+    config_path = run_dir / "config.json"
+    if not config_path.is_file():
+        raise UserError(f"{run_dir} is not a run dir (no config.json); train one with `mh-mujoco train`")
+    try:
+        stored = json.loads(config_path.read_text())
+        task = TaskSpec.from_dict(stored["task"])
+        profile = Profile(**stored["profile"])
+        algo = stored["algo"]
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise UserError(f"{config_path} is not a valid run config ({exc})") from exc
+    latest = latest_checkpoint(run_dir / "checkpoints")
+    if latest is None:
+        raise UserError(f"{run_dir / 'checkpoints'} holds no checkpoint to evaluate")
+    state = load_checkpoint(latest)
+    num_envs = min(64, episodes)
+    env = mh_mujoco.make_env(task, num_envs=num_envs, seed=seed, flat=algo != "mhddpg")
+    obs_dims = [env.obs_dim(k) for k in range(env.num_levels)]
+    learner = make_learner(algo, num_agents=env.num_robots, obs_dims=obs_dims, profile=profile, generator=None)
+    try:
+        learner.load_training_state(state["learner"])
+    except (KeyError, RuntimeError, ValueError) as exc:
+        raise UserError(f"checkpoint {latest} does not match the run's config ({exc})") from exc
+    collected: dict[str, list[np.ndarray]] = {k: [] for k in STAT_KEYS}
+    done, round_index = 0, 0
+    while done < episodes:
+        stats = run_episode(env, learner, seed=episode_seed(seed, round_index), explore=False, generator=None)
+        keep = min(num_envs, episodes - done)
+        for k in STAT_KEYS:
+            collected[k].append(stats[k][:keep])
+        done += keep
+        round_index += 1
+    values = {k: np.concatenate(v) for k, v in collected.items()}
+    result = {
+        "success_rate": float(values["success"].mean()),
+        "coverage": float(values["coverage"].mean()),
+        "return_mean": float(values["return"].mean()),
+        "return_std": float(values["return"].std()),
+        "collisions_mean": float(values["collisions"].mean()),
+        "obstacle_hits_mean": float(values["obstacle_hits"].mean()),
+        "episodes": episodes,
+        "seed": seed,
+        "task": task.name,
+        "algo": algo,
+        "checkpoint": latest.name,
+        "trained_episodes": int(state["episodes"]),
+    }
+    atomic_write_text(run_dir / "eval.json", json.dumps(result, indent=2) + "\n")
+    return result
