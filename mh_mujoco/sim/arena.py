@@ -250,7 +250,8 @@ def _inspect(path: Path) -> tuple[list[ArenaIssue], Arena | None]:
         wall_footprints=tuple(_footprint(model, data, g) for g in walls),
         obstacle_geom_names=tuple(model.geom(g).name for g in obstacles),
     )
-    _check_room(arena, report)
+    labels = {prefix: _region_label(model, prefix) for prefix in ("spawn_region", "goal_region")}
+    _check_room(arena, labels, report)
     return report.issues, (None if report.issues else arena)
 
 
@@ -262,8 +263,7 @@ def _parse_xml(path: Path, report: _Report) -> ET.Element | None:
     try:
         root = ET.parse(path).getroot()
     except ET.ParseError as error:
-        line, column = error.position
-        report.add("xml", path.name, f"malformed XML at line {line}, column {column}: {error}")
+        report.add("xml", path.name, f"malformed XML ({error})")  # the text gives line, column
         return None
     if root.tag != "mujoco":
         report.add("mjcf", path.name, f"the root element is <{root.tag}>, expected <mujoco>")
@@ -297,7 +297,7 @@ def _check_mesh_files(root: ET.Element, path: Path, report: _Report) -> None:
         if file is None or (base / file).is_file():
             continue
         label = f"mesh '{mesh.get('name', Path(file).stem)}'"
-        report.add("mesh-file", label, f"mesh file '{file}' not found (looked in {base})")
+        report.add("mesh-file", label, f"mesh file '{file}' not found (looked in {base.resolve()})")
 
 
 def _check_static(model: mujoco.MjModel, report: _Report) -> None:
@@ -377,7 +377,7 @@ def _find_regions(
         ):
             report.add(
                 "region", f"site '{name}'",
-                f"spans {region.tolist()}, not inside the bounds {bounds.tolist()}",
+                f"spans {region.round(3).tolist()}, not inside the bounds {bounds.round(3).tolist()}",
             )  # fmt: skip
             ok = False
         else:
@@ -385,6 +385,13 @@ def _find_regions(
     if not ok or bounds is None:
         return None
     return np.array(regions) if regions else bounds[None].copy()
+
+
+def _region_label(model: mujoco.MjModel, prefix: str) -> str:
+    """The region sites with this prefix, or the bounds standing in for them."""
+    names = [model.site(s).name for s in range(model.nsite)]
+    names = [f"site '{name}'" for name in names if name.startswith(prefix)]
+    return ", ".join(names) or f"site 'bounds' (no '{prefix}*' sites)"
 
 
 def _geom_label(model: mujoco.MjModel, geom: int) -> str:
@@ -395,7 +402,7 @@ def _geom_label(model: mujoco.MjModel, geom: int) -> str:
 
 
 def _classify_geoms(model: mujoco.MjModel, report: _Report) -> tuple[list[int], list[int]]:
-    """Rules `stray-geom`, `obstacle-type`, `obstacle-collision`, `mesh-convex`.
+    """Rules `stray-geom`, `obstacle-type`, `obstacle-collision`, `obstacle-name`, `mesh-convex`.
 
     Returns:
         Obstacle geom ids and wall geom ids (collidable geoms of those bodies).
@@ -431,6 +438,11 @@ def _classify_geoms(model: mujoco.MjModel, report: _Report) -> tuple[list[int], 
                 "obstacle-collision", label,
                 f"contype={contype} conaffinity={conaffinity} cannot collide with robots; "
                 "both need bit 1 set (the default contype='1' conaffinity='1')",
+            )  # fmt: skip
+        if group == "obstacles" and not model.geom(geom).name:
+            report.add(
+                "obstacle-name", label,
+                "obstacle geoms need a name (it is reported with obstacle hits), e.g. name='rock_1'",
             )  # fmt: skip
         if model.geom_type[geom] == mujoco.mjtGeom.mjGEOM_MESH:
             _check_convex(model, geom, label, report)
@@ -505,7 +517,7 @@ def _greedy_spread(centres: np.ndarray, spacing: float, wanted: int) -> int:
     return len(chosen)
 
 
-def _check_room(arena: Arena, report: _Report) -> None:
+def _check_room(arena: Arena, labels: dict[str, str], report: _Report) -> None:
     """Rules `spawn-room` (4 robots fit, 4 goals fit) and `reachable` (one connected space)."""
     grid = free_space_grid(arena, SPAWN_CLEARANCE)
     spawn = grid.free & region_mask(grid, arena.spawn_regions)
@@ -515,22 +527,23 @@ def _check_room(arena: Arena, report: _Report) -> None:
     for prefix, cells, spacing in checks:
         if _greedy_spread(grid.centre_of(np.argwhere(cells)), spacing, 4) < 4:
             report.add(
-                "spawn-room", f"site '{prefix}*' (or the bounds)",
+                "spawn-room", labels[prefix],
                 f"no free room to spawn: fewer than 4 free spots {spacing:g} m apart, at "
                 f"{SPAWN_CLEARANCE:g} m clearance from obstacles, walls and bounds",
             )  # fmt: skip
             room = False
     if not room:
         return
-    labels, _ = ndimage.label(grid.free, structure=np.ones((3, 3), dtype=bool))
+    component, _ = ndimage.label(grid.free, structure=np.ones((3, 3), dtype=bool))
     for name, cells, other in (("goal", goal, spawn), ("spawn", spawn, goal)):
-        stuck = cells & ~np.isin(labels, np.unique(labels[other]))
+        opposite = "spawn" if name == "goal" else "goal"
+        stuck = cells & ~np.isin(component, np.unique(component[other]))
         if stuck.any():
             where = grid.centre_of(np.argwhere(stuck)[0])
             report.add(
-                "reachable", f"site '{name}_region*' (or the bounds)",
+                "reachable", labels[f"{name}_region"],
                 f"{stuck.sum()} free cells (e.g. x={where[0]:.2f}, y={where[1]:.2f}) cannot "
-                f"be reached from the {'spawn' if name == 'goal' else 'goal'} regions by a "
+                f"be reached from the {opposite} regions by a "
                 f"robot of radius {SPAWN_CLEARANCE:g} m; widen the passages (>= "
                 f"{2 * SPAWN_CLEARANCE:g} m)",
             )  # fmt: skip

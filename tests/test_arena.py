@@ -1,0 +1,320 @@
+"""Arena conventions: every shipped arena is valid; every broken case fails with its rule."""
+
+from __future__ import annotations
+
+import os
+import time
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+from mh_mujoco.sim.arena import (  # noqa: E402
+    ROBOT_RADIUS,
+    SPAWN_CLEARANCE,
+    ArenaError,
+    check_arena,
+    free_space_grid,
+    load_arena,
+    region_mask,
+    signed_distance,
+)
+
+ROOT = Path(__file__).resolve().parents[1]
+ARENAS = sorted((ROOT / "assets" / "arenas").glob("*.xml"))
+DATA = Path(__file__).resolve().parent / "data" / "arenas"
+
+SMALL_ARENA = """<mujoco>
+  <worldbody>
+    {floor}
+    {bounds}
+    {extra}
+    <body name="obstacles">{obstacles}</body>
+  </worldbody>
+</mujoco>
+"""
+FLOOR = '<geom name="floor" type="plane" size="2 2 0.1"/>'
+BOUNDS = '<site name="bounds" type="box" size="2 2 0.01"/>'
+
+
+def small_arena(
+    tmp_path: Path, floor: str = FLOOR, bounds: str = BOUNDS, extra: str = "", obstacles: str = ""
+) -> Path:
+    """Write a 4 m x 4 m arena (bounds [-2, 2]^2) with the given pieces; return its path."""
+    path = tmp_path / "arena.xml"
+    text = SMALL_ARENA.format(floor=floor, bounds=bounds, extra=extra, obstacles=obstacles)
+    path.write_text(text)
+    return path
+
+
+def test_shipped_arenas_exist() -> None:
+    names = {path.stem for path in ARENAS}
+    assert {"low", "mid", "high", "warehouse"} <= names
+
+
+def _box_site(root: ET.Element, name: str) -> np.ndarray:
+    site = root.find(f".//site[@name='{name}']")
+    assert site is not None
+    centre = np.array(site.get("pos", "0 0 0").split(), dtype=float)[:2]
+    half = np.array(site.get("size").split(), dtype=float)[:2]
+    return np.array([centre - half, centre + half])
+
+
+@pytest.mark.parametrize("path", ARENAS, ids=[path.stem for path in ARENAS])
+def test_shipped_arena_is_valid(path: Path) -> None:
+    assert check_arena(path) == []
+    arena = load_arena(path)
+    assert arena.name == path.stem
+    root = ET.parse(path).getroot()
+    np.testing.assert_allclose(arena.bounds, _box_site(root, "bounds"))
+    assert arena.bounds.shape == (2, 2) and arena.bounds.dtype == np.float64
+    for prefix, regions in (
+        ("spawn_region", arena.spawn_regions),
+        ("goal_region", arena.goal_regions),
+    ):
+        names = [site.get("name") for site in root.iter("site")]
+        expected = [_box_site(root, n) for n in names if n.startswith(prefix)]
+        np.testing.assert_allclose(regions, np.array(expected).reshape(-1, 2, 2))
+    obstacles = root.find("./worldbody/body[@name='obstacles']")
+    geoms = [] if obstacles is None else list(obstacles.iter("geom"))
+    collidable = [g for g in geoms if (g.get("contype"), g.get("conaffinity")) != ("0", "0")]
+    assert len(arena.obstacle_footprints) == len(collidable) == len(arena.obstacle_geom_names)
+    assert arena.obstacle_geom_names == tuple(g.get("name") for g in collidable)
+    assert len(arena.wall_footprints) == 4
+    for polygon in arena.obstacle_footprints + arena.wall_footprints:
+        assert polygon.ndim == 2 and polygon.shape[1] == 2 and len(polygon) >= 3
+        x, y = polygon.T
+        assert 0.5 * np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y) > 0  # counter-clockwise
+    grid = free_space_grid(arena, SPAWN_CLEARANCE)
+    assert (grid.free & region_mask(grid, arena.spawn_regions)).sum() >= 4
+    assert (grid.free & region_mask(grid, arena.goal_regions)).sum() >= 4
+
+
+def test_paper_arenas_grow_in_complexity() -> None:
+    counts = [
+        len(load_arena(ROOT / f"assets/arenas/{n}.xml").obstacle_footprints)
+        for n in ("low", "mid", "high")
+    ]
+    assert counts[0] == 0 and 3 <= counts[1] <= 5 and 10 <= counts[2] <= 20
+
+
+def test_grid_is_fast() -> None:
+    start = time.perf_counter()
+    arena = load_arena(ROOT / "assets" / "arenas" / "high.xml")
+    free_space_grid(arena, SPAWN_CLEARANCE, resolution=0.05)
+    assert time.perf_counter() - start < 0.5
+
+
+# (rule, element named in the message, pieces of the small arena)
+BROKEN_INLINE = {
+    "no-floor": ("floor", "floor", {"floor": ""}),
+    "floor-not-plane": (
+        "floor",
+        "floor",
+        {"floor": '<geom name="floor" type="box" size="2 2 .1"/>'},
+    ),
+    "no-bounds": ("bounds", "bounds", {"bounds": ""}),
+    "rotated-bounds": (
+        "bounds",
+        "bounds",
+        {"bounds": '<site name="bounds" type="box" size="2 2 .01" euler="0 0 30"/>'},
+    ),
+    "tiny-bounds": (
+        "bounds",
+        "bounds",
+        {"bounds": '<site name="bounds" type="box" size=".3 2 .01"/>'},
+    ),
+    "cannot-collide": (
+        "obstacle-collision",
+        "ghost_rock",
+        {"obstacles": '<geom name="ghost_rock" type="box" size=".1 .1 .1" contype="0"/>'},
+    ),
+    "unnamed-obstacle": (
+        "obstacle-name",
+        "unnamed",
+        {"obstacles": '<geom type="box" size=".1 .1 .1"/>'},
+    ),
+    "plane-obstacle": (
+        "obstacle-type",
+        "slab",
+        {"obstacles": '<geom name="slab" type="plane" size="1 1 .1"/>'},
+    ),
+    "stray-geom": (
+        "stray-geom",
+        "loose_box",
+        {"extra": '<geom name="loose_box" type="box" pos=".5 0 .1" size=".1 .1 .1"/>'},
+    ),
+    "stray-body": (
+        "stray-geom",
+        "crate",
+        {"extra": '<body name="props"><geom name="crate" type="box" size=".1 .1 .1"/></body>'},
+    ),
+    "joint": (
+        "static",
+        "hinge",
+        {
+            "extra": '<body name="door"><joint name="hinge"/><geom type="box" size=".1 .1 .1" contype="0" conaffinity="0"/></body>'
+        },
+    ),
+    "freejoint": (
+        "static",
+        "loose",
+        {
+            "extra": '<body name="ball"><freejoint name="loose"/><geom type="sphere" size=".1" contype="0" conaffinity="0"/></body>'
+        },
+    ),
+    "reserved-robot": ("reserved-name", "robot_0", {"extra": '<site name="robot_0"/>'}),
+    "reserved-goal": (
+        "reserved-name",
+        "goal_marker",
+        {"obstacles": '<geom name="goal_marker" type="box" size=".1 .1 .1"/>'},
+    ),
+    "region-outside": (
+        "region",
+        "spawn_region",
+        {"extra": '<site name="spawn_region" type="box" pos="1.9 0 0" size=".3 .3 .01"/>'},
+    ),
+    "region-rotated": (
+        "region",
+        "goal_region_a",
+        {"extra": '<site name="goal_region_a" type="box" size=".3 .3 .01" euler="0 0 45"/>'},
+    ),
+    "spawn-blocked": (
+        "spawn-room",
+        "spawn_region",
+        {
+            "extra": '<site name="spawn_region" type="box" pos="0 -1.5 0" size=".4 .3 .01"/>',
+            "obstacles": '<geom name="block" type="box" pos="0 -1.5 .1" size=".6 .5 .1"/>',
+        },
+    ),
+    "goal-walled-off": (
+        "reachable",
+        "goal_region",
+        {
+            "extra": '<site name="spawn_region" type="box" pos="0 -1.5 0" size="1.9 .4 .01"/>'
+            '<site name="goal_region" type="box" pos="0 1.5 0" size="1.9 .4 .01"/>',
+            "obstacles": '<geom name="divider" type="box" pos="0 0 .1" size="2 .05 .1"/>',
+        },
+    ),
+    "compile-error": (
+        "mjcf",
+        "arena.xml",
+        {"obstacles": '<geom name="odd" type="box" size=".1 .1 .1" bogus="1"/>'},
+    ),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BROKEN_INLINE))
+def test_broken_inline_arena(tmp_path: Path, case: str) -> None:
+    rule, element, pieces = BROKEN_INLINE[case]
+    path = small_arena(tmp_path, **pieces)
+    issues = check_arena(path)
+    assert {issue.rule for issue in issues} == {rule}, [str(i) for i in issues]
+    assert element in str(issues[0])
+    with pytest.raises(ArenaError) as raised:
+        load_arena(path)
+    assert raised.value.rule == rule and element in raised.value.element
+    assert isinstance(raised.value, ValueError)
+    assert "\n" not in str(raised.value) and str(raised.value).startswith(f"rule '{rule}': ")
+
+
+@pytest.mark.parametrize(
+    ("file", "rule", "element", "message"),
+    [
+        ("malformed.xml", "xml", "malformed.xml", "line 5"),
+        ("missing_mesh.xml", "mesh-file", "ghost", "does_not_exist.obj"),
+        ("nonconvex_mesh.xml", "mesh-convex", "corner_block", "split it into convex pieces"),
+    ],
+)
+def test_broken_file_arena(file: str, rule: str, element: str, message: str) -> None:
+    issues = check_arena(DATA / file)
+    assert [issue.rule for issue in issues] == [rule], [str(i) for i in issues]
+    assert element in issues[0].element and message in issues[0].message
+    if rule == "mesh-convex":
+        assert "'ell'" in issues[0].element  # the mesh is named as well as the geom
+
+
+def test_convex_mesh_fixture_is_valid() -> None:
+    assert check_arena(DATA / "convex_mesh.xml") == []
+
+
+def test_not_mjcf_root(tmp_path: Path) -> None:
+    path = tmp_path / "robot.xml"
+    path.write_text("<robot name='r2'/>")
+    issues = check_arena(path)
+    assert [issue.rule for issue in issues] == ["mjcf"] and "<robot>" in issues[0].message
+
+
+def test_missing_file(tmp_path: Path) -> None:
+    issues = check_arena(tmp_path / "nope.xml")
+    assert [issue.rule for issue in issues] == ["file"] and "nope.xml" in str(issues[0])
+
+
+def test_several_issues_are_all_reported(tmp_path: Path) -> None:
+    path = small_arena(tmp_path, floor="", extra='<site name="robot_a"/>')
+    assert {issue.rule for issue in check_arena(path)} == {"floor", "reserved-name"}
+
+
+def test_visual_geoms_and_goal_region_names_are_allowed(tmp_path: Path) -> None:
+    extra = (
+        '<geom name="decal" type="box" pos="0 0 .001" size=".3 .3 .001" contype="0" conaffinity="0"/>'
+        '<site name="goal_region_top" type="box" pos="0 1.5 0" size="1 .3 .01"/>'
+    )
+    arena = load_arena(small_arena(tmp_path, extra=extra))
+    assert arena.obstacle_footprints == () and arena.goal_regions.shape == (1, 2, 2)
+    np.testing.assert_allclose(arena.spawn_regions, arena.bounds[None])  # default: the bounds
+
+
+def test_free_space_grid_by_hand(tmp_path: Path) -> None:
+    # Bounds [-1, 1]^2, one 0.2 m box obstacle at (0.5, 0) rotated 45 degrees, no walls.
+    obstacles = '<geom name="box" type="box" pos=".5 0 .1" size=".1 .1 .1" euler="0 0 45"/>'
+    bounds = '<site name="bounds" type="box" size="1 1 .01"/>'
+    arena = load_arena(small_arena(tmp_path, bounds=bounds, obstacles=obstacles))
+    (footprint,) = arena.obstacle_footprints
+    np.testing.assert_allclose(np.abs(footprint - [0.5, 0]).max(axis=0), [0.1 * 2**0.5] * 2)
+    grid = free_space_grid(arena, clearance=ROBOT_RADIUS, resolution=0.05)
+    assert grid.free.shape == (40, 40) and grid.free.dtype == bool
+    np.testing.assert_allclose(grid.origin, [-0.975, -0.975])
+    assert not grid.is_free(np.array([0.5, 0.0]))  # the obstacle's centre
+    assert grid.is_free(np.array([0.0, 0.0]))  # 0.5 m away
+    # A corner of the diamond is at x = 0.5 - 0.141; clearance 0.1 blocks x > 0.259 on y = 0.
+    assert grid.is_free(np.array([0.225, 0.025])) and not grid.is_free(np.array([0.275, 0.025]))
+    # Clearance from the bounds: centres within 0.1 m of x = 1 are not free.
+    assert grid.is_free(np.array([0.875, 0.625])) and not grid.is_free(np.array([0.925, 0.625]))
+    assert not grid.is_free(np.array([1.5, 0.0]))  # outside the bounds
+    points = np.array([[[-0.975, -0.975], [0.525, 0.025]]])
+    cells = grid.cell_of(points)
+    assert cells.shape == (1, 2, 2) and cells.tolist() == [[[0, 0], [20, 30]]]
+    np.testing.assert_allclose(grid.centre_of(cells), points)
+    assert grid.cell_of(np.array([9.0, -9.0])).tolist() == [0, 39]  # clipped
+    mask = region_mask(grid, np.array([[[-1.0, -1.0], [0.0, 0.0]]]))
+    assert mask.shape == (40, 40) and mask.sum() == 20 * 20
+
+
+def test_footprints_circumscribe_round_geoms(tmp_path: Path) -> None:
+    obstacles = (
+        '<geom name="drum" type="cylinder" pos="-1 0 .2" size=".15 .2"/>'
+        '<geom name="log" type="capsule" pos="1 0 .1" size=".1 .3" euler="0 90 0"/>'
+        '<geom name="ball" type="sphere" pos="0 1 .1" size=".1"/>'
+        '<geom name="egg" type="ellipsoid" pos="0 -1 .1" size=".3 .1 .1" euler="0 0 90"/>'
+    )
+    arena = load_arena(small_arena(tmp_path, obstacles=obstacles))
+    drum, log, ball, egg = arena.obstacle_footprints
+    assert len(drum) == 16
+    angles = np.linspace(0, 2 * np.pi, 50)
+    circle = np.column_stack([np.cos(angles), np.sin(angles)])
+    assert np.all(signed_distance([-1, 0] + 0.15 * circle, drum) <= 1e-9)  # contains the disc
+    assert np.all(signed_distance([-1, 0] + 0.16 * circle, drum) > 0)  # and is tight
+    np.testing.assert_allclose(log[:, 0].min(), 0.6, atol=0.01)  # lying along x: 0.6 to 1.4
+    np.testing.assert_allclose(log[:, 0].max(), 1.4, atol=0.01)
+    assert np.all(signed_distance([0, 1] + 0.1 * circle, ball) <= 1e-9)
+    np.testing.assert_allclose(np.ptp(egg, axis=0), [0.2, 0.6], rtol=0.03)  # rotated 90 degrees
+
+
+def test_signed_distance() -> None:
+    square = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
+    points = np.array([[0.5, 0.5], [2.0, 0.5], [2.0, 2.0], [0.5, 0.9]])
+    np.testing.assert_allclose(signed_distance(points, square), [-0.5, 1.0, 2**0.5, -0.1])
