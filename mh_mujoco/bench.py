@@ -1,0 +1,110 @@
+"""`mh-mujoco bench`: the env's speed against raw `mujoco.batch` and PettingZoo's mpe2, measured
+side by side in one run (ratios are what to compare on a shared, noisy machine)."""
+
+from __future__ import annotations
+
+import os
+import platform
+import time
+
+import mujoco
+import mujoco.batch
+import numpy as np
+
+from mh_mujoco.env import make_env
+
+BENCH_TASK = "spread_mid"
+
+
+def _rate(run, steps: int, repeats: int) -> float:
+    """Best of `repeats` timings of run(steps), in calls per second."""
+    best = float("inf")
+    for _ in range(repeats):
+        start = time.perf_counter()
+        run(steps)
+        best = min(best, time.perf_counter() - start)
+    return steps / best
+
+
+def bench_real_env(num_envs: int, steps: int, repeats: int, nthread: int) -> tuple[float, float]:
+    """(real_env_steps_per_s, raw_physics_env_steps_per_s) for the flat BENCH_TASK env."""
+    env = make_env(BENCH_TASK, num_envs=num_envs, seed=0, flat=True, nthread=nthread)
+    rng = np.random.default_rng(0)
+    actions = rng.uniform(size=(64, num_envs, env.num_robots, env.action_dim))
+
+    def run_env(count: int) -> None:
+        env.reset(seed=0)
+        for t in range(count):
+            if env.step(actions[t % 64]).episode_end:
+                env.reset()
+
+    batch = mujoco.batch.Batch(env.scene.model, nsim=num_envs, nthread=nthread)
+    ctrl = batch.bind("ctrl")
+    mu0 = env.task.levels[0].sensitivity
+    u = np.stack((actions[..., 2] - actions[..., 1], actions[..., 4] - actions[..., 3]), axis=-1)
+    forces = np.zeros((64, num_envs, env.scene.model.nu))
+    forces[:, :, env.scene.ctrl] = mu0 * u  # the same controls the env writes
+    substeps = env.task.physics_substeps
+
+    env.reset(seed=0)
+    start_qpos, start_mocap = env.real.qpos.copy(), env.real.mocap_pos.copy()
+
+    def run_raw(count: int) -> None:  # from the env's spawn state, reset as often as the env
+        for t in range(count):
+            if t % env.episode_steps == 0:
+                batch.reset()
+                batch.qpos[:] = start_qpos
+                batch.mocap_pos[:] = start_mocap
+            ctrl[:] = forces[t % 64]
+            batch.step(nstep=substeps)
+
+    run_env(10), run_raw(10)  # warm up
+    return (_rate(run_env, steps, repeats) * num_envs, _rate(run_raw, steps, repeats) * num_envs)
+
+
+def bench_mpe2(steps: int, repeats: int) -> float | None:
+    """Env steps per second of mpe2's simple_spread (3 agents, continuous actions), or None."""
+    try:
+        from mpe2 import simple_spread_v3
+    except ImportError:
+        return None
+    env = simple_spread_v3.parallel_env(N=3, max_cycles=25, continuous_actions=True)
+    rng = np.random.default_rng(0)
+    space = env.action_space(env.possible_agents[0])
+    actions = rng.uniform(0, 1, size=(64, len(env.possible_agents)) + space.shape).astype(np.float32)
+    env.reset(seed=0)
+
+    def run(count: int) -> None:
+        env.reset(seed=0)
+        for t in range(count):
+            if not env.agents:
+                env.reset()
+            env.step({agent: actions[t % 64, i] for i, agent in enumerate(env.agents)})
+
+    run(10)
+    return _rate(run, steps, repeats)
+
+
+def run_bench(quick: bool = False, num_envs: int = 64, nthread: int = 0) -> dict:
+    """All figures of `bench --json` (learner figures when the learners are installed)."""
+    steps, repeats = (40, 1) if quick else (400, 3)
+    real, raw = bench_real_env(num_envs, steps, repeats, nthread)
+    mpe = bench_mpe2(steps * 4, repeats)
+    result: dict = {
+        "task": BENCH_TASK,
+        "num_envs": num_envs,
+        "nthread": nthread or os.cpu_count(),
+        "machine": f"{platform.machine()} {platform.processor() or ''} {os.cpu_count()} cpus".strip(),
+        "mujoco_version": mujoco.__version__,
+        "real_env_steps_per_s": real,
+        "raw_physics_env_steps_per_s": raw,
+        "real_over_raw": real / raw,
+        "mpe2_env_steps_per_s": mpe,
+        "real_over_mpe2": None if mpe is None else real / mpe,
+    }
+    try:
+        from mh_mujoco.learn.bench import bench_learners
+    except ImportError:
+        return result
+    result.update(bench_learners(quick=quick))
+    return result

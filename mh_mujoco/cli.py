@@ -1,0 +1,195 @@
+"""The `mh-mujoco` command (DESIGN.md's command-line contract).
+
+A user's mistake (unknown task, non-conforming arena, bad flag, corrupt file) prints one
+`error: ...` line on stderr and exits with status 2; it never shows a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from mh_mujoco.errors import UserError
+
+EXIT_USAGE = 2
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with a one-line error and exit status 2."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        print(f"error: {message} (see `{self.prog} --help`)", file=sys.stderr)
+        raise SystemExit(EXIT_USAGE)
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
+    return value
+
+
+def _print_json(payload: dict) -> None:
+    print(json.dumps(payload, indent=2, sort_keys=False))
+
+
+# -- tasks -----------------------------------------------------------------------------------
+def cmd_tasks(args: argparse.Namespace) -> int:
+    from mh_mujoco.task import load_task, task_names
+
+    rows = []
+    for name in task_names():
+        task = load_task(name)
+        rows.append({"name": name, "arena": task.arena, "robot": task.robot, "num_robots": task.num_robots,
+                     "num_goals": task.num_goals, "num_levels": task.num_levels,
+                     "horizons": [level.horizon for level in task.levels],
+                     "sensitivities": [level.sensitivity for level in task.levels],
+                     "episode_steps": task.episode_steps})
+    if args.json:
+        _print_json({"tasks": rows})
+        return 0
+    header = f"{'name':<24} {'arena':<10} {'robot':<11} {'N':>2} {'M':>2} {'K':>2}  horizons"
+    print(header)
+    for row in rows:
+        print(f"{row['name']:<24} {row['arena']:<10} {row['robot']:<11} {row['num_robots']:>2} "
+              f"{row['num_goals']:>2} {row['num_levels']:>2}  {row['horizons']}")
+    return 0
+
+
+# -- check-arena -----------------------------------------------------------------------------
+def cmd_check_arena(args: argparse.Namespace) -> int:
+    from mh_mujoco.sim.arena import check_arena
+
+    issues = check_arena(args.file)
+    if args.json:
+        _print_json({"file": str(args.file), "ok": not issues,
+                     "issues": [{"rule": i.rule, "element": i.element, "message": i.message} for i in issues]})
+    elif not issues:
+        print(f"{args.file}: ok")
+    if issues:
+        if not args.json:
+            for issue in issues:
+                print(f"error: {args.file}: {issue}", file=sys.stderr)
+        return EXIT_USAGE
+    return 0
+
+
+# -- eval ------------------------------------------------------------------------------------
+def cmd_eval(args: argparse.Namespace) -> int:
+    target = Path(args.target)
+    if target.is_dir():
+        if args.policy is not None:
+            raise UserError("--policy applies to a TASK; a RUN_DIR is evaluated with its trained policy")
+        try:
+            from mh_mujoco.learn.commands import eval_run_dir
+        except ImportError as exc:
+            raise UserError(f"evaluating a run dir needs the learners ({exc})") from exc
+        summary = eval_run_dir(target, args.episodes, args.seed)
+    else:
+        if args.policy is None:
+            raise UserError(f"{args.target!r} is not a run dir; to evaluate a task pass --policy {{random,heuristic}}")
+        summary = evaluate_scripted(args.target, args.policy, args.episodes, args.seed)
+    if args.json:
+        _print_json(summary)
+    else:
+        for key, value in summary.items():
+            print(f"{key:>20}: {value}")
+    return 0
+
+
+def evaluate_scripted(task_name: str, policy_name: str, episodes: int, seed: int) -> dict:
+    """Success and friends of a scripted policy on a task (the flat real level)."""
+    import numpy as np
+
+    from mh_mujoco.env import make_env
+    from mh_mujoco.evaluate import run_episodes, summarise
+    from mh_mujoco.policies import HeuristicPolicy, RandomPolicy
+    from mh_mujoco.task import load_task
+
+    task = load_task(task_name)
+    env = make_env(task, num_envs=min(episodes, 64), seed=seed, flat=True)
+    policy = HeuristicPolicy(env) if policy_name == "heuristic" else RandomPolicy(np.random.default_rng(seed))
+    summary = summarise(run_episodes(env, policy, episodes, seed))
+    return {"task": task.name, "policy": policy_name, "seed": seed, **summary}
+
+
+# -- bench -----------------------------------------------------------------------------------
+def cmd_bench(args: argparse.Namespace) -> int:
+    from mh_mujoco.bench import run_bench
+
+    result = run_bench(quick=args.quick, num_envs=args.num_envs)
+    if args.json:
+        _print_json(result)
+    else:
+        for key, value in result.items():
+            print(f"{key:>32}: {value:.4g}" if isinstance(value, float) else f"{key:>32}: {value}")
+    return 0
+
+
+# -- parser ----------------------------------------------------------------------------------
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="mh-mujoco", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    p = sub.add_parser("tasks", help="list the registered tasks")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=cmd_tasks)
+
+    p = sub.add_parser("check-arena", help="check an arena MJCF file against docs/ARENAS.md")
+    p.add_argument("file", help="the arena .xml")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=cmd_check_arena)
+
+    p = sub.add_parser("eval", help="evaluate a run dir, or a task with a scripted policy")
+    p.add_argument("target", help="RUN_DIR, or a TASK name / task file")
+    p.add_argument("--policy", choices=("random", "heuristic"), help="scripted policy for a TASK")
+    p.add_argument("--episodes", type=_positive_int, default=50, help="episodes to run (default 50)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the evaluation episodes")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=cmd_eval)
+
+    p = sub.add_parser("bench", help="env (and learner) speed, against raw mujoco.batch and mpe2")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--quick", action="store_true", help="short timings (for smoke tests)")
+    p.add_argument("--num-envs", type=_positive_int, default=64, help="B (default 64)")
+    p.set_defaults(func=cmd_bench)
+
+    try:
+        from mh_mujoco.learn.commands import register
+    except ImportError:
+        pass
+    else:
+        register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except UserError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except BrokenPipeError:  # `mh-mujoco ... | head`
+        return 0
+    except KeyboardInterrupt:
+        print("error: interrupted", file=sys.stderr)
+        return 130
+
+
+def run_task_script(task) -> None:
+    """What `python tasks/NAME.py [flags]` runs: train the task headless with its defaults."""
+    argv = sys.argv[1:]
+    if "--algo" not in argv:
+        argv = ["--algo", "mhddpg", *argv]
+    raise SystemExit(main(["train", sys.argv[0], *argv]))
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
