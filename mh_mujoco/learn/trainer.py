@@ -143,6 +143,8 @@ class TrainConfig:
     """Override the profile's buffer rows before updates start."""
     buffer_capacity: int | None = None
     """Override the profile's replay rows per level."""
+    batch_size: int | None = None
+    """Override the profile's minibatch rows."""
     checkpoint_every: int = 1000
     """Checkpoint after the round that crosses each multiple of this many episodes (and at the end)."""
     progress: bool = True
@@ -165,7 +167,7 @@ def _validate(config: TrainConfig) -> None:
         raise UserError(f"--episodes must be a positive integer, got {config.episodes!r}")
     if config.num_envs is not None and not (isinstance(config.num_envs, int) and config.num_envs >= 1):
         raise UserError(f"--num-envs must be a positive integer, got {config.num_envs!r}")
-    for name in ("update_every", "learning_starts", "buffer_capacity"):
+    for name in ("update_every", "learning_starts", "buffer_capacity", "batch_size"):
         value = getattr(config, name)
         if value is not None and value < 1:
             raise UserError(f"{name} must be >= 1, got {value}")
@@ -175,7 +177,7 @@ def resolve_profile(config: TrainConfig) -> Profile:
     """The profile with the config's overrides applied."""
     overrides = {
         name: getattr(config, name)
-        for name in ("update_every", "learning_starts", "buffer_capacity")
+        for name in ("update_every", "learning_starts", "buffer_capacity", "batch_size")
         if getattr(config, name) is not None
     }
     return dataclasses.replace(PROFILES[config.profile], **overrides)
@@ -269,9 +271,10 @@ def _prepare_run_dir(config: TrainConfig, task: TaskSpec) -> tuple[Path, dict | 
         stored = json.loads(config_path.read_text())
     except (OSError, json.JSONDecodeError) as exc:
         raise UserError(f"cannot resume: {config_path} is not valid JSON ({exc})") from exc
+    trained = {"algo": stored.get("algo"), "profile": stored.get("profile", {}).get("name"), "seed": stored.get("seed")}
     for key, value in (("algo", config.algo), ("profile", config.profile), ("seed", config.seed)):
-        if stored.get(key) != value:
-            raise UserError(f"cannot resume: {run_dir} was trained with {key}={stored.get(key)!r}, not {value!r}")
+        if trained[key] != value:
+            raise UserError(f"cannot resume: {run_dir} was trained with --{key} {trained[key]}, not {value}")
     if stored["task"]["name"] != task.name:
         raise UserError(f"cannot resume: {run_dir} was trained on task {stored['task']['name']!r}, not {task.name!r}")
     if config.num_envs is not None and config.num_envs != stored["num_envs"]:
@@ -367,9 +370,29 @@ def _train_loop(run: Run, config: TrainConfig, run_dir: Path, metrics_path: Path
             writer.close()
 
 
+class _GreedyPolicy:
+    """The learner as a `mh_mujoco.evaluate` policy: softmax(logits), no noise, every level."""
+
+    def __init__(self, learner: HierarchicalLearner) -> None:
+        self.learner = learner
+
+    def reset(self, env) -> None:
+        """Nothing to plan."""
+
+    def act(self, env) -> np.ndarray:
+        """(B, N, 5) actions of the acting level."""
+        level = env.acting_level
+        return self.learner.act(level, env.observe(level), explore=False, generator=None)
+
+
 def evaluate(run_dir: Path, episodes: int, seed: int) -> dict:
-    """Evaluate a run's latest checkpoint deterministically (softmax of the logits, no noise) on
-    episodes seeded from `seed`; writes and returns `eval.json`."""
+    """Evaluate a run's latest checkpoint deterministically (softmax of the logits, no noise).
+
+    Episodes run in rounds of B = min(64, episodes) envs reset with seeds seed, seed + 1, ...
+    (`mh_mujoco.evaluate.run_episodes`, the same episodes as the scripted policies' eval).
+    Writes and returns `eval.json`: success_rate, coverage, return_mean, return_std,
+    collisions_mean, obstacle_hits_mean, episodes, seed, task, algo, checkpoint, trained_episodes.
+    """
     import mh_mujoco
 
     run_dir = Path(run_dir)
@@ -394,32 +417,18 @@ def evaluate(run_dir: Path, episodes: int, seed: int) -> dict:
     obs_dims = [env.obs_dim(k) for k in range(env.num_levels)]
     learner = make_learner(algo, num_agents=env.num_robots, obs_dims=obs_dims, profile=profile, generator=None)
     try:
-        learner.load_training_state(state["learner"])
-    except (KeyError, RuntimeError, ValueError) as exc:
+        learner.load_state_dict(state["learner"]["model"])
+    except (KeyError, TypeError, RuntimeError, ValueError) as exc:
         raise UserError(f"checkpoint {latest} does not match the run's config ({exc})") from exc
-    collected: dict[str, list[np.ndarray]] = {k: [] for k in STAT_KEYS}
-    done, round_index = 0, 0
-    while done < episodes:
-        stats = run_episode(env, learner, seed=episode_seed(seed, round_index), explore=False, generator=None)
-        keep = min(num_envs, episodes - done)
-        for k in STAT_KEYS:
-            collected[k].append(stats[k][:keep])
-        done += keep
-        round_index += 1
-    values = {k: np.concatenate(v) for k, v in collected.items()}
-    result = {
-        "success_rate": float(values["success"].mean()),
-        "coverage": float(values["coverage"].mean()),
-        "return_mean": float(values["return"].mean()),
-        "return_std": float(values["return"].std()),
-        "collisions_mean": float(values["collisions"].mean()),
-        "obstacle_hits_mean": float(values["obstacle_hits"].mean()),
-        "episodes": episodes,
+    from mh_mujoco.evaluate import run_episodes, summarise
+
+    result = summarise(run_episodes(env, _GreedyPolicy(learner), episodes, seed))
+    result.update({
         "seed": seed,
         "task": task.name,
         "algo": algo,
         "checkpoint": latest.name,
         "trained_episodes": int(state["episodes"]),
-    }
+    })
     atomic_write_text(run_dir / "eval.json", json.dumps(result, indent=2) + "\n")
     return result

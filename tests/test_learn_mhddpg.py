@@ -1,0 +1,106 @@
+"""MH-DDPG: subgoal passing between levels, per-level buffers and learning at every level."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+import torch
+
+import mh_mujoco
+from mh_mujoco.learn.maddpg import PROFILES
+from mh_mujoco.learn.mhddpg import make_learner, make_learning_state, run_episode
+from mh_mujoco.task import LevelSpec, TaskSpec
+
+THREE_LEVELS = TaskSpec(
+    name="three_levels", arena="low", num_robots=3, num_goals=3,
+    levels=(LevelSpec(sensitivity=5.0, horizon=4), LevelSpec(sensitivity=30.0, horizon=3),
+            LevelSpec(sensitivity=60.0, horizon=2)),
+)
+TWO_LEVELS = dataclasses.replace(
+    THREE_LEVELS, name="two_levels",
+    levels=(LevelSpec(sensitivity=5.0, horizon=4), LevelSpec(sensitivity=30.0, horizon=3)),
+)
+
+
+class RecordingEnv:
+    """Passes everything to a HierarchyEnv and records every LevelStep."""
+
+    def __init__(self, env):
+        self.env = env
+        self.steps = []
+
+    def __getattr__(self, name):
+        return getattr(self.env, name)
+
+    def step(self, actions):
+        step = self.env.step(actions)
+        self.steps.append(step)
+        return step
+
+
+def setup(task, num_envs=4, seed=0):
+    env = RecordingEnv(mh_mujoco.make_env(task, num_envs=num_envs, seed=seed))
+    obs_dims = [env.obs_dim(k) for k in range(env.num_levels)]
+    profile = dataclasses.replace(PROFILES["paper"], batch_size=16, learning_starts=16, update_every=4)
+    learner = make_learner("mhddpg", num_agents=env.num_robots, obs_dims=obs_dims, profile=profile,
+                           generator=torch.Generator().manual_seed(seed))
+    learning = make_learning_state(capacity=10_000, num_agents=env.num_robots, obs_dims=obs_dims,
+                                   update_every=profile.update_every, learning_starts=profile.learning_starts)
+    return env, learner, learning
+
+
+@pytest.mark.parametrize("task", [TWO_LEVELS, THREE_LEVELS], ids=["K2", "K3"])
+def test_each_level_buffer_gets_B_times_its_steps_per_episode_and_every_level_learns(task):
+    env, learner, learning = setup(task)
+    generator, rng = torch.Generator().manual_seed(1), np.random.default_rng(1)
+    horizons = env.horizons
+    for episode in range(1, 4):
+        run_episode(env, learner, seed=episode, explore=True, generator=generator,
+                    learning=learning, sample_rng=rng)
+        for k, buffer in enumerate(learning.buffers):
+            steps_per_episode = math.prod(horizons[k:])  # H_k * H_{k+1} * ... * H_{K-1}
+            assert buffer.added == episode * env.num_envs * steps_per_episode
+        assert learning.env_steps == episode * env.num_envs * task.episode_steps
+    assert all(u > 0 for u in learning.updates), learning.updates
+    # the acting order is Algorithm 1's depth-first recursion
+    levels = [s.level for s in env.steps[: len(env.steps) // 3]]
+    expected: list[int] = []
+
+    def recurse(k):
+        for _ in range(horizons[k]):
+            expected.append(k)
+            if k > 0:
+                recurse(k - 1)
+
+    recurse(task.num_levels - 1)
+    assert levels == expected
+
+
+def subgoal_seen(obs: np.ndarray) -> np.ndarray:
+    """Own subgoal position from a lower level's observation: position + polar(own target)."""
+    distance, angle = obs[..., 4], obs[..., 5]
+    return obs[..., :2] + np.stack((distance * np.cos(angle), distance * np.sin(angle)), -1)
+
+
+def test_next_abstract_state_of_level_k_is_the_subgoal_of_level_k_minus_1():
+    env, learner, _ = setup(THREE_LEVELS)
+    run_episode(env, learner, seed=0, explore=True, generator=torch.Generator().manual_seed(0))
+    checked = 0
+    for index, step in enumerate(env.steps):
+        if step.level == 0:
+            continue
+        goal = step.next_obs[..., :2]  # (B, N, 2) the abstract robots' next positions
+        segment = []
+        for later in env.steps[index + 1:]:  # the H_{k-1} steps of level k-1 under this step
+            if later.level >= step.level:
+                break
+            if later.level == step.level - 1:
+                segment.append(later)
+        assert len(segment) == env.horizons[step.level - 1]
+        for child in segment:
+            np.testing.assert_allclose(subgoal_seen(child.obs), goal, atol=1e-4)
+        checked += 1
+    assert checked == 2 + 2 * 3
