@@ -8,21 +8,16 @@ reports every violated rule by name; `load_arena` returns an `Arena` or raises `
 
 from __future__ import annotations
 
-import os
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass, field
+from pathlib import Path
 
-if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
-    os.environ["MUJOCO_GL"] = "egl"  # before mujoco is first imported (DESIGN.md)
+import mujoco  # mh_mujoco/__init__.py has set MUJOCO_GL by now
+import numpy as np
+from scipy import ndimage
+from scipy.spatial import ConvexHull
 
-import xml.etree.ElementTree as ET  # noqa: E402
-from dataclasses import dataclass, field  # noqa: E402
-from pathlib import Path  # noqa: E402
-
-import mujoco  # noqa: E402
-import numpy as np  # noqa: E402
-from scipy import ndimage  # noqa: E402
-from scipy.spatial import ConvexHull  # noqa: E402
-
-from mh_mujoco.errors import UserError  # noqa: E402
+from mh_mujoco.errors import UserError
 
 ROBOT_RADIUS = 0.1
 """Robot disc radius in metres, the shared convention of every robot model."""
@@ -33,15 +28,8 @@ MIN_BOUNDS_SIZE = 1.0
 CONVEX_VOLUME_RATIO = 0.97
 """A mesh whose volume is below this fraction of its convex hull's is non-convex."""
 _OBSTACLE_TYPES = {
-    int(kind)
-    for kind in (
-        mujoco.mjtGeom.mjGEOM_BOX,
-        mujoco.mjtGeom.mjGEOM_CYLINDER,
-        mujoco.mjtGeom.mjGEOM_CAPSULE,
-        mujoco.mjtGeom.mjGEOM_SPHERE,
-        mujoco.mjtGeom.mjGEOM_ELLIPSOID,
-        mujoco.mjtGeom.mjGEOM_MESH,
-    )
+    int(getattr(mujoco.mjtGeom, f"mjGEOM_{kind}"))
+    for kind in ("BOX", "CYLINDER", "CAPSULE", "SPHERE", "ELLIPSOID", "MESH")
 }
 _POLYGON_SIDES = 16
 
@@ -192,6 +180,15 @@ def check_arena(path: str | Path) -> list[ArenaIssue]:
     return _inspect(Path(path))[0]
 
 
+def _inspect(path: Path) -> tuple[list[ArenaIssue], Arena | None]:
+    """`_inspect_rules`, with anything unforeseen reported as an `mjcf` issue, not raised."""
+    try:
+        return _inspect_rules(path)
+    except Exception as error:  # noqa: BLE001 - a bad file must never give a traceback
+        message = f"could not inspect the model ({type(error).__name__}: {error})"
+        return [ArenaIssue("mjcf", path.name, " ".join(message.split()))], None
+
+
 def load_arena(path: str | Path) -> Arena:
     """Load and validate an arena file.
 
@@ -214,7 +211,7 @@ class _Report:
         self.issues.append(ArenaIssue(rule, element, message))
 
 
-def _inspect(path: Path) -> tuple[list[ArenaIssue], Arena | None]:
+def _inspect_rules(path: Path) -> tuple[list[ArenaIssue], Arena | None]:
     """Run every rule; return the issues and, when there are none, the arena."""
     report = _Report()
     root = _parse_xml(path, report)
