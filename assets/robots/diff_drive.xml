@@ -17,7 +17,9 @@
   <worldbody>
     <!-- origin at the wheel axle, 0.035 m above the floor -->
     <body name="base" pos="0 0 0.035">
-      <geom name="chassis" type="cylinder" size="0.1 0.025" pos="0 0 0.035" mass="1"
+      <geom name="ballast" type="box" size="0.05 0.05 0.005" pos="0 0 -0.01" mass="1.5"
+            contype="0" conaffinity="0" rgba="0.3 0.3 0.3 1"/>
+      <geom name="chassis" type="cylinder" size="0.1 0.025" pos="0 0 0.035" mass="0.5"
             rgba="0.15 0.35 0.85 1" friction="0.3 0.005 0.0001"/>
       <geom name="nose" type="box" size="0.03 0.015 0.008" pos="0.06 0 0.065" contype="0"
             conaffinity="0" rgba="1 1 1 1" mass="0"/>
@@ -34,7 +36,7 @@
     </body>
   </worldbody>
   <actuator>
-    <velocity name="wheel_left" joint="wheel_left" kv="0.05" forcerange="-0.5 0.5"/>
-    <velocity name="wheel_right" joint="wheel_right" kv="0.05" forcerange="-0.5 0.5"/>
+    <velocity name="wheel_left" joint="wheel_left" kv="0.3" forcerange="-1.0 1.0"/>
+    <velocity name="wheel_right" joint="wheel_right" kv="0.3" forcerange="-1.0 1.0"/>
   </actuator>
 </mujoco>

@@ -116,4 +116,8 @@ def diff_drive_controls(
     forward = v0 * np.clip(u[..., 0] * cos + u[..., 1] * sin, -1.0, 1.0)
     turn = robot.turn_gain * np.clip(cos * u[..., 1] - sin * u[..., 0], -1.0, 1.0)
     half = turn * robot.track / 2
-    return np.stack((forward - half, forward + half), axis=-1) / robot.wheel_radius
+    wheels = np.stack((forward - half, forward + half), axis=-1) / robot.wheel_radius
+    # keep the turn: scale both wheels down together when one would exceed the top speed
+    limit = v0 / robot.wheel_radius
+    peak = np.abs(wheels).max(axis=-1, keepdims=True)
+    return wheels * np.minimum(1.0, limit / np.maximum(peak, 1e-9))
