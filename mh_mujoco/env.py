@@ -103,6 +103,8 @@ class HierarchyEnv:
         self.acting_level = self.num_levels - 1
         self._needs_reset = True
         self._real_velocities = np.zeros((num_envs, task.num_robots, 2))
+        # (level, obs) while nothing that level observes has changed since it was computed
+        self._cached_obs: tuple[int, np.ndarray] | None = None
 
     # -- observations --------------------------------------------------------------------------
     def obs_dim(self, level: int) -> int:
@@ -122,9 +124,11 @@ class HierarchyEnv:
         return self.goals if level == self.num_levels - 1 else self.subgoals[level]
 
     def observe(self, level: int) -> np.ndarray:
-        """(B, N, D_k) float32 observation of level k."""
+        """(B, N, D_k) float32 observation of level k (treat it as read-only)."""
         if not 0 <= level < self.num_levels:
             raise ValueError(f"level must be in [0, {self.num_levels - 1}], got {level}")
+        if self._cached_obs is not None and self._cached_obs[0] == level:
+            return self._cached_obs[1]
         positions, velocities = self.level_state(level)
         targets = self.targets(level)
         if level < self.num_levels - 1:
@@ -152,6 +156,7 @@ class HierarchyEnv:
         for subgoal in self.subgoals:
             subgoal[:] = spawns
         self._counts[:] = 0
+        self._cached_obs = None
         self.acting_level = self.num_levels - 1
         self._totals = {name: np.zeros(self.num_envs) for name in ("return", "collisions", "obstacle_hits")}
         self._needs_reset = False
@@ -170,6 +175,7 @@ class HierarchyEnv:
             raise RuntimeError("call reset() before step() (and after an episode ends)")
         level = self.acting_level
         obs = self.observe(level)
+        self._cached_obs = None  # the step below changes what every level observes
         if level == 0:
             reward, info, actions = self._step_real(actions)
         else:
@@ -192,6 +198,8 @@ class HierarchyEnv:
             else:
                 self.acting_level = above
                 self._enter(above)
+        if self.acting_level == level and episode is None:
+            self._cached_obs = (level, next_obs)
         return LevelStep(level=level, obs=obs, action=actions, reward=reward, next_obs=next_obs,
                          segment_end=segment_end, episode_end=episode is not None,
                          episode=episode, info=info)
