@@ -159,13 +159,22 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--num-envs", type=_positive_int, default=64, help="B (default 64)")
     p.set_defaults(func=cmd_bench)
 
-    try:
-        from mh_mujoco.learn.commands import register
-    except ImportError:
-        pass
-    else:
-        register(sub)
+    for module in ("mh_mujoco.learn.commands", "mh_mujoco.rollout_cli"):
+        _register_optional(module, sub)
     return parser
+
+
+def _register_optional(module_name: str, subparsers) -> None:
+    """Add the subcommands of a module that may be absent (`register(subparsers)`)."""
+    import importlib
+
+    try:
+        module = importlib.import_module(module_name)
+    except ModuleNotFoundError as exc:
+        if exc.name != module_name:
+            raise
+        return
+    module.register(subparsers)
 
 
 def main(argv: list[str] | None = None) -> int:
