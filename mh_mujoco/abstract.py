@@ -21,16 +21,25 @@ class AbstractLevel:
         step_size: displacement (m) of a full-command step along one axis.
     """
 
-    def __init__(self, *, num_envs: int, num_robots: int, bounds: np.ndarray,
-                 sensitivity_ratio: float, top_speed: float, dt: float, margin: float = 0.0):
+    def __init__(
+        self,
+        *,
+        num_envs: int,
+        num_robots: int,
+        bounds: np.ndarray,
+        sensitivity_ratio: float,
+        top_speed: float,
+        dt: float,
+        margin: float = 0.0,
+    ):
         """Args:
-            num_envs: B.
-            num_robots: N.
-            bounds: (2, 2) [[xmin, ymin], [xmax, ymax]] of the arena.
-            sensitivity_ratio: mu_k / mu_0 (> 0).
-            top_speed: v0, the real robot's top speed (m/s).
-            dt: the real level's control period (s).
-            margin: the bounds are shrunk by this much (the robot radius).
+        num_envs: B.
+        num_robots: N.
+        bounds: (2, 2) [[xmin, ymin], [xmax, ymax]] of the arena.
+        sensitivity_ratio: mu_k / mu_0 (> 0).
+        top_speed: v0, the real robot's top speed (m/s).
+        dt: the real level's control period (s).
+        margin: the bounds are shrunk by this much (the robot radius).
         """
         if sensitivity_ratio <= 0 or top_speed <= 0 or dt <= 0:
             raise ValueError("sensitivity_ratio, top_speed and dt must all be > 0")
@@ -50,7 +59,8 @@ class AbstractLevel:
     def step(self, actions: np.ndarray) -> np.ndarray:
         """Move every robot by step_size * u; returns the new (B, N, 2) positions."""
         previous = self.positions
-        self.positions = np.clip(previous + self.step_size * planar_command(actions),
-                                 self.low, self.high)
+        self.positions = np.clip(
+            previous + self.step_size * planar_command(actions), self.low, self.high
+        )
         self.velocities = (self.positions - previous) / self.dt
         return self.positions

@@ -71,7 +71,9 @@ def bench_mpe2(steps: int, repeats: int) -> float | None:
     env = simple_spread_v3.parallel_env(N=3, max_cycles=25, continuous_actions=True)
     rng = np.random.default_rng(0)
     space = env.action_space(env.possible_agents[0])
-    actions = rng.uniform(0, 1, size=(64, len(env.possible_agents)) + space.shape).astype(np.float32)
+    actions = rng.uniform(0, 1, size=(64, len(env.possible_agents)) + space.shape).astype(
+        np.float32
+    )
     env.reset(seed=0)
 
     def run(count: int) -> None:

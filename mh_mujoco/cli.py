@@ -45,19 +45,29 @@ def cmd_tasks(args: argparse.Namespace) -> int:
     rows = []
     for name in task_names():
         task = load_task(name)
-        rows.append({"name": name, "arena": task.arena, "robot": task.robot, "num_robots": task.num_robots,
-                     "num_goals": task.num_goals, "num_levels": task.num_levels,
-                     "horizons": [level.horizon for level in task.levels],
-                     "sensitivities": [level.sensitivity for level in task.levels],
-                     "episode_steps": task.episode_steps})
+        rows.append(
+            {
+                "name": name,
+                "arena": task.arena,
+                "robot": task.robot,
+                "num_robots": task.num_robots,
+                "num_goals": task.num_goals,
+                "num_levels": task.num_levels,
+                "horizons": [level.horizon for level in task.levels],
+                "sensitivities": [level.sensitivity for level in task.levels],
+                "episode_steps": task.episode_steps,
+            }
+        )
     if args.json:
         _print_json({"tasks": rows})
         return 0
     header = f"{'name':<24} {'arena':<10} {'robot':<11} {'N':>2} {'M':>2} {'K':>2}  horizons"
     print(header)
     for row in rows:
-        print(f"{row['name']:<24} {row['arena']:<10} {row['robot']:<11} {row['num_robots']:>2} "
-              f"{row['num_goals']:>2} {row['num_levels']:>2}  {row['horizons']}")
+        print(
+            f"{row['name']:<24} {row['arena']:<10} {row['robot']:<11} {row['num_robots']:>2} "
+            f"{row['num_goals']:>2} {row['num_levels']:>2}  {row['horizons']}"
+        )
     return 0
 
 
@@ -67,8 +77,15 @@ def cmd_check_arena(args: argparse.Namespace) -> int:
 
     issues = check_arena(args.file)
     if args.json:
-        _print_json({"file": str(args.file), "ok": not issues,
-                     "issues": [{"rule": i.rule, "element": i.element, "message": i.message} for i in issues]})
+        _print_json(
+            {
+                "file": str(args.file),
+                "ok": not issues,
+                "issues": [
+                    {"rule": i.rule, "element": i.element, "message": i.message} for i in issues
+                ],
+            }
+        )
     elif not issues:
         print(f"{args.file}: ok")
     if issues:
@@ -84,7 +101,9 @@ def cmd_eval(args: argparse.Namespace) -> int:
     target = Path(args.target)
     if target.is_dir():
         if args.policy is not None:
-            raise UserError("--policy applies to a TASK; a RUN_DIR is evaluated with its trained policy")
+            raise UserError(
+                "--policy applies to a TASK; a RUN_DIR is evaluated with its trained policy"
+            )
         try:
             from mh_mujoco.learn.commands import eval_run_dir
         except ImportError as exc:
@@ -92,7 +111,9 @@ def cmd_eval(args: argparse.Namespace) -> int:
         summary = eval_run_dir(target, args.episodes, args.seed)
     else:
         if args.policy is None:
-            raise UserError(f"{args.target!r} is not a run dir; to evaluate a task pass --policy {{random,heuristic}}")
+            raise UserError(
+                f"{args.target!r} is not a run dir; to evaluate a task pass --policy {{random,heuristic}}"
+            )
         summary = evaluate_scripted(args.target, args.policy, args.episodes, args.seed)
     if args.json:
         _print_json(summary)
@@ -113,7 +134,11 @@ def evaluate_scripted(task_name: str, policy_name: str, episodes: int, seed: int
 
     task = load_task(task_name)
     env = make_env(task, num_envs=min(episodes, 64), seed=seed, flat=True)
-    policy = HeuristicPolicy(env) if policy_name == "heuristic" else RandomPolicy(np.random.default_rng(seed))
+    policy = (
+        HeuristicPolicy(env)
+        if policy_name == "heuristic"
+        else RandomPolicy(np.random.default_rng(seed))
+    )
     summary = summarise(run_episodes(env, policy, episodes, seed))
     return {"task": task.name, "policy": policy_name, "seed": seed, **summary}
 
@@ -148,7 +173,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("eval", help="evaluate a run dir, or a task with a scripted policy")
     p.add_argument("target", help="RUN_DIR, or a TASK name / task file")
     p.add_argument("--policy", choices=("random", "heuristic"), help="scripted policy for a TASK")
-    p.add_argument("--episodes", type=_positive_int, default=50, help="episodes to run (default 50)")
+    p.add_argument(
+        "--episodes", type=_positive_int, default=50, help="episodes to run (default 50)"
+    )
     p.add_argument("--seed", type=int, default=0, help="seed of the evaluation episodes")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_eval)

@@ -19,12 +19,12 @@ from pathlib import Path
 
 import numpy as np
 
+from mh_mujoco import rewards
 from mh_mujoco.abstract import AbstractLevel
 from mh_mujoco.sim.arena import load_arena
 from mh_mujoco.sim.real import RealLevel
 from mh_mujoco.sim.robots import ACTION_DIM, check_actions
 from mh_mujoco.sim.scene import compose_scene
-from mh_mujoco import rewards
 from mh_mujoco.task import TaskSpec, load_task
 
 
@@ -82,23 +82,43 @@ class HierarchyEnv:
         self.action_dim = ACTION_DIM
         self.arena = load_arena(task.arena_path())
         mu0 = task.levels[0].sensitivity
-        self.scene = compose_scene(self.arena, task.robot, task.num_robots, task.num_goals,
-                                   timestep=task.control_dt / task.physics_substeps)
-        self.real = RealLevel(self.scene, self.arena, num_envs=num_envs, mu0=mu0,
-                              substeps=task.physics_substeps, num_robots=task.num_robots,
-                              num_goals=task.num_goals, nthread=nthread)
+        self.scene = compose_scene(
+            self.arena,
+            task.robot,
+            task.num_robots,
+            task.num_goals,
+            timestep=task.control_dt / task.physics_substeps,
+        )
+        self.real = RealLevel(
+            self.scene,
+            self.arena,
+            num_envs=num_envs,
+            mu0=mu0,
+            substeps=task.physics_substeps,
+            num_robots=task.num_robots,
+            num_goals=task.num_goals,
+            nthread=nthread,
+        )
         top_speed = self.scene.robot.top_speed(mu0)
         self.abstract = [
-            AbstractLevel(num_envs=num_envs, num_robots=task.num_robots, bounds=self.arena.bounds,
-                          sensitivity_ratio=level.sensitivity / mu0, top_speed=top_speed,
-                          dt=task.control_dt, margin=self.scene.robot.radius)
+            AbstractLevel(
+                num_envs=num_envs,
+                num_robots=task.num_robots,
+                bounds=self.arena.bounds,
+                sensitivity_ratio=level.sensitivity / mu0,
+                top_speed=top_speed,
+                dt=task.control_dt,
+                margin=self.scene.robot.radius,
+            )
             for level in task.levels[1:]
         ]
         self._own_first, self._others = _other_indices(task.num_robots)
         self.rng = np.random.default_rng(seed)
         self.goals = np.zeros((num_envs, task.num_goals, 2))
         # subgoals[k]: (B, N, 2) targets of level k < K-1, set by level k+1
-        self.subgoals = [np.zeros((num_envs, task.num_robots, 2)) for _ in range(self.num_levels - 1)]
+        self.subgoals = [
+            np.zeros((num_envs, task.num_robots, 2)) for _ in range(self.num_levels - 1)
+        ]
         self._counts = np.zeros(self.num_levels, dtype=np.int64)
         self.acting_level = self.num_levels - 1
         self._needs_reset = True
@@ -134,10 +154,16 @@ class HierarchyEnv:
         if level < self.num_levels - 1:
             targets = targets[:, self._own_first]  # (B, N, N, 2), own subgoal first
         else:
-            targets = np.broadcast_to(targets[:, None], (self.num_envs, self.num_robots) + targets.shape[1:])
+            targets = np.broadcast_to(
+                targets[:, None], (self.num_envs, self.num_robots) + targets.shape[1:]
+            )
         others = positions[:, self._others]  # (B, N, N-1, 2)
-        parts = [positions, velocities, polar(positions, targets).reshape(self.num_envs, self.num_robots, -1),
-                 polar(positions, others).reshape(self.num_envs, self.num_robots, -1)]
+        parts = [
+            positions,
+            velocities,
+            polar(positions, targets).reshape(self.num_envs, self.num_robots, -1),
+            polar(positions, others).reshape(self.num_envs, self.num_robots, -1),
+        ]
         return np.concatenate(parts, axis=-1).astype(np.float32)
 
     # -- episode -------------------------------------------------------------------------------
@@ -148,7 +174,11 @@ class HierarchyEnv:
         every = np.arange(self.num_envs)
         spawns = self.real.sample_spawns(self.rng, self.num_envs)
         self.goals = self.real.sample_goals(self.rng, self.num_envs, self.task.min_goal_separation)
-        headings = self.rng.uniform(-np.pi, np.pi, size=spawns.shape[:2]) if self.scene.robot.free_joint else None
+        headings = (
+            self.rng.uniform(-np.pi, np.pi, size=spawns.shape[:2])
+            if self.scene.robot.free_joint
+            else None
+        )
         self.real.reset(every, spawns, self.goals, headings)
         self._real_velocities = np.zeros_like(spawns)
         for abstract in self.abstract:
@@ -158,7 +188,9 @@ class HierarchyEnv:
         self._counts[:] = 0
         self._cached_obs = None
         self.acting_level = self.num_levels - 1
-        self._totals = {name: np.zeros(self.num_envs) for name in ("return", "collisions", "obstacle_hits")}
+        self._totals = {
+            name: np.zeros(self.num_envs) for name in ("return", "collisions", "obstacle_hits")
+        }
         self._needs_reset = False
         self._enter(self.acting_level)
         return self.observe(self.acting_level)
@@ -200,9 +232,17 @@ class HierarchyEnv:
                 self._enter(above)
         if self.acting_level == level and episode is None:
             self._cached_obs = (level, next_obs)
-        return LevelStep(level=level, obs=obs, action=actions, reward=reward, next_obs=next_obs,
-                         segment_end=segment_end, episode_end=episode is not None,
-                         episode=episode, info=info)
+        return LevelStep(
+            level=level,
+            obs=obs,
+            action=actions,
+            reward=reward,
+            next_obs=next_obs,
+            segment_end=segment_end,
+            episode_end=episode is not None,
+            episode=episode,
+            info=info,
+        )
 
     def _step_real(self, actions: np.ndarray) -> tuple[np.ndarray, dict[str, float], np.ndarray]:
         actions = check_actions(actions, self.num_envs, self.num_robots)
@@ -215,37 +255,55 @@ class HierarchyEnv:
         else:
             goal_term = rewards.subgoal_term(result.positions, self.subgoals[0])
         reward = spec.goal_weight * goal_term[:, None] + penalty
-        task_reward = spec.goal_weight * rewards.coverage_term(result.positions, self.goals)[:, None] + penalty
+        task_reward = (
+            spec.goal_weight * rewards.coverage_term(result.positions, self.goals)[:, None]
+            + penalty
+        )
         self._totals["return"] += task_reward.mean(axis=1)
         self._totals["collisions"] += result.robot_contacts.sum(axis=1) / 2  # pairs
         self._totals["obstacle_hits"] += result.obstacle_contacts.sum(axis=1)
-        info = {"reward/goal": float(goal_term.mean()), "reward/contact": float(penalty.mean()),
-                "contacts/robot": float(result.robot_contacts.mean()),
-                "contacts/obstacle": float(result.obstacle_contacts.mean())}
+        info = {
+            "reward/goal": float(goal_term.mean()),
+            "reward/contact": float(penalty.mean()),
+            "contacts/robot": float(result.robot_contacts.mean()),
+            "contacts/obstacle": float(result.obstacle_contacts.mean()),
+        }
         return reward.astype(np.float32), info, actions
 
-    def _step_abstract(self, level: int, actions: np.ndarray) -> tuple[np.ndarray, dict[str, float], np.ndarray]:
+    def _step_abstract(
+        self, level: int, actions: np.ndarray
+    ) -> tuple[np.ndarray, dict[str, float], np.ndarray]:
         actions = check_actions(actions, self.num_envs, self.num_robots)
         positions = self.abstract[level - 1].step(actions)
         if level == self.num_levels - 1:
             goal_term = rewards.coverage_term(positions, self.goals)
         else:
             goal_term = rewards.subgoal_term(positions, self.subgoals[level])
-        reward = self.task.reward.goal_weight * np.repeat(goal_term[:, None], self.num_robots, axis=1)
+        reward = self.task.reward.goal_weight * np.repeat(
+            goal_term[:, None], self.num_robots, axis=1
+        )
         return reward.astype(np.float32), {"reward/goal": float(goal_term.mean())}, actions
 
     def _finish(self) -> dict[str, np.ndarray]:
         covered = rewards.covered_goals(self.real.positions(), self.goals, self.task.success_radius)
         self._needs_reset = True
-        return {"return": self._totals["return"].copy(),
-                "success": covered.all(axis=1).astype(np.float64),
-                "coverage": covered.mean(axis=1),
-                "collisions": self._totals["collisions"].copy(),
-                "obstacle_hits": self._totals["obstacle_hits"].copy()}
+        return {
+            "return": self._totals["return"].copy(),
+            "success": covered.all(axis=1).astype(np.float64),
+            "coverage": covered.mean(axis=1),
+            "collisions": self._totals["collisions"].copy(),
+            "obstacle_hits": self._totals["obstacle_hits"].copy(),
+        }
 
 
-def make_env(task: str | Path | TaskSpec, num_envs: int = 1, seed: int = 0, *, flat: bool = False,
-             nthread: int = 0) -> HierarchyEnv:
+def make_env(
+    task: str | Path | TaskSpec,
+    num_envs: int = 1,
+    seed: int = 0,
+    *,
+    flat: bool = False,
+    nthread: int = 0,
+) -> HierarchyEnv:
     """The batched HierarchyEnv of a task (name, task file or TaskSpec).
 
     Args:

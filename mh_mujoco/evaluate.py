@@ -11,8 +11,9 @@ from mh_mujoco.env import HierarchyEnv
 EPISODE_KEYS = ("return", "success", "coverage", "collisions", "obstacle_hits")
 
 
-def run_episodes(env: HierarchyEnv, policy, episodes: int, seed: int,
-                 on_step: Callable | None = None) -> dict[str, np.ndarray]:
+def run_episodes(
+    env: HierarchyEnv, policy, episodes: int, seed: int, on_step: Callable | None = None
+) -> dict[str, np.ndarray]:
     """Run `episodes` episodes (in rounds of env.num_envs) with `policy` (reset(env), act(env)).
 
     Episode r of a round uses reset seed `seed + round`, so figures do not depend on wall time.

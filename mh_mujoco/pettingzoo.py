@@ -3,7 +3,6 @@ against the task goals), with Gymnasium spaces. For throughput use the batched `
 
 from __future__ import annotations
 
-import functools
 from pathlib import Path
 
 import numpy as np
@@ -24,15 +23,21 @@ class RealLevelParallelEnv(ParallelEnv):
         self.possible_agents = [f"robot_{i}" for i in range(self.env.num_robots)]
         self.agents: list[str] = []
         self.render_mode = None
-        self._obs_dim = self.env.obs_dim(0)
+        obs_dim, action_dim = self.env.obs_dim(0), self.env.action_dim
+        self.observation_spaces = {
+            agent: spaces.Box(-np.inf, np.inf, shape=(obs_dim,), dtype=np.float32)
+            for agent in self.possible_agents
+        }
+        self.action_spaces = {
+            agent: spaces.Box(0.0, 1.0, shape=(action_dim,), dtype=np.float32)
+            for agent in self.possible_agents
+        }
 
-    @functools.lru_cache(maxsize=None)
     def observation_space(self, agent: str) -> spaces.Box:
-        return spaces.Box(-np.inf, np.inf, shape=(self._obs_dim,), dtype=np.float32)
+        return self.observation_spaces[agent]
 
-    @functools.lru_cache(maxsize=None)
     def action_space(self, agent: str) -> spaces.Box:
-        return spaces.Box(0.0, 1.0, shape=(self.env.action_dim,), dtype=np.float32)
+        return self.action_spaces[agent]
 
     def _split(self, batch: np.ndarray) -> dict[str, np.ndarray]:
         return {agent: batch[0, i] for i, agent in enumerate(self.possible_agents)}
@@ -45,8 +50,12 @@ class RealLevelParallelEnv(ParallelEnv):
     def step(self, actions: dict[str, np.ndarray]):
         missing = [agent for agent in self.agents if agent not in actions]
         if missing:
-            raise ValueError(f"actions missing for agents {missing}; expected one (5,) action each of {self.agents}")
-        batch = np.stack([np.asarray(actions[agent], dtype=np.float64) for agent in self.possible_agents])[None]
+            raise ValueError(
+                f"actions missing for agents {missing}; expected one (5,) action each of {self.agents}"
+            )
+        batch = np.stack(
+            [np.asarray(actions[agent], dtype=np.float64) for agent in self.possible_agents]
+        )[None]
         step = self.env.step(batch)
         obs = self._split(step.next_obs)
         rewards = {agent: float(step.reward[0, i]) for i, agent in enumerate(self.possible_agents)}

@@ -16,7 +16,7 @@ import itertools
 import numpy as np
 
 from mh_mujoco.env import HierarchyEnv
-from mh_mujoco.sim.arena import free_space_grid
+from mh_mujoco.sim.grid import free_space_grid
 from mh_mujoco.sim.robots import command_from_velocity
 
 POLICIES = ("random", "heuristic")
@@ -38,21 +38,32 @@ class RandomPolicy:
         return self.rng.uniform(size=(env.num_envs, env.num_robots, env.action_dim))
 
 
-def _relax(fields: np.ndarray, blocked: np.ndarray, resolution: float, iterations: int,
-           first_arrival: bool = False) -> None:
+def _relax(
+    fields: np.ndarray,
+    blocked: np.ndarray,
+    resolution: float,
+    iterations: int,
+    first_arrival: bool = False,
+) -> None:
     """In place: chamfer relaxation of padded (F, H+2, W+2) fields, never into `blocked`.
 
     With first_arrival, a cell keeps the first finite value it gets (a wavefront, no updates).
     """
     height, width = fields.shape[1] - 2, fields.shape[2] - 2
-    steps = [(dy, dx, resolution * float(np.hypot(dy, dx)))
-             for dy in (-1, 0, 1) for dx in (-1, 0, 1) if dy or dx]
+    steps = [
+        (dy, dx, resolution * float(np.hypot(dy, dx)))
+        for dy in (-1, 0, 1)
+        for dx in (-1, 0, 1)
+        if dy or dx
+    ]
     inner = (slice(None), slice(1, -1), slice(1, -1))
     for _ in range(iterations):
         current = fields[inner]
         best = current.copy()
         for dy, dx, cost in steps:
-            np.minimum(best, fields[:, 1 + dy:height + 1 + dy, 1 + dx:width + 1 + dx] + cost, out=best)
+            np.minimum(
+                best, fields[:, 1 + dy : height + 1 + dy, 1 + dx : width + 1 + dx] + cost, out=best
+            )
         best[:, blocked] = np.inf
         if first_arrival:
             best = np.where(np.isfinite(current), current, best)
@@ -61,8 +72,9 @@ def _relax(fields: np.ndarray, blocked: np.ndarray, resolution: float, iteration
         fields[inner] = best
 
 
-def geodesic_fields(free: np.ndarray, sources: np.ndarray, resolution: float,
-                    spill: int = 8) -> np.ndarray:
+def geodesic_fields(
+    free: np.ndarray, sources: np.ndarray, resolution: float, spill: int = 8
+) -> np.ndarray:
     """Distance (m) along free cells from each source cell, by chamfer relaxation.
 
     Blocked cells within `spill` cells of free space get the distance of a way out through
@@ -107,10 +119,19 @@ def assign_goals(distances: np.ndarray) -> np.ndarray:
 class HeuristicPolicy:
     """Assignment + obstacle-aware steering on the flat env (see the module docstring)."""
 
-    def __init__(self, env: HierarchyEnv, window: int = 3, gain: float = 3.0, damping: float = 0.3,
-                 cruise_fraction: float = 0.75, tracking: float = 1.5):
+    def __init__(
+        self,
+        env: HierarchyEnv,
+        window: int = 3,
+        gain: float = 3.0,
+        damping: float = 0.3,
+        cruise_fraction: float = 0.75,
+        tracking: float = 1.5,
+    ):
         if env.num_levels != 1:
-            raise ValueError("the heuristic drives the real robots directly: use make_env(..., flat=True)")
+            raise ValueError(
+                "the heuristic drives the real robots directly: use make_env(..., flat=True)"
+            )
         self.grid = free_space_grid(env.arena, clearance=env.scene.robot.radius + NAV_MARGIN)
         offsets = np.arange(-window, window + 1)
         dy, dx = np.meshgrid(offsets, offsets, indexing="ij")
@@ -128,7 +149,9 @@ class HeuristicPolicy:
         self.fields = self.fields.reshape(b, m, *self.grid.free.shape)
         robot_cells = self.grid.cell_of(env.real.positions())  # (B, N, 2)
         rows = np.arange(b)[:, None, None]
-        dist = self.fields[rows, np.arange(m)[None, None, :], robot_cells[..., 0:1], robot_cells[..., 1:2]]
+        dist = self.fields[
+            rows, np.arange(m)[None, None, :], robot_cells[..., 0:1], robot_cells[..., 1:2]
+        ]
         self.assignment = assign_goals(dist)  # (B, N)
 
     def act(self, env: HierarchyEnv) -> np.ndarray:
@@ -142,7 +165,9 @@ class HeuristicPolicy:
         around = cells[:, :, None, :] + self.offsets  # (B, N, W, 2)
         around[..., 0] = np.clip(around[..., 0], 0, height - 1)
         around[..., 1] = np.clip(around[..., 1], 0, width - 1)
-        field = self.fields[np.arange(b)[:, None, None], goal_index[..., None], around[..., 0], around[..., 1]]
+        field = self.fields[
+            np.arange(b)[:, None, None], goal_index[..., None], around[..., 0], around[..., 1]
+        ]
         # steer by free cells only: a blocked cell's value may come from across a thin wall
         field_free = np.where(self.grid.free[around[..., 0], around[..., 1]], field, np.inf)
         field = np.where(np.isfinite(field_free).any(-1, keepdims=True), field_free, field)

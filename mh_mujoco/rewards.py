@@ -25,8 +25,9 @@ def subgoal_term(positions: np.ndarray, subgoals: np.ndarray) -> np.ndarray:
     return -np.linalg.norm(positions - subgoals, axis=-1).sum(axis=1)
 
 
-def contact_penalty(robot_contacts: np.ndarray, obstacle_contacts: np.ndarray,
-                    spec: RewardSpec) -> np.ndarray:
+def contact_penalty(
+    robot_contacts: np.ndarray, obstacle_contacts: np.ndarray, spec: RewardSpec
+) -> np.ndarray:
     """(B, N) level-0 penalty: spec.robot_collision per touched robot, spec.obstacle_hit when
     touching an obstacle."""
     return spec.robot_collision * robot_contacts + spec.obstacle_hit * obstacle_contacts

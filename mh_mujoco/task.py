@@ -39,7 +39,9 @@ class LevelSpec:
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.sensitivity) and self.sensitivity > 0):
-            raise TaskError(f"level sensitivity must be a finite number > 0, got {self.sensitivity}")
+            raise TaskError(
+                f"level sensitivity must be a finite number > 0, got {self.sensitivity}"
+            )
         if not (isinstance(self.horizon, int) and self.horizon >= 1):
             raise TaskError(f"level horizon must be an integer >= 1, got {self.horizon!r}")
 
@@ -108,7 +110,9 @@ class TaskSpec:
         if not (self.control_dt > 0 and math.isfinite(self.control_dt)):
             raise TaskError(f"control_dt must be > 0, got {self.control_dt}")
         if not (isinstance(self.physics_substeps, int) and self.physics_substeps >= 1):
-            raise TaskError(f"physics_substeps must be an integer >= 1, got {self.physics_substeps!r}")
+            raise TaskError(
+                f"physics_substeps must be an integer >= 1, got {self.physics_substeps!r}"
+            )
 
     @property
     def num_levels(self) -> int:
@@ -182,5 +186,7 @@ def load_task(task: str | Path | TaskSpec) -> TaskSpec:
         return _load_task_file(path)
     names = task_names()
     if text not in names:
-        raise TaskError(f"unknown task {text!r}; known tasks: {', '.join(names)} (or a path to a task .py file)")
+        raise TaskError(
+            f"unknown task {text!r}; known tasks: {', '.join(names)} (or a path to a task .py file)"
+        )
     return _load_task_file(TASKS_DIR / f"{text}.py")

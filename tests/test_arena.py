@@ -17,11 +17,9 @@ from mh_mujoco.sim.arena import (  # noqa: E402
     SPAWN_CLEARANCE,
     ArenaError,
     check_arena,
-    free_space_grid,
     load_arena,
-    region_mask,
-    signed_distance,
 )
+from mh_mujoco.sim.grid import free_space_grid, region_mask, signed_distance  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 ARENAS = sorted((ROOT / "assets" / "arenas").glob("*.xml"))

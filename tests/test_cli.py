@@ -10,8 +10,9 @@ from mh_mujoco.task import task_names
 
 
 def mh(*args, check=True):
-    result = subprocess.run([sys.executable, "-m", "mh_mujoco.cli", *args], capture_output=True, text=True,
-                            timeout=300)
+    result = subprocess.run(
+        [sys.executable, "-m", "mh_mujoco.cli", *args], capture_output=True, text=True, timeout=300
+    )
     if check:
         assert result.returncode == 0, result.stderr
     return result
@@ -30,34 +31,60 @@ def test_tasks_json_lists_every_task():
     data = json.loads(mh("tasks", "--json").stdout)
     assert [row["name"] for row in data["tasks"]] == task_names()
     spread = {row["name"]: row for row in data["tasks"]}["spread_mid"]
-    assert (spread["arena"], spread["robot"], spread["num_robots"], spread["num_goals"], spread["num_levels"]) == (
-        "mid", "point_mass", 3, 3, 2)
+    assert (
+        spread["arena"],
+        spread["robot"],
+        spread["num_robots"],
+        spread["num_goals"],
+        spread["num_levels"],
+    ) == ("mid", "point_mass", 3, 3, 2)
 
 
 def test_unknown_task_lists_the_known_ones():
-    assert_one_line_error(mh("eval", "nope", "--policy", "random", check=False), "nope", "spread_mid")
+    assert_one_line_error(
+        mh("eval", "nope", "--policy", "random", check=False), "nope", "spread_mid"
+    )
 
 
-@pytest.mark.parametrize("args", [["eval", "spread_low", "--policy", "bogus"],
-                                  ["eval", "spread_low", "--policy", "random", "--episodes", "0"],
-                                  ["eval", "spread_low"], ["frobnicate"]])
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["eval", "spread_low", "--policy", "bogus"],
+        ["eval", "spread_low", "--policy", "random", "--episodes", "0"],
+        ["eval", "spread_low"],
+        ["frobnicate"],
+    ],
+)
 def test_bad_flags_exit_2_with_one_line(args):
     assert_one_line_error(mh(*args, check=False))
 
 
 def test_eval_heuristic_json(tmp_path):
-    data = json.loads(mh("eval", "spread_low", "--policy", "heuristic", "--episodes", "8", "--json").stdout)
-    for key in ("success_rate", "coverage", "return_mean", "collisions_mean", "obstacle_hits_mean", "episodes"):
+    data = json.loads(
+        mh("eval", "spread_low", "--policy", "heuristic", "--episodes", "8", "--json").stdout
+    )
+    for key in (
+        "success_rate",
+        "coverage",
+        "return_mean",
+        "collisions_mean",
+        "obstacle_hits_mean",
+        "episodes",
+    ):
         assert key in data
     assert data["episodes"] == 8 and data["success_rate"] >= 0.75
-    again = json.loads(mh("eval", "spread_low", "--policy", "heuristic", "--episodes", "8", "--json").stdout)
+    again = json.loads(
+        mh("eval", "spread_low", "--policy", "heuristic", "--episodes", "8", "--json").stdout
+    )
     assert again == data
 
 
 def test_check_arena_ok_and_broken(tmp_path):
     assert "ok" in mh("check-arena", "assets/arenas/mid.xml").stdout
     broken = tmp_path / "broken.xml"
-    broken.write_text("<mujoco><worldbody><geom name='floor' type='plane' size='1 1 1'/></worldbody></mujoco>")
+    broken.write_text(
+        "<mujoco><worldbody><geom name='floor' type='plane' size='1 1 1'/></worldbody></mujoco>"
+    )
     result = mh("check-arena", str(broken), "--json", check=False)
     assert result.returncode == 2
     report = json.loads(result.stdout)

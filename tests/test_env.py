@@ -93,7 +93,9 @@ def test_subgoal_passing_and_observation_layout():
     positions = env.real.positions()
     delta = env.subgoals[0] - positions
     np.testing.assert_allclose(obs[..., 0:2], positions, atol=1e-5)
-    np.testing.assert_allclose(obs[..., 4], np.linalg.norm(delta, axis=-1), atol=1e-5)  # own subgoal
+    np.testing.assert_allclose(
+        obs[..., 4], np.linalg.norm(delta, axis=-1), atol=1e-5
+    )  # own subgoal
     np.testing.assert_allclose(obs[..., 5], np.arctan2(delta[..., 1], delta[..., 0]), atol=1e-5)
     # level-0 reward: -sum_i d(robot_i, subgoal_i), shared
     step = env.step(np.zeros((2, 3, 5)))
@@ -115,7 +117,9 @@ def test_abstract_robots_keep_their_state_in_paper_mode_and_resync_in_anchor_mod
         assert env.acting_level == 1
         abstract, real = env.abstract[0].positions, env.real.positions()
         if anchor:
-            np.testing.assert_allclose(abstract, np.clip(real, env.abstract[0].low, env.abstract[0].high))
+            np.testing.assert_allclose(
+                abstract, np.clip(real, env.abstract[0].low, env.abstract[0].high)
+            )
         else:
             assert np.abs(abstract - real).max() > 0.5
 
@@ -129,8 +133,15 @@ def test_flat_env_rewards_coverage_against_goals():
     np.testing.assert_allclose(step.reward.max(axis=1), -d.min(axis=1).sum(axis=1), atol=1e-4)
 
 
-@pytest.mark.parametrize("bad", [np.zeros((2, 3, 4)), np.zeros((3, 3, 5)), np.full((2, 3, 5), np.nan),
-                                 np.full((2, 3, 5), np.inf)])
+@pytest.mark.parametrize(
+    "bad",
+    [
+        np.zeros((2, 3, 4)),
+        np.zeros((3, 3, 5)),
+        np.full((2, 3, 5), np.nan),
+        np.full((2, 3, 5), np.inf),
+    ],
+)
 def test_bad_actions_raise_value_error_with_expected_shape(bad):
     env = mh_mujoco.make_env("spread_low", num_envs=2, seed=0)
     env.reset()
@@ -145,9 +156,14 @@ def test_step_before_reset_is_refused():
 
 
 def test_three_levels_schedule():
-    task = dataclasses.replace(load_task("spread_low"), levels=(
-        LevelSpec(sensitivity=5.0, horizon=2), LevelSpec(sensitivity=10.0, horizon=3),
-        LevelSpec(sensitivity=30.0, horizon=2)))
+    task = dataclasses.replace(
+        load_task("spread_low"),
+        levels=(
+            LevelSpec(sensitivity=5.0, horizon=2),
+            LevelSpec(sensitivity=10.0, horizon=3),
+            LevelSpec(sensitivity=30.0, horizon=2),
+        ),
+    )
     env = mh_mujoco.make_env(task, num_envs=1, seed=0)
     env.reset()
     order = []

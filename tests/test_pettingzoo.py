@@ -14,7 +14,7 @@ def test_episode_ends_with_truncation_after_T_steps():
     env = mh_mujoco.parallel_env("spread_low")
     obs, infos = env.reset(seed=3)
     assert set(obs) == {"robot_0", "robot_1", "robot_2"}
-    for t in range(40):
+    for _t in range(40):
         actions = {agent: env.action_space(agent).sample() for agent in env.agents}
         obs, rewards, terminations, truncations, infos = env.step(actions)
     assert all(truncations.values()) and env.agents == []

@@ -1,7 +1,6 @@
 """The real and abstract levels: scale, clipping, contacts, robots that move as commanded."""
 
 import numpy as np
-import pytest
 
 import mh_mujoco
 from mh_mujoco.abstract import AbstractLevel
@@ -9,8 +8,15 @@ from mh_mujoco.sim.robots import command_from_velocity
 
 
 def test_abstract_displacement_is_scaled_by_mu_ratio_and_clipped():
-    level = AbstractLevel(num_envs=2, num_robots=1, bounds=np.array([[-2.0, -2.0], [2.0, 2.0]]),
-                          sensitivity_ratio=30 / 5, top_speed=2.0, dt=0.1, margin=0.1)
+    level = AbstractLevel(
+        num_envs=2,
+        num_robots=1,
+        bounds=np.array([[-2.0, -2.0], [2.0, 2.0]]),
+        sensitivity_ratio=30 / 5,
+        top_speed=2.0,
+        dt=0.1,
+        margin=0.1,
+    )
     level.reset(np.arange(2), np.array([[[0.0, 0.0]], [[1.5, 0.0]]]))
     actions = np.zeros((2, 1, 5))
     actions[..., 2] = 1.0  # right

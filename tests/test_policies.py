@@ -14,7 +14,9 @@ def test_heuristic_solves_each_paper_arena(task):
     summary = summarise(run_episodes(env, HeuristicPolicy(env), episodes=50, seed=0))
     assert summary["episodes"] == 50
     assert summary["success_rate"] >= 0.8, summary
-    random = summarise(run_episodes(env, RandomPolicy(np.random.default_rng(0)), episodes=50, seed=0))
+    random = summarise(
+        run_episodes(env, RandomPolicy(np.random.default_rng(0)), episodes=50, seed=0)
+    )
     assert random["success_rate"] < summary["success_rate"] - 0.5
 
 

@@ -23,7 +23,9 @@ def test_contact_penalty_per_robot():
     spec = RewardSpec()
     robot_contacts = np.array([[2, 1, 1]])
     obstacle = np.array([[False, True, False]])
-    np.testing.assert_allclose(rewards.contact_penalty(robot_contacts, obstacle, spec), [[-2.0, -11.0, -1.0]])
+    np.testing.assert_allclose(
+        rewards.contact_penalty(robot_contacts, obstacle, spec), [[-2.0, -11.0, -1.0]]
+    )
 
 
 def test_success_needs_every_goal_covered_within_the_radius():

@@ -20,7 +20,8 @@ import imageio.v3 as iio  # noqa: E402
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
-from mh_mujoco.sim.arena import SPAWN_CLEARANCE, free_space_grid, load_arena  # noqa: E402
+from mh_mujoco.sim.arena import SPAWN_CLEARANCE, load_arena  # noqa: E402
+from mh_mujoco.sim.grid import free_space_grid  # noqa: E402
 
 
 def render_top_down(path: Path, size: int = 640) -> np.ndarray:

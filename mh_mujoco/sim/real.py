@@ -13,7 +13,8 @@ import mujoco
 import mujoco.batch
 import numpy as np
 
-from mh_mujoco.sim.arena import Arena, FreeSpaceGrid, free_space_grid, region_mask
+from mh_mujoco.sim.arena import Arena
+from mh_mujoco.sim.grid import FreeSpaceGrid, free_space_grid, region_mask
 from mh_mujoco.sim.robots import (
     check_actions,
     diff_drive_controls,
@@ -42,8 +43,14 @@ class RealStep:
     obstacle_contacts: np.ndarray
 
 
-def sample_separated(rng: np.random.Generator, candidates: np.ndarray, shape: tuple[int, int],
-                     min_separation: float, jitter: float, max_rounds: int = 200) -> np.ndarray:
+def sample_separated(
+    rng: np.random.Generator,
+    candidates: np.ndarray,
+    shape: tuple[int, int],
+    min_separation: float,
+    jitter: float,
+    max_rounds: int = 200,
+) -> np.ndarray:
     """Sample (b, n) points from `candidates` (C, 2) with pairwise distance >= min_separation.
 
     Rejection in rounds over all environments at once: each round redraws only the points
@@ -68,16 +75,24 @@ def sample_separated(rng: np.random.Generator, candidates: np.ndarray, shape: tu
         if not conflict.any():
             return points
         points[conflict] = draw(int(conflict.sum()))
-    raise ValueError(
-        f"could not place {n} points {min_separation} m apart in {max_rounds} rounds"
-    )
+    raise ValueError(f"could not place {n} points {min_separation} m apart in {max_rounds} rounds")
 
 
 class RealLevel:
     """The real robots of B environments."""
 
-    def __init__(self, scene: Scene, arena: Arena, *, num_envs: int, mu0: float,
-                 substeps: int, num_robots: int, num_goals: int, nthread: int = 0):
+    def __init__(
+        self,
+        scene: Scene,
+        arena: Arena,
+        *,
+        num_envs: int,
+        mu0: float,
+        substeps: int,
+        num_robots: int,
+        num_goals: int,
+        nthread: int = 0,
+    ):
         if num_envs < 1:
             raise ValueError(f"num_envs must be >= 1, got {num_envs}")
         self.scene, self.arena = scene, arena
@@ -94,8 +109,12 @@ class RealLevel:
         radius = scene.robot.radius
         self.grid: FreeSpaceGrid = free_space_grid(arena, clearance=radius + SPAWN_MARGIN)
         free = self.grid.free
-        self._spawn_cells = self.grid.centre_of(np.argwhere(free & region_mask(self.grid, arena.spawn_regions)))
-        self._goal_cells = self.grid.centre_of(np.argwhere(free & region_mask(self.grid, arena.goal_regions)))
+        self._spawn_cells = self.grid.centre_of(
+            np.argwhere(free & region_mask(self.grid, arena.spawn_regions))
+        )
+        self._goal_cells = self.grid.centre_of(
+            np.argwhere(free & region_mask(self.grid, arena.goal_regions))
+        )
         # contact flags: (N, N) pair addresses and (N,) obstacle addresses into sensordata
         self._pair_adr = np.where(scene.contact_robot < 0, 0, scene.contact_robot)
         self._pair_valid = scene.contact_robot >= 0
@@ -105,17 +124,33 @@ class RealLevel:
     # -- reset ---------------------------------------------------------------------------------
     def sample_spawns(self, rng: np.random.Generator, count: int) -> np.ndarray:
         """(count, N, 2) robot positions on free space in the spawn regions, no overlaps."""
-        return sample_separated(rng, self._spawn_cells, (count, self.num_robots),
-                                2 * self.scene.robot.radius + SPAWN_MARGIN,
-                                jitter=0.25 * self.grid.resolution)
+        return sample_separated(
+            rng,
+            self._spawn_cells,
+            (count, self.num_robots),
+            2 * self.scene.robot.radius + SPAWN_MARGIN,
+            jitter=0.25 * self.grid.resolution,
+        )
 
-    def sample_goals(self, rng: np.random.Generator, count: int, min_separation: float) -> np.ndarray:
+    def sample_goals(
+        self, rng: np.random.Generator, count: int, min_separation: float
+    ) -> np.ndarray:
         """(count, M, 2) goal positions a robot can stand on, in the goal regions."""
-        return sample_separated(rng, self._goal_cells, (count, self.num_goals), min_separation,
-                                jitter=0.25 * self.grid.resolution)
+        return sample_separated(
+            rng,
+            self._goal_cells,
+            (count, self.num_goals),
+            min_separation,
+            jitter=0.25 * self.grid.resolution,
+        )
 
-    def reset(self, env_ids: np.ndarray, positions: np.ndarray, goals: np.ndarray,
-              headings: np.ndarray | None = None) -> None:
+    def reset(
+        self,
+        env_ids: np.ndarray,
+        positions: np.ndarray,
+        goals: np.ndarray,
+        headings: np.ndarray | None = None,
+    ) -> None:
         """Reset envs `env_ids` (b,): robots at rest at `positions` (b, N, 2), goal markers at
         `goals` (b, M, 2); diff-drive robots face `headings` (b, N) radians (0 when None)."""
         env_ids = np.asarray(env_ids, dtype=np.int64)

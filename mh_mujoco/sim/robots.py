@@ -70,9 +70,7 @@ def check_actions(actions: np.ndarray, num_envs: int, num_robots: int) -> np.nda
     actions = np.asarray(actions)
     expected = (num_envs, num_robots, ACTION_DIM)
     if actions.shape != expected:
-        raise ValueError(
-            f"actions must have shape (B, N, 5) = {expected}, got {actions.shape}"
-        )
+        raise ValueError(f"actions must have shape (B, N, 5) = {expected}, got {actions.shape}")
     if not np.issubdtype(actions.dtype, np.number):
         raise ValueError(f"actions must be numbers, got dtype {actions.dtype}")
     actions = actions.astype(np.float64, copy=False)
@@ -83,9 +81,7 @@ def check_actions(actions: np.ndarray, num_envs: int, num_robots: int) -> np.nda
 
 def planar_command(actions: np.ndarray) -> np.ndarray:
     """(B, N, 5) actions in [0, 1] -> (B, N, 2) command u = (right - left, up - down)."""
-    return np.stack(
-        (actions[..., 2] - actions[..., 1], actions[..., 4] - actions[..., 3]), axis=-1
-    )
+    return np.stack((actions[..., 2] - actions[..., 1], actions[..., 4] - actions[..., 3]), axis=-1)
 
 
 def command_from_velocity(velocity: np.ndarray, top_speed: float) -> np.ndarray:

@@ -67,8 +67,9 @@ def _has_obstacles(root: mjcf.RootElement) -> bool:
     return body is not None and len(body.find_all("geom")) > 0
 
 
-def compose_mjcf(arena: Arena, robot: RobotModel, num_robots: int, num_goals: int,
-                 timestep: float) -> mjcf.RootElement:
+def compose_mjcf(
+    arena: Arena, robot: RobotModel, num_robots: int, num_goals: int, timestep: float
+) -> mjcf.RootElement:
     """Build the composed MJCF element tree (not compiled)."""
     root = mjcf.from_path(str(arena.path))
     root.option.timestep = timestep
@@ -81,16 +82,35 @@ def compose_mjcf(arena: Arena, robot: RobotModel, num_robots: int, num_goals: in
             frame.add("freejoint")
     for j in range(num_goals):
         goal = root.worldbody.add("body", name=f"goal{j}", mocap=True, pos=[0, 0, HIDDEN_Z])
-        goal.add("geom", name=f"goal{j}", type="box", size=[GOAL_HALF_SIZE] * 3,
-                 rgba=GOAL_RGBA, contype=0, conaffinity=0)
+        goal.add(
+            "geom",
+            name=f"goal{j}",
+            type="box",
+            size=[GOAL_HALF_SIZE] * 3,
+            rgba=GOAL_RGBA,
+            contype=0,
+            conaffinity=0,
+        )
     obstacles = _has_obstacles(root)
     for i in range(num_robots):
         if obstacles:
-            root.sensor.add("contact", name=f"contact_obstacle_{i}", subtree1=f"robot{i}/",
-                            subtree2="obstacles", data="found", num=1)
+            root.sensor.add(
+                "contact",
+                name=f"contact_obstacle_{i}",
+                subtree1=f"robot{i}/",
+                subtree2="obstacles",
+                data="found",
+                num=1,
+            )
         for j in range(i + 1, num_robots):
-            root.sensor.add("contact", name=f"contact_robot_{i}_{j}", subtree1=f"robot{i}/",
-                            subtree2=f"robot{j}/", data="found", num=1)
+            root.sensor.add(
+                "contact",
+                name=f"contact_robot_{i}_{j}",
+                subtree1=f"robot{i}/",
+                subtree2=f"robot{j}/",
+                data="found",
+                num=1,
+            )
     return root
 
 
@@ -101,8 +121,9 @@ def compile_scene(root: mjcf.RootElement) -> tuple[mujoco.MjModel, str, dict[str
     return mujoco.MjModel.from_xml_string(xml, assets), xml, assets
 
 
-def compose_scene(arena: Arena, robot_kind: str, num_robots: int, num_goals: int,
-                  timestep: float) -> Scene:
+def compose_scene(
+    arena: Arena, robot_kind: str, num_robots: int, num_goals: int, timestep: float
+) -> Scene:
     """Compose and compile a scene of `num_robots` robots of `robot_kind` in `arena`."""
     robot = robot_model(robot_kind)
     root = compose_mjcf(arena, robot, num_robots, num_goals, timestep)
@@ -121,15 +142,19 @@ def compose_scene(arena: Arena, robot_kind: str, num_robots: int, num_goals: int
             qvel_xy[i] = (vadr, vadr + 1)
             qpos_quat[i] = adr + 3
             qpos_root[i] = adr
-            ctrl[i] = (model.actuator(f"robot{i}/wheel_left").id,
-                       model.actuator(f"robot{i}/wheel_right").id)
+            ctrl[i] = (
+                model.actuator(f"robot{i}/wheel_left").id,
+                model.actuator(f"robot{i}/wheel_right").id,
+            )
         else:
             jx, jy = model.joint(f"robot{i}/slide_x"), model.joint(f"robot{i}/slide_y")
             qpos_xy[i] = (int(jx.qposadr[0]), int(jy.qposadr[0]))
             qvel_xy[i] = (int(jx.dofadr[0]), int(jy.dofadr[0]))
             qpos_root[i] = int(jx.qposadr[0])
-            ctrl[i] = (model.actuator(f"robot{i}/force_x").id,
-                       model.actuator(f"robot{i}/force_y").id)
+            ctrl[i] = (
+                model.actuator(f"robot{i}/force_x").id,
+                model.actuator(f"robot{i}/force_y").id,
+            )
     goal_mocap = np.array(
         [model.body_mocapid[model.body(f"goal{j}").id] for j in range(num_goals)], dtype=np.int64
     )
@@ -146,8 +171,17 @@ def compose_scene(arena: Arena, robot_kind: str, num_robots: int, num_goals: int
     # a free-joint robot's root frame rests on the floor; slide-joint robots have no z in qpos
     spawn_height = float(model.qpos0[qpos_root[0] + 2]) if robot.free_joint else 0.0
     return Scene(
-        model=model, xml=xml, assets=assets, robot=robot, qpos_xy=qpos_xy, qvel_xy=qvel_xy,
-        qpos_quat=qpos_quat, qpos_root=qpos_root, ctrl=ctrl, goal_mocap=goal_mocap,
-        contact_robot=contact_robot, contact_obstacle=contact_obstacle,
+        model=model,
+        xml=xml,
+        assets=assets,
+        robot=robot,
+        qpos_xy=qpos_xy,
+        qvel_xy=qvel_xy,
+        qpos_quat=qpos_quat,
+        qpos_root=qpos_root,
+        ctrl=ctrl,
+        goal_mocap=goal_mocap,
+        contact_robot=contact_robot,
+        contact_obstacle=contact_obstacle,
         spawn_height=spawn_height,
     )
