@@ -9,7 +9,14 @@ import pytest
 import torch
 
 from mh_mujoco.learn.buffer import ReplayBuffer, buffer_bytes
-from mh_mujoco.learn.maddpg import PROFILES, ActorCriticGroup, critic_targets, update_group
+from mh_mujoco.learn.maddpg import (
+    PROFILES,
+    ActorCriticGroup,
+    critic_targets,
+    feature_major,
+    q_with_own_action,
+    update_group,
+)
 from mh_mujoco.learn.nets import BatchedMLP, clip_grad_per_member, gumbel_softmax
 
 
@@ -17,7 +24,7 @@ def numpy_mlp(net: BatchedMLP, member: int, x: np.ndarray) -> np.ndarray:
     """Reference forward of one member, written out in numpy."""
     layers = list(zip(net.weights, net.biases, strict=True))
     for index, (w, b) in enumerate(layers):
-        x = x @ w[member].detach().numpy() + b[member, 0].detach().numpy()
+        x = x @ w[member].detach().numpy().T + b[member, :, 0].detach().numpy()
         if index < len(layers) - 1:
             x = np.maximum(x, 0.0)
     return x
@@ -26,14 +33,14 @@ def numpy_mlp(net: BatchedMLP, member: int, x: np.ndarray) -> np.ndarray:
 def test_batched_mlp_matches_per_member_modules():
     g = torch.Generator().manual_seed(0)
     net = BatchedMLP(3, 7, 5, hidden_units=16, hidden_layers=2, generator=g)
-    x = torch.randn(3, 11, 7, generator=g)
-    out = net(x)
-    assert out.shape == (3, 11, 5)
+    x = torch.randn(3, 11, 7, generator=g)  # (A, S, in)
+    out = net(x.transpose(1, 2))  # feature-major (A, out, S)
+    assert out.shape == (3, 5, 11)
     for member, module in enumerate(net.member_modules()):
-        torch.testing.assert_close(out[member], module(x[member]))
-        np.testing.assert_allclose(out[member].detach().numpy(), numpy_mlp(net, member, x[member].numpy()), rtol=1e-5, atol=1e-5)
-    shared = torch.randn(11, 7, generator=g)
-    torch.testing.assert_close(net(shared), net(shared.expand(3, 11, 7)))
+        torch.testing.assert_close(out[member].T, module(x[member]))
+        np.testing.assert_allclose(out[member].T.detach().numpy(), numpy_mlp(net, member, x[member].numpy()), rtol=1e-5, atol=1e-5)
+    shared = torch.randn(7, 11, generator=g)
+    torch.testing.assert_close(net(shared), net(shared.expand(3, 7, 11)))
 
 
 def test_gumbel_softmax_is_a_distribution_in_unit_box():
@@ -93,7 +100,7 @@ def test_critic_target_equals_hand_computation(centralised):
         "obs": torch.randn(s, 2, 3, generator=g), "action": torch.rand(s, 2, 5, generator=g),
         "reward": torch.randn(s, 2, generator=g), "next_obs": torch.randn(s, 2, 3, generator=g),
     }
-    y = critic_targets(group, batch, None).squeeze(-1).numpy()  # (N, S)
+    y = critic_targets(group, batch, None).squeeze(1).numpy()  # (N, S)
     nxt = batch["next_obs"].numpy()
     for i in range(2):
         for row in range(s):
@@ -107,21 +114,23 @@ def test_critic_target_equals_hand_computation(centralised):
             expected = batch["reward"][row, i].item() + 0.97 * q_next
             assert y[i, row] == pytest.approx(expected, rel=1e-5, abs=1e-5)
     # and the reported critic loss is the MSE against exactly these targets
-    q = group.critic(group.critic_input(batch["obs"], batch["action"])).squeeze(-1).detach().numpy()
+    obs, act = feature_major(batch["obs"]), feature_major(batch["action"])
+    q = group.critic(group.critic_input(obs, act)).squeeze(1).detach().numpy()
     stats = update_group(group, batch, torch.Generator().manual_seed(0))
     assert stats["loss/critic"] == pytest.approx(((q - y) ** 2).mean(), rel=1e-5)
 
 
 def test_centralised_own_action_input_replaces_only_agent_i():
     group = small_group(True)
-    obs, act = torch.randn(4, 2, 3), torch.rand(4, 2, 5)
-    own = torch.full((2, 4, 5), 9.0)
-    x = group.critic_input_own_action(obs, act, own)  # (N, S, 2*3 + 2*5)
-    assert x.shape == (2, 4, 16)
-    torch.testing.assert_close(x[0, :, 6:11], own[0])
-    torch.testing.assert_close(x[0, :, 11:], act[:, 1])
-    torch.testing.assert_close(x[1, :, 6:11], act[:, 0])
-    torch.testing.assert_close(x[1, :, 11:], own[1])
+    obs, act = torch.randn(2, 3, 4), torch.rand(2, 5, 4)  # feature-major (N, F, S)
+    own = torch.full((2, 5, 4), 9.0)
+    x = group.critic_input_own_action(obs, act, own)  # (N, 2*3 + 2*5, S)
+    assert x.shape == (2, 16, 4)
+    torch.testing.assert_close(x[0, :6], obs.flatten(0, 1))
+    torch.testing.assert_close(x[0, 6:11], own[0])
+    torch.testing.assert_close(x[0, 11:], act[1])
+    torch.testing.assert_close(x[1, 6:11], act[0])
+    torch.testing.assert_close(x[1, 11:], own[1])
 
 
 @pytest.mark.parametrize("centralised", [False, True])
@@ -139,3 +148,17 @@ def test_actor_moves_toward_higher_q(centralised):
         update_group(group, {"obs": o, "action": a, "reward": a[..., 2], "next_obs": o}, g)
     end = group.act(obs, explore=False, generator=None)[..., 2].mean().item()
     assert start < 0.35 and end > 0.8, (start, end)
+
+
+@pytest.mark.parametrize("centralised", [False, True])
+def test_q_with_own_action_equals_the_plain_critic_pass(centralised):
+    group = small_group(centralised)
+    g = torch.Generator().manual_seed(6)
+    obs, act, own = torch.randn(2, 3, 7, generator=g), torch.rand(2, 5, 7, generator=g), torch.rand(2, 5, 7, generator=g)
+    own.requires_grad_(True)
+    fast = q_with_own_action(group, obs, act, own)
+    plain = group.critic(group.critic_input_own_action(obs, act, own))
+    torch.testing.assert_close(fast, plain)
+    grad_fast, = torch.autograd.grad(fast.sum(), own)
+    grad_plain, = torch.autograd.grad(plain.sum(), own)
+    torch.testing.assert_close(grad_fast, grad_plain)

@@ -119,36 +119,36 @@ class ActorCriticGroup(nn.Module):
         self.target_actor = copy.deepcopy(self.actor).requires_grad_(False)
         self.target_critic = copy.deepcopy(self.critic).requires_grad_(False)
         # One Adam over the batched parameters == N independent Adams (Adam is elementwise).
-        self.actor_optimizer = torch.optim.Adam(self.actor.parameters(), lr=profile.lr)
-        self.critic_optimizer = torch.optim.Adam(self.critic.parameters(), lr=profile.lr)
+        self.actor_optimizer = torch.optim.Adam(self.actor.parameters(), lr=profile.lr, fused=True)
+        self.critic_optimizer = torch.optim.Adam(self.critic.parameters(), lr=profile.lr, fused=True)
 
     def logits(self, obs: torch.Tensor, target: bool = False) -> torch.Tensor:
-        """Actor logits. obs `(S, N, D)` -> `(N, S, 5)`."""
+        """Actor logits, feature-major. obs `(N, D, S)` -> `(N, 5, S)`."""
         actor = self.target_actor if target else self.actor
-        return actor(obs.transpose(0, 1))
+        return actor(obs)
 
     @torch.no_grad()
     def act(self, obs: torch.Tensor, explore: bool, generator: torch.Generator | None) -> torch.Tensor:
         """Actions of all agents. obs `(B, N, D)` -> `(B, N, 5)` in [0, 1].
 
         explore=True: Gumbel-softmax sample; False: softmax(logits) (deterministic)."""
-        logits = self.logits(obs)
-        action = gumbel_softmax(logits, generator) if explore else torch.softmax(logits, dim=-1)
-        return action.transpose(0, 1)
+        logits = self.logits(feature_major(obs))
+        action = gumbel_softmax(logits, generator, dim=1) if explore else torch.softmax(logits, dim=1)
+        return action.permute(2, 0, 1)
 
     def critic_input(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
-        """Critic input for stored joint actions.
+        """Critic input for a joint action, feature-major.
 
         Args:
-            obs: `(S, N, D)`.
-            action: `(S, N, 5)`.
+            obs: `(N, D, S)`.
+            action: `(N, 5, S)`.
 
         Returns:
-            centralised: `(S, N*D + N*5)` shared by all critics; local: `(N, S, D + 5)`.
+            centralised: `(N*D + N*5, S)`, shared by all critics; local: `(N, D + 5, S)`.
         """
         if self.centralised:
-            return torch.cat((obs.flatten(1), action.flatten(1)), dim=1)
-        return torch.cat((obs, action), dim=2).transpose(0, 1)
+            return torch.cat((obs.flatten(0, 1), action.flatten(0, 1)), dim=0)
+        return torch.cat((obs, action), dim=1)
 
     def critic_input_own_action(
         self, obs: torch.Tensor, action: torch.Tensor, own: torch.Tensor
@@ -156,34 +156,85 @@ class ActorCriticGroup(nn.Module):
         """Critic input where agent i's action is replaced by `own[i]` in critic i's input.
 
         Args:
-            obs: `(S, N, D)`.
-            action: `(S, N, 5)` the other agents' (stored) actions.
-            own: `(N, S, 5)` agent i's new action for critic i.
+            obs: `(N, D, S)`.
+            action: `(N, 5, S)` the (stored) actions of the other agents.
+            own: `(N, 5, S)` agent i's new action, for critic i.
 
         Returns:
-            `(N, S, in)`.
+            `(N, in, S)`.
         """
-        n, s = own.shape[0], own.shape[1]
         if not self.centralised:
-            return torch.cat((obs.transpose(0, 1), own), dim=2)
-        eye = torch.eye(n, dtype=torch.bool).view(n, 1, n, 1)
-        joint = torch.where(eye, own.unsqueeze(2), action.unsqueeze(0))  # (N, S, N, 5)
-        obs_flat = obs.flatten(1).unsqueeze(0).expand(n, s, -1)
-        return torch.cat((obs_flat, joint.flatten(2)), dim=2)
+            return torch.cat((obs, own), dim=1)
+        n = own.shape[0]
+        eye = torch.eye(n, dtype=torch.bool).view(n, n, 1, 1)
+        joint = torch.where(eye, own.unsqueeze(1), action.unsqueeze(0))  # (critic, slot, 5, S)
+        obs_flat = obs.flatten(0, 1).unsqueeze(0).expand(n, -1, -1)
+        return torch.cat((obs_flat, joint.flatten(1, 2)), dim=1)
+
+
+def feature_major(x: torch.Tensor) -> torch.Tensor:
+    """`(S, N, F)` -> contiguous `(N, F, S)`."""
+    return x.permute(1, 2, 0).contiguous()
 
 
 def critic_targets(
     group: ActorCriticGroup, batch: dict[str, torch.Tensor], generator: torch.Generator | None
 ) -> torch.Tensor:
-    """`y_i = r_i + gamma * Q'_i(x', pi'_1(o'_1), .., pi'_N(o'_N))`, `(N, S, 1)`, no grad."""
+    """`y_i = r_i + gamma * Q'_i(x', pi'_1(o'_1), .., pi'_N(o'_N))`, `(N, 1, S)`, no grad.
+
+    `batch` is `update_group`'s (row-major, as sampled)."""
     with torch.no_grad():
-        next_logits = group.logits(batch["next_obs"], target=True)
+        next_obs = feature_major(batch["next_obs"])
+        next_logits = group.logits(next_obs, target=True)
         if group.profile.sample_target_actions:
-            next_action = gumbel_softmax(next_logits, generator)
+            next_action = gumbel_softmax(next_logits, generator, dim=1)
         else:
-            next_action = torch.softmax(next_logits, dim=-1)
-        next_q = group.target_critic(group.critic_input(batch["next_obs"], next_action.transpose(0, 1)))
-        return batch["reward"].transpose(0, 1).unsqueeze(-1) + group.profile.gamma * next_q
+            next_action = torch.softmax(next_logits, dim=1)
+        next_q = group.target_critic(group.critic_input(next_obs, next_action))
+        return batch["reward"].T.unsqueeze(1) + group.profile.gamma * next_q
+
+
+def q_with_own_action(
+    group: ActorCriticGroup,
+    obs: torch.Tensor,
+    action: torch.Tensor,
+    own: torch.Tensor,
+    stored: torch.Tensor | None = None,
+) -> torch.Tensor:
+    """`Q_i(x, a_1, .., own_i, .., a_N)` for every critic i, differentiable in `own` only.
+
+    Same value as `critic(critic_input_own_action(obs, action, own))`, computed as the first
+    layer on the stored joint action (one GEMM, no gradient) plus the own-action columns times
+    `(own_i - a_i)`: the backward pass then only runs through 5 of the first layer's inputs.
+
+    Args:
+        obs: `(N, D, S)`.
+        action: `(N, 5, S)` stored actions.
+        own: `(N, 5, S)` agent i's new action, for critic i.
+        stored: `critic_input(obs, action)` when the caller has it already.
+
+    Returns:
+        `(N, 1, S)`.
+    """
+    critic = group.critic
+    weight, bias = critic.weights[0], critic.biases[0]
+    n, d = group.num_agents, group.obs_dim
+    if stored is None:
+        stored = group.critic_input(obs, action)
+    with torch.no_grad():
+        if stored.dim() == 2:
+            members, hidden, fan_in = weight.shape
+            base = torch.addmm(bias.reshape(-1, 1), weight.reshape(-1, fan_in), stored).view(members, hidden, -1)
+        else:
+            base = torch.baddbmm(bias, weight, stored)
+    if group.centralised:
+        start = n * d + ACTION_DIM * torch.arange(n)  # critic i's columns of agent i's action
+    else:
+        start = torch.full((n,), d)
+    columns = start[:, None] + torch.arange(ACTION_DIM)  # (N, 5)
+    own_weight = torch.take_along_dim(weight, columns[:, None, :], dim=2)  # (N, hidden, 5)
+    pre_activation = torch.baddbmm(base, own_weight, own - action)
+    return critic.after_first_layer(pre_activation)
 
 
 def update_group(
@@ -202,7 +253,9 @@ def update_group(
     """
     profile = group.profile
     target = critic_targets(group, batch, generator)
-    q = group.critic(group.critic_input(batch["obs"], batch["action"]))  # (N, S, 1)
+    obs, action = feature_major(batch["obs"]), feature_major(batch["action"])
+    stored = group.critic_input(obs, action)
+    q = group.critic(stored)  # (N, 1, S)
     # Sum over agents of each agent's mean loss: agent i's gradient is its own loss's gradient.
     critic_loss = (q - target).pow(2).mean(dim=(1, 2)).sum()
     group.critic_optimizer.zero_grad(set_to_none=True)
@@ -211,9 +264,9 @@ def update_group(
         clip_grad_per_member(list(group.critic.parameters()), profile.grad_clip)
     group.critic_optimizer.step()
 
-    logits = group.logits(batch["obs"])  # (N, S, 5)
-    own = gumbel_softmax(logits, generator)
-    q_pi = group.critic(group.critic_input_own_action(batch["obs"], batch["action"], own))
+    logits = group.logits(obs)  # (N, 5, S)
+    own = gumbel_softmax(logits, generator, dim=1)
+    q_pi = q_with_own_action(group, obs, action, own, stored)
     actor_loss = (-q_pi.mean(dim=(1, 2)) + profile.actor_logit_reg * logits.pow(2).mean(dim=(1, 2))).sum()
     group.actor_optimizer.zero_grad(set_to_none=True)
     actor_params = list(group.actor.parameters())

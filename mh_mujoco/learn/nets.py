@@ -1,8 +1,12 @@
 """Batched networks: N actors (or N critics) as one module with the agents as a batch dimension.
 
-Every layer holds a weight of shape `(A, in, out)` and a bias of shape `(A, 1, out)` where A is
-the number of members (agents). One forward pass is one `torch.baddbmm` per layer for all
-members together, instead of a Python loop over A separate modules.
+Every layer holds a weight of shape `(A, out, in)` (nn.Linear's layout, per member) and a bias of
+shape `(A, out, 1)`, where A is the number of members (agents). One forward pass is one
+`torch.baddbmm` per layer for all members together, instead of a Python loop over A modules.
+
+Activations are feature-major, `(A, features, S)` with the minibatch last: on CPU the narrow
+layers (64 -> 5 logits, 64 -> 1 Q-value) and the softmax over 5 actions are 4-10x faster this
+way than with `(A, S, features)`, and they are a large part of an update.
 
 Exploration is Gumbel-softmax, as in the MADDPG reference code (openai/maddpg,
 `SoftCategoricalPdType`): an actor outputs 5 logits; the exploring action is
@@ -51,29 +55,39 @@ class BatchedMLP(nn.Module):
         self.biases = nn.ParameterList()
         for fan_in, fan_out in zip(dims[:-1], dims[1:], strict=True):
             bound = 1.0 / math.sqrt(fan_in)
-            weight = (torch.rand(members, fan_in, fan_out, generator=generator) * 2 - 1) * bound
-            bias = (torch.rand(members, 1, fan_out, generator=generator) * 2 - 1) * bound
+            weight = (torch.rand(members, fan_out, fan_in, generator=generator) * 2 - 1) * bound
+            bias = (torch.rand(members, fan_out, 1, generator=generator) * 2 - 1) * bound
             self.weights.append(nn.Parameter(weight))
             self.biases.append(nn.Parameter(bias))
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        """Evaluate every member.
+        """Evaluate every member (feature-major).
 
         Args:
-            x: `(A, S, in)` one input per member, or `(S, in)` one input shared by all members
-                (a centralised critic: the first layer is then one matmul for all members).
+            x: `(A, in, S)` one input per member, or `(in, S)` one input shared by all members
+                (a centralised critic: the first layer is then one GEMM for all members).
 
         Returns:
-            `(A, S, out)`.
+            `(A, out, S)`.
         """
         last = len(self.weights) - 1
         for index, (weight, bias) in enumerate(zip(self.weights, self.biases, strict=True)):
             if x.dim() == 2:
-                x = torch.matmul(x, weight) + bias
+                members, fan_out, fan_in = weight.shape
+                flat = torch.addmm(bias.reshape(members * fan_out, 1), weight.reshape(-1, fan_in), x)
+                x = flat.view(members, fan_out, -1)
             else:
-                x = torch.baddbmm(bias, x, weight)
+                x = torch.baddbmm(bias, weight, x)
             if index < last:
-                x = torch.relu(x)
+                x = x.relu_()  # in place: baddbmm/addmm do not keep their output for backward
+        return x
+
+    def after_first_layer(self, pre_activation: torch.Tensor) -> torch.Tensor:
+        """The network from the first layer's output on: pre_activation `(A, h, S)` (before its
+        ReLU) -> `(A, out, S)`. Lets a caller compute the first layer its own way."""
+        x = pre_activation
+        for weight, bias in zip(list(self.weights)[1:], list(self.biases)[1:], strict=True):
+            x = torch.baddbmm(bias, weight, torch.relu(x))  # not in place: x may be a caller's
         return x
 
     def member_modules(self) -> list[nn.Sequential]:
@@ -84,10 +98,10 @@ class BatchedMLP(nn.Module):
         for member in range(self.members):
             layers: list[nn.Module] = []
             for index, (weight, bias) in enumerate(zip(self.weights, self.biases, strict=True)):
-                linear = nn.Linear(weight.shape[1], weight.shape[2])
+                linear = nn.Linear(weight.shape[2], weight.shape[1])
                 with torch.no_grad():
-                    linear.weight.copy_(weight[member].T)
-                    linear.bias.copy_(bias[member, 0])
+                    linear.weight.copy_(weight[member])
+                    linear.bias.copy_(bias[member, :, 0])
                 layers.append(linear)
                 if index < last:
                     layers.append(nn.ReLU())
@@ -95,19 +109,20 @@ class BatchedMLP(nn.Module):
         return modules
 
 
-def gumbel_softmax(logits: torch.Tensor, generator: torch.Generator | None) -> torch.Tensor:
+def gumbel_softmax(logits: torch.Tensor, generator: torch.Generator | None, dim: int = -1) -> torch.Tensor:
     """Exploring action: `softmax(logits - log(-log(u)))`, u ~ U(0, 1); differentiable in logits.
 
     Args:
-        logits: `(..., 5)`.
+        logits: the 5 action logits along `dim`, e.g. `(A, 5, S)` with dim=1.
         generator: the torch generator for the noise.
+        dim: the action dimension.
 
     Returns:
-        `(..., 5)` in [0, 1], summing to 1.
+        Same shape, in [0, 1], summing to 1 along `dim`.
     """
     uniform = torch.rand(logits.shape, generator=generator, dtype=logits.dtype)
     noise = -torch.log(-torch.log(uniform + GUMBEL_EPS) + GUMBEL_EPS)
-    return torch.softmax(logits + noise, dim=-1)
+    return torch.softmax(logits + noise, dim=dim)
 
 
 def soft_update(target: nn.Module, source: nn.Module, tau: float) -> None:
