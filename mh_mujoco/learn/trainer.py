@@ -277,6 +277,10 @@ def _prepare_run_dir(config: TrainConfig, task: TaskSpec) -> tuple[Path, dict | 
             raise UserError(f"cannot resume: {run_dir} was trained with --{key} {trained[key]}, not {value}")
     if stored["task"]["name"] != task.name:
         raise UserError(f"cannot resume: {run_dir} was trained on task {stored['task']['name']!r}, not {task.name!r}")
+    for name in ("update_every", "learning_starts", "buffer_capacity", "batch_size"):
+        value = getattr(config, name)
+        if value is not None and value != stored["profile"].get(name):
+            raise UserError(f"cannot resume: {run_dir} was trained with {name}={stored['profile'].get(name)}, not {value}")
     if config.num_envs is not None and config.num_envs != stored["num_envs"]:
         raise UserError(f"cannot resume: {run_dir} was trained with --num-envs {stored['num_envs']}, not {config.num_envs}")
     return run_dir, stored

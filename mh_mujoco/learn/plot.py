@@ -1,0 +1,93 @@
+"""Learning curves of run dirs: return and success against episodes, one line per algorithm.
+
+Runs are grouped by (task, algorithm) from their `config.json`; each group's line is the mean
+over its seeds of the smoothed per-episode curve, with a min-max band over seeds. Curves are
+smoothed by a moving average over about 2% of the episodes (at least 1). Seeds of one group are
+cut to the shortest run. matplotlib's Agg backend: no display needed.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+from mh_mujoco.errors import UserError
+
+SMOOTH_FRACTION = 0.02
+
+
+def _read_run(run_dir: Path) -> tuple[str, str, dict[str, np.ndarray]]:
+    config_path, metrics_path = run_dir / "config.json", run_dir / "metrics.csv"
+    if not config_path.is_file() or not metrics_path.is_file():
+        raise UserError(f"{run_dir} is not a run dir (needs config.json and metrics.csv)")
+    try:
+        config = json.loads(config_path.read_text())
+        task, algo = config["task"]["name"], config["algo"]
+        with metrics_path.open(newline="") as handle:
+            rows = [r for r in csv.DictReader(handle) if r.get("wall_s")]
+        curves = {key: np.array([float(r[key]) for r in rows]) for key in ("episode", "return", "success")}
+    except (ValueError, KeyError, TypeError) as exc:
+        raise UserError(f"{run_dir} has an unreadable config.json or metrics.csv ({exc})") from exc
+    if len(rows) == 0:
+        raise UserError(f"{run_dir}/metrics.csv has no finished episode yet")
+    return task, algo, curves
+
+
+def smooth(values: np.ndarray, window: int) -> np.ndarray:
+    """Trailing moving average (the first points average what is there)."""
+    cumulative = np.cumsum(np.insert(values, 0, 0.0))
+    index = np.arange(1, len(values) + 1)
+    start = np.maximum(index - window, 0)
+    return (cumulative[index] - cumulative[start]) / (index - start)
+
+
+def plot_runs(run_dirs: list[Path], out_png: Path) -> Path:
+    """Write learning curves of `run_dirs` to `out_png`; returns it.
+
+    Args:
+        run_dirs: run dirs (any tasks, algorithms, seeds).
+        out_png: the figure to write (atomically).
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    if not run_dirs:
+        raise UserError("give at least one run dir to plot")
+    groups: dict[tuple[str, str], list[dict[str, np.ndarray]]] = defaultdict(list)
+    for run_dir in run_dirs:
+        task, algo, curves = _read_run(Path(run_dir))
+        groups[(task, algo)].append(curves)
+    figure, axes = plt.subplots(1, 2, figsize=(11, 4), constrained_layout=True)
+    for (task, algo), runs in sorted(groups.items()):
+        length = min(len(r["episode"]) for r in runs)
+        window = max(1, int(round(SMOOTH_FRACTION * length)))
+        episodes = runs[0]["episode"][:length]
+        label = f"{algo} ({task}, {len(runs)} seed{'s' if len(runs) > 1 else ''})"
+        for axis, key in zip(axes, ("return", "success"), strict=True):
+            stacked = np.stack([smooth(r[key][:length], window) for r in runs])
+            (line,) = axis.plot(episodes, stacked.mean(axis=0), label=label)
+            if len(runs) > 1:
+                axis.fill_between(episodes, stacked.min(axis=0), stacked.max(axis=0), color=line.get_color(), alpha=0.2)
+    for axis, title in zip(axes, ("episode return", "success rate"), strict=True):
+        axis.set_xlabel("episode")
+        axis.set_title(f"{title} (smoothed, min-max over seeds)")
+        axis.grid(alpha=0.3)
+    axes[1].set_ylim(-0.02, 1.02)
+    axes[0].legend(fontsize=8)
+    out_png = Path(out_png)
+    out_png.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out_png.with_name(f".{out_png.name}.tmp{os.getpid()}.png")
+    try:
+        figure.savefig(tmp, dpi=120)
+        os.replace(tmp, out_png)
+    finally:
+        tmp.unlink(missing_ok=True)
+        plt.close(figure)
+    return out_png
