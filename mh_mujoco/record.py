@@ -1,0 +1,401 @@
+"""Rollout files: recorded episodes with the scene embedded (format: docs/FORMATS.md).
+
+A rollout file is a zip archive (`.npz`-compatible members) holding `header.json`
+({"format": "mh_mujoco.rollout", "version": 1, ...}), one `.npy` member per array (leading dims
+(E, T+1, ...): E episodes, T real steps, frame 0 the state after reset), `scene.xml` and the
+scene's mesh assets under `assets/`. The file alone is enough to render or view the episodes.
+
+`read_rollout` refuses a missing, truncated, corrupt (CRC), foreign or newer file with a
+`RolloutError` (a UserError: one line, what is wrong and what is valid).
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import tempfile
+import zipfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from mh_mujoco.errors import UserError
+
+FORMAT = "mh_mujoco.rollout"
+VERSION = 1
+SUFFIX = ".npz"  # recommended: NAME.rollout.npz
+HEADER_MEMBER = "header.json"
+SCENE_MEMBER = "scene.xml"
+ASSET_PREFIX = "assets/"
+ARRAY_PREFIX = "arrays/"
+
+# name -> (dtype, shape) with symbols: E episodes, F = T+1 frames, N robots, M goals,
+# L = K-1 abstract levels, K levels, Q nq, C nmocap, Y nbody.
+ARRAY_SCHEMA: dict[str, tuple[str, tuple[str, ...]]] = {
+    "qpos": ("float64", ("E", "F", "Q")),
+    "mocap_pos": ("float64", ("E", "F", "C", 3)),
+    "body_pos": ("float32", ("E", "F", "Y", 3)),
+    "body_quat": ("float32", ("E", "F", "Y", 4)),
+    "robot_xy": ("float64", ("E", "F", "N", 2)),
+    "abstract_xy": ("float64", ("E", "F", "L", "N", 2)),
+    "subgoals": ("float64", ("E", "F", "L", "N", 2)),
+    "goals": ("float64", ("E", "M", 2)),
+    "robot_contacts": ("int32", ("E", "F", "N")),
+    "obstacle_contacts": ("bool", ("E", "F", "N")),
+    "rewards": ("float32", ("E", "F", "K", "N")),
+    "acted": ("bool", ("E", "F", "K")),
+    "covered": ("bool", ("E", "F", "M")),
+    "coverage": ("float64", ("E", "F")),
+    "episode_return": ("float64", ("E",)),
+    "success": ("float64", ("E",)),
+    "episode_coverage": ("float64", ("E",)),
+    "collisions": ("float64", ("E",)),
+    "obstacle_hits": ("float64", ("E",)),
+}
+HEADER_KEYS = ("format", "version", "task", "policy", "seed", "episodes", "steps", "num_robots",
+               "num_goals", "num_levels", "horizons", "control_dt", "success_radius", "bounds",
+               "robot_radius", "robot_bodies", "goal_bodies", "body_names", "nq", "nmocap", "arrays",
+               "assets")
+
+
+class RolloutError(UserError):
+    """A rollout file that cannot be read (missing, truncated, corrupt, foreign, newer)."""
+
+
+@dataclass(frozen=True)
+class Rollout:
+    """A recorded rollout: header metadata, arrays of ARRAY_SCHEMA, and the scene.
+
+    Attributes:
+        header: the JSON header (task, policy, seed, episodes E, steps T, num_robots N,
+            num_goals M, num_levels K, horizons, control_dt, success_radius, bounds
+            [[xmin, ymin], [xmax, ymax]], robot_radius, robot_bodies (N,), goal_bodies (M,),
+            body_names (Y,), arrays, assets).
+        arrays: name -> array with the shapes of ARRAY_SCHEMA (leading E, then F = T+1 frames).
+        scene_xml: the composed MJCF text.
+        assets: file name -> bytes referenced by `scene_xml`.
+        path: the file it was read from (None when built in memory).
+    """
+
+    header: dict
+    arrays: dict[str, np.ndarray]
+    scene_xml: str
+    assets: dict[str, bytes] = field(default_factory=dict)
+    path: Path | None = None
+
+    @property
+    def num_episodes(self) -> int:
+        """E."""
+        return int(self.header["episodes"])
+
+    @property
+    def num_frames(self) -> int:
+        """F = T + 1 (frame 0 is the state after reset, frame t after real step t)."""
+        return int(self.header["steps"]) + 1
+
+    @property
+    def bounds(self) -> np.ndarray:
+        """(2, 2) playable rectangle [[xmin, ymin], [xmax, ymax]]."""
+        return np.asarray(self.header["bounds"], dtype=np.float64)
+
+    def load_model(self):
+        """Compile the embedded scene: a fresh mujoco.MjModel."""
+        import mujoco
+
+        try:
+            return mujoco.MjModel.from_xml_string(self.scene_xml, dict(self.assets))
+        except ValueError as exc:
+            where = self.path or "the rollout"
+            raise RolloutError(f"{where}: the embedded scene does not compile ({exc})") from exc
+
+    def frame_stats(self, episode: int, frame: int) -> dict[str, float]:
+        """The panel figures of one frame: per-level mean reward, coverage, contacts, success."""
+        a = self.arrays
+        stats = {f"reward/level{k}": float(a["rewards"][episode, frame, k].mean())
+                 for k in range(int(self.header["num_levels"]))}
+        stats["coverage"] = float(a["coverage"][episode, frame])
+        stats["contacts/robot"] = float(a["robot_contacts"][episode, frame].sum() / 2)
+        stats["contacts/obstacle"] = float(a["obstacle_contacts"][episode, frame].sum())
+        stats["success"] = float(a["success"][episode])
+        stats["return"] = float(a["episode_return"][episode])
+        return stats
+
+
+def _dims(header: dict) -> dict[str, int]:
+    return {"E": int(header["episodes"]), "F": int(header["steps"]) + 1,
+            "N": int(header["num_robots"]), "M": int(header["num_goals"]),
+            "K": int(header["num_levels"]), "L": int(header["num_levels"]) - 1,
+            "Q": int(header["nq"]), "C": int(header["nmocap"]), "Y": len(header["body_names"])}
+
+
+def expected_shape(name: str, header: dict) -> tuple[int, ...]:
+    """The shape ARRAY_SCHEMA gives array `name` under `header`'s dimensions."""
+    dims = _dims(header)
+    return tuple(dims[d] if isinstance(d, str) else d for d in ARRAY_SCHEMA[name][1])
+
+
+def check_output_path(path: str | Path, suffixes: tuple[str, ...]) -> Path:
+    """Refuse (UserError) an output path with another suffix or in a missing/unwritable dir."""
+    path = Path(path)
+    if path.suffix.lower() not in suffixes:
+        raise UserError(f"{path}: unknown output extension {path.suffix or '(none)'!r}; "
+                        f"valid: {', '.join(suffixes)}")
+    parent = path.resolve().parent
+    if not parent.is_dir():
+        raise UserError(f"{path}: directory {parent} does not exist")
+    if not os.access(parent, os.W_OK) or (path.exists() and not os.access(path, os.W_OK)):
+        raise UserError(f"{path}: not writable")
+    if path.is_dir():
+        raise UserError(f"{path}: is a directory; give a file name ending in {suffixes[0]}")
+    return path
+
+
+def write_rollout(path: str | Path, rollout: Rollout) -> Path:
+    """Write `rollout` to `path` atomically (a temporary file, then os.replace).
+
+    Raises:
+        UserError: the path's directory is missing or unwritable.
+        ValueError: an array is missing or has the wrong shape (a programming error).
+    """
+    path = Path(path)
+    header = dict(rollout.header, format=FORMAT, version=VERSION)
+    for name in ARRAY_SCHEMA:
+        if name not in rollout.arrays:
+            raise ValueError(f"rollout array {name!r} is missing")
+        shape = expected_shape(name, header)
+        if rollout.arrays[name].shape != shape:
+            raise ValueError(f"rollout array {name!r} has shape {rollout.arrays[name].shape}, "
+                             f"expected {shape}")
+    header["arrays"] = {name: {"dtype": dtype, "shape": list(expected_shape(name, header))}
+                        for name, (dtype, _) in ARRAY_SCHEMA.items()}
+    header["assets"] = sorted(rollout.assets)
+    parent = path.resolve().parent
+    if not parent.is_dir() or not os.access(parent, os.W_OK):
+        raise UserError(f"{path}: cannot write there (missing or read-only directory)")
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=parent)
+    try:
+        with os.fdopen(fd, "wb") as stream, zipfile.ZipFile(stream, "w", zipfile.ZIP_DEFLATED) as zf:
+            zf.writestr(HEADER_MEMBER, json.dumps(header, indent=1))
+            zf.writestr(SCENE_MEMBER, rollout.scene_xml)
+            for name, data in sorted(rollout.assets.items()):
+                zf.writestr(ASSET_PREFIX + name, data)
+            for name, (dtype, _) in ARRAY_SCHEMA.items():
+                buffer = io.BytesIO()
+                np.lib.format.write_array(buffer, np.ascontiguousarray(rollout.arrays[name], dtype=dtype),
+                                          allow_pickle=False)
+                zf.writestr(ARRAY_PREFIX + name + ".npy", buffer.getvalue())
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def _refuse(path: Path, problem: str) -> RolloutError:
+    return RolloutError(f"{path}: {problem}; expected a {FORMAT} file (version {VERSION}) "
+                        f"written by `mh-mujoco rollout`")
+
+
+def read_rollout(path: str | Path) -> Rollout:
+    """Read and validate a rollout file.
+
+    Raises:
+        RolloutError: the file is missing, not a zip (truncated), fails its CRC check, is
+            not a rollout, has another version, or its arrays do not match the header.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise RolloutError(f"{path}: no such rollout file (write one with `mh-mujoco rollout`)")
+    try:
+        zf = zipfile.ZipFile(path)
+    except (zipfile.BadZipFile, OSError, ValueError) as exc:
+        raise _refuse(path, f"not a readable zip archive, truncated or corrupt ({exc})") from None
+    with zf:
+        try:
+            bad = zf.testzip()
+        except (zipfile.BadZipFile, OSError, ValueError, EOFError, Exception) as exc:  # zlib.error
+            raise _refuse(path, f"corrupt archive ({type(exc).__name__}: {exc})") from None
+        if bad is not None:
+            raise _refuse(path, f"corrupt member {bad!r} (CRC mismatch)")
+        names = set(zf.namelist())
+        if HEADER_MEMBER not in names:
+            raise _refuse(path, f"no {HEADER_MEMBER} member (a foreign zip)")
+        try:
+            header = json.loads(zf.read(HEADER_MEMBER))
+        except (ValueError, UnicodeDecodeError) as exc:
+            raise _refuse(path, f"unreadable {HEADER_MEMBER} ({exc})") from None
+        if not isinstance(header, dict) or header.get("format") != FORMAT:
+            raise _refuse(path, "the header's format is not " + repr(FORMAT))
+        version = header.get("version")
+        if version != VERSION:
+            raise RolloutError(f"{path}: rollout format version {version!r} is not supported; "
+                               f"this mh_mujoco reads version {VERSION} (re-record it)")
+        missing = [key for key in HEADER_KEYS if key not in header]
+        if missing:
+            raise _refuse(path, f"header lacks {', '.join(missing)}")
+        arrays = {}
+        try:
+            for name, (dtype, _) in ARRAY_SCHEMA.items():
+                member = ARRAY_PREFIX + name + ".npy"
+                if member not in names:
+                    raise _refuse(path, f"array {name!r} is missing")
+                array = np.lib.format.read_array(io.BytesIO(zf.read(member)), allow_pickle=False)
+                shape = expected_shape(name, header)
+                if array.shape != shape or array.dtype != np.dtype(dtype):
+                    raise _refuse(path, f"array {name!r} is {array.dtype}{list(array.shape)}, "
+                                        f"the header says {dtype}{list(shape)}")
+                arrays[name] = array
+            scene_xml = zf.read(SCENE_MEMBER).decode("utf-8")
+            assets = {name: zf.read(ASSET_PREFIX + name) for name in header["assets"]}
+        except (KeyError, ValueError, TypeError, UnicodeDecodeError) as exc:
+            raise _refuse(path, f"inconsistent contents ({exc})") from None
+    return Rollout(header=header, arrays=arrays, scene_xml=scene_xml, assets=assets, path=path)
+
+
+def is_rollout(path: str | Path) -> bool:
+    """Cheap test: a zip whose header member names this format (no CRC check, no arrays read)."""
+    try:
+        with zipfile.ZipFile(path) as zf:
+            return json.loads(zf.read(HEADER_MEMBER)).get("format") == FORMAT
+    except (OSError, KeyError, ValueError, AttributeError, zipfile.BadZipFile):
+        return False
+
+
+def find_rollouts(root: str | Path) -> list[Path]:
+    """Rollout files (*.npz with a rollout header) under directory `root`, resolved, sorted.
+
+    Only files inside `root` are returned: a symlink that resolves outside it is skipped.
+    """
+    root = Path(root).resolve()
+    found = set()
+    for candidate in root.rglob("*" + SUFFIX):
+        resolved = candidate.resolve()
+        if resolved.is_file() and resolved.is_relative_to(root) and is_rollout(resolved):
+            found.add(resolved)
+    return sorted(found)
+
+
+class RolloutRecorder:
+    """Records the episodes `mh_mujoco.evaluate.run_episodes` plays on a HierarchyEnv.
+
+    Use `recorder.wrap(policy)` as the policy (its reset records frame 0) and `recorder.on_step`
+    as the `on_step` callback; then `recorder.rollout(...)`. Frame t >= 1 is the state after
+    real step t, with the subgoals that step pursued and the reward of every level's latest
+    step; frame 0 is the state after reset (its subgoals are those of frame 1). Episode e is
+    env e % B of round e // B, as in run_episodes.
+    """
+
+    def __init__(self, env, episodes: int, on_round=None):
+        """Args: env: the HierarchyEnv; episodes: E to keep; on_round: called (recorder, round)
+        when a round of B episodes ends (to render video as it goes)."""
+        self.env, self.episodes, self.on_round = env, episodes, on_round
+        self._rounds: list[dict[str, list]] = []
+        self._pending_rewards = np.zeros((env.num_envs, env.num_levels, env.num_robots), np.float32)
+        self._pending_acted = np.zeros((env.num_envs, env.num_levels), bool)
+
+    def wrap(self, policy):
+        """A policy that records frame 0 after each reset, then delegates to `policy`."""
+        recorder = self
+
+        class _Recording:
+            def reset(self, env) -> None:
+                recorder._begin_round()
+                policy.reset(env)
+
+            def act(self, env):
+                return policy.act(env)
+
+        return _Recording()
+
+    def _capture(self, rewards: np.ndarray, acted: np.ndarray) -> None:
+        env = self.env
+        levels = env.num_levels - 1
+        frame = {
+            "qpos": env.real.qpos.copy(), "mocap_pos": env.real.mocap_pos.copy(),
+            "robot_xy": env.real.positions().copy(),
+            "abstract_xy": np.stack([a.positions for a in env.abstract], 1) if levels
+            else np.zeros((env.num_envs, 0, env.num_robots, 2)),
+            "subgoals": np.stack(env.subgoals, 1) if levels
+            else np.zeros((env.num_envs, 0, env.num_robots, 2)),
+            "rewards": rewards.copy(), "acted": acted.copy(),
+        }
+        robot, obstacle = env.real.contacts()
+        frame["robot_contacts"], frame["obstacle_contacts"] = robot, obstacle
+        for key, value in frame.items():
+            self._rounds[-1][key].append(value)
+
+    def _begin_round(self) -> None:
+        keys = ("qpos", "mocap_pos", "robot_xy", "abstract_xy", "subgoals", "rewards", "acted",
+                "robot_contacts", "obstacle_contacts")
+        self._rounds.append({key: [] for key in keys} | {"goals": self.env.goals.copy()})
+        self._pending_rewards[:] = 0
+        self._pending_acted[:] = False
+        self._capture(self._pending_rewards, self._pending_acted)
+
+    def on_step(self, env, step) -> None:
+        """The run_episodes callback: after each level step (env, LevelStep)."""
+        self._pending_rewards[:, step.level] = step.reward
+        self._pending_acted[:, step.level] = True
+        if step.level == 0:
+            self._capture(self._pending_rewards, self._pending_acted)
+            self._pending_acted[:] = False
+            rounds = self._rounds[-1]
+            if len(rounds["subgoals"]) == 2:  # frame 0 shows the subgoals of the first step
+                rounds["subgoals"][0] = rounds["subgoals"][1].copy()
+        if step.episode_end:
+            self._rounds[-1]["episode"] = {k: np.asarray(v).copy() for k, v in step.episode.items()}
+            if self.on_round is not None:
+                self.on_round(self, len(self._rounds) - 1)
+
+    def round_arrays(self, round_index: int) -> dict[str, np.ndarray]:
+        """(B, F, ...) per-frame arrays of one round (qpos, mocap_pos, robot_xy, abstract_xy, ...)."""
+        return {key: np.stack(value, 1) for key, value in self._rounds[round_index].items()
+                if key not in ("goals", "episode")}
+
+    def rollout(self, *, policy: str, seed: int) -> Rollout:
+        """The recorded episodes as a Rollout (poses by mj_kinematics of the recorded qpos)."""
+        import mujoco
+
+        env, scene = self.env, self.env.scene
+        parts = [self.round_arrays(r) for r in range(len(self._rounds))]
+        arrays = {key: np.concatenate([p[key] for p in parts])[: self.episodes] for key in parts[0]}
+        arrays["goals"] = np.concatenate([r["goals"] for r in self._rounds])[: self.episodes]
+        episode = {key: np.concatenate([r["episode"][key] for r in self._rounds])[: self.episodes]
+                   for key in self._rounds[0]["episode"]}
+        arrays |= {"episode_return": episode["return"], "success": episode["success"],
+                   "episode_coverage": episode["coverage"], "collisions": episode["collisions"],
+                   "obstacle_hits": episode["obstacle_hits"]}
+        gaps = np.linalg.norm(arrays["robot_xy"][:, :, :, None] - arrays["goals"][:, None, None], axis=-1)
+        arrays["covered"] = (gaps.min(axis=2) <= env.task.success_radius)
+        arrays["coverage"] = arrays["covered"].mean(axis=-1)
+        model = scene.model
+        data = mujoco.MjData(model)
+        e, f = arrays["qpos"].shape[:2]
+        body_pos = np.zeros((e, f, model.nbody, 3), np.float32)
+        body_quat = np.zeros((e, f, model.nbody, 4), np.float32)
+        for i in range(e):
+            for t in range(f):
+                data.qpos[:] = arrays["qpos"][i, t]
+                data.mocap_pos[:] = arrays["mocap_pos"][i, t]
+                mujoco.mj_kinematics(model, data)
+                body_pos[i, t], body_quat[i, t] = data.xpos, data.xquat
+        arrays["body_pos"], arrays["body_quat"] = body_pos, body_quat
+        task = env.task
+        header = {
+            "format": FORMAT, "version": VERSION, "task": task.name, "task_spec": task.to_dict(),
+            "policy": policy, "seed": seed, "episodes": e, "steps": f - 1,
+            "num_robots": env.num_robots, "num_goals": env.num_goals, "num_levels": env.num_levels,
+            "horizons": list(env.horizons), "control_dt": task.control_dt,
+            "success_radius": task.success_radius, "bounds": env.arena.bounds.tolist(),
+            "robot_radius": scene.robot.radius, "robot_kind": task.robot,
+            "robot_bodies": [int(model.body(f"robot{i}/base").id) for i in range(env.num_robots)],
+            "goal_bodies": [int(model.body(f"goal{j}").id) for j in range(env.num_goals)],
+            "body_names": [model.body(b).name for b in range(model.nbody)],
+            "nq": int(model.nq), "nmocap": int(model.nmocap), "arrays": {}, "assets": [],
+        }
+        return Rollout(header=header, arrays=arrays, scene_xml=scene.xml, assets=dict(scene.assets))

@@ -1,0 +1,221 @@
+"""Offscreen rendering of a compiled scene with the paper's colours (EGL without a display).
+
+Robots are blue (their model colours), goals green boxes (the scene's mocap markers), abstract
+robots red translucent discs, subgoals red markers, trails thin blue segments. Overlays are
+added to `mujoco.Renderer.scene` as mjv geoms after `update_scene`; nothing is recompiled.
+The renderer takes qpos / mocap poses and overlay arrays, never a live env.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
+    os.environ["MUJOCO_GL"] = "egl"
+
+import mujoco
+import numpy as np
+
+ROBOT_RGBA = (0.15, 0.35, 0.85, 1.0)
+ABSTRACT_RGBA = (0.9, 0.12, 0.1, 0.35)
+SUBGOAL_RGBA = (0.85, 0.05, 0.05, 1.0)
+TRAIL_RGBA = (0.1, 0.25, 0.75, 1.0)
+ABSTRACT_HEIGHT = 0.012  # m, half-height of an abstract robot's disc
+SUBGOAL_SIZE = 0.035  # m, half side of a subgoal marker
+MARKER_Z = 0.14  # m, height of subgoal markers and abstract discs above the floor
+VIDEO_SUFFIXES = (".mp4", ".gif")
+
+
+@dataclass
+class Overlay:
+    """What is drawn on top of the model for one frame (L = K-1 abstract levels, N robots).
+
+    Attributes:
+        abstract_xy: (L, N, 2) abstract robots' positions, level 1 first.
+        subgoals: (L, N, 2) subgoals of levels 0..L-1.
+        trails: (N, S, 2) recent robot positions, oldest first (S >= 2 to draw), or None.
+    """
+
+    abstract_xy: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 2)))
+    subgoals: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 2)))
+    trails: np.ndarray | None = None
+
+
+def arena_camera(bounds: np.ndarray, aspect: float, *, fovy_deg: float = 45.0,
+                 elevation: float = -65.0, azimuth: float = 90.0) -> mujoco.MjvCamera:
+    """A free camera that frames the whole playable rectangle.
+
+    Args:
+        bounds: (2, 2) [[xmin, ymin], [xmax, ymax]].
+        aspect: image width / height.
+        fovy_deg: the model's vertical field of view.
+        elevation: degrees (-90: straight down).
+        azimuth: degrees (90: looking along +y, so x runs left to right).
+    """
+    bounds = np.asarray(bounds, dtype=np.float64)
+    centre = bounds.mean(axis=0)
+    radius = 0.5 * float(np.linalg.norm(bounds[1] - bounds[0]))
+    half_v = math.radians(fovy_deg) / 2
+    half = min(half_v, math.atan(math.tan(half_v) * aspect))
+    camera = mujoco.MjvCamera()
+    camera.type = mujoco.mjtCamera.mjCAMERA_FREE
+    camera.lookat[:] = (centre[0], centre[1], 0.0)
+    camera.distance = 1.04 * radius / math.sin(half)
+    camera.elevation, camera.azimuth = elevation, azimuth
+    return camera
+
+
+class SceneRenderer:
+    """Renders frames of one compiled scene; call `close()` (or use `with`) when done."""
+
+    def __init__(self, model: mujoco.MjModel, bounds: np.ndarray, *, width: int = 640,
+                 height: int = 480, robot_radius: float = 0.1, elevation: float = -65.0,
+                 shadows: bool = False):
+        if width < 16 or height < 16 or width > 4096 or height > 4096:
+            raise ValueError(f"image size must be 16..4096 pixels, got {width}x{height}")
+        self.model, self.width, self.height = model, width, height
+        self.robot_radius, self.shadows = robot_radius, shadows
+        model.vis.global_.offwidth = max(model.vis.global_.offwidth, width)
+        model.vis.global_.offheight = max(model.vis.global_.offheight, height)
+        self.data = mujoco.MjData(model)
+        self.renderer = mujoco.Renderer(model, height=height, width=width, max_geom=10000)
+        self.camera = arena_camera(bounds, width / height, fovy_deg=float(model.vis.global_.fovy),
+                                   elevation=elevation)
+        self.option = mujoco.MjvOption()
+        self._identity = np.eye(3).reshape(-1)
+
+    def __enter__(self) -> SceneRenderer:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Free the GL context."""
+        self.renderer.close()
+
+    def _add(self, kind: int, size, pos, rgba) -> None:
+        scene = self.renderer.scene
+        if scene.ngeom >= scene.maxgeom:
+            return
+        mujoco.mjv_initGeom(scene.geoms[scene.ngeom], kind, np.asarray(size, np.float64),
+                            np.asarray(pos, np.float64), self._identity,
+                            np.asarray(rgba, np.float32))
+        scene.ngeom += 1
+
+    def _add_segment(self, start, end, width: float, rgba) -> None:
+        """A line of `width` pixels from `start` to `end` (world, m)."""
+        scene = self.renderer.scene
+        if scene.ngeom >= scene.maxgeom or np.allclose(start, end):
+            return
+        geom = scene.geoms[scene.ngeom]
+        mujoco.mjv_initGeom(geom, mujoco.mjtGeom.mjGEOM_LINE, np.zeros(3), np.zeros(3),
+                            self._identity, np.asarray(rgba, np.float32))
+        mujoco.mjv_connector(geom, mujoco.mjtGeom.mjGEOM_LINE, width,
+                             np.asarray(start, np.float64), np.asarray(end, np.float64))
+        scene.ngeom += 1
+
+    def _decorate(self, overlay: Overlay) -> None:
+        levels = len(overlay.abstract_xy)
+        for level in range(levels):
+            alpha = ABSTRACT_RGBA[3] / (1 + level)
+            z = MARKER_Z * (1 + 0.5 * level)
+            for x, y in overlay.abstract_xy[level]:
+                self._add(mujoco.mjtGeom.mjGEOM_CYLINDER, (self.robot_radius, ABSTRACT_HEIGHT, 0),
+                          (x, y, z), ABSTRACT_RGBA[:3] + (alpha,))
+        for level in range(len(overlay.subgoals)):
+            z = MARKER_Z * (1 + 0.5 * level) + ABSTRACT_HEIGHT + SUBGOAL_SIZE
+            for x, y in overlay.subgoals[level]:
+                self._add(mujoco.mjtGeom.mjGEOM_BOX, (SUBGOAL_SIZE,) * 3, (x, y, z), SUBGOAL_RGBA)
+        if overlay.trails is not None and overlay.trails.shape[1] >= 2:
+            z = 0.02
+            for trail in overlay.trails:
+                for a, b in zip(trail[:-1], trail[1:], strict=True):
+                    self._add_segment((a[0], a[1], z), (b[0], b[1], z), 3.0, TRAIL_RGBA)
+
+    def render(self, qpos: np.ndarray, mocap_pos: np.ndarray,
+               overlay: Overlay | None = None) -> np.ndarray:
+        """One frame.
+
+        Args:
+            qpos: (nq,) joint positions.
+            mocap_pos: (nmocap, 3) mocap body positions (the goal markers).
+            overlay: abstract robots, subgoals and trails to draw, or None.
+        Returns:
+            (height, width, 3) uint8 RGB.
+        """
+        self.data.qpos[:] = qpos
+        self.data.mocap_pos[:] = mocap_pos
+        mujoco.mj_kinematics(self.model, self.data)
+        self.renderer.update_scene(self.data, self.camera, self.option)
+        self.renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = self.shadows
+        if overlay is not None:
+            self._decorate(overlay)
+        return self.renderer.render().copy()
+
+    def project(self, points: np.ndarray) -> np.ndarray:
+        """(P, 3) world points -> (P, 2) pixel (column, row) of the last rendered frame."""
+        gl = self.renderer.scene.camera[0]
+        forward, up = np.asarray(gl.forward), np.asarray(gl.up)
+        right = np.cross(forward, up)
+        delta = np.asarray(points, np.float64) - np.asarray(gl.pos)
+        depth = delta @ forward
+        x = gl.frustum_near * (delta @ right) / depth
+        y = gl.frustum_near * (delta @ up) / depth
+        halfwidth = 0.5 * (self.width / self.height) * (gl.frustum_top - gl.frustum_bottom)
+        left = gl.frustum_center - halfwidth
+        column = (x - left) / (2 * halfwidth) * self.width
+        row = (gl.frustum_top - y) / (gl.frustum_top - gl.frustum_bottom) * self.height
+        return np.stack((column, row), axis=-1)
+
+
+def check_video_path(path: str | Path) -> str:
+    """The suffix of a video path (.mp4 or .gif); ValueError for another one."""
+    suffix = Path(path).suffix.lower()
+    if suffix not in VIDEO_SUFFIXES:
+        raise ValueError(f"unknown video extension {suffix or '(none)'!r}; valid: .mp4, .gif")
+    return suffix
+
+
+class VideoWriter:
+    """Appends (H, W, 3) uint8 frames to an .mp4 (imageio-ffmpeg, H.264) or .gif file."""
+
+    def __init__(self, path: str | Path, fps: float):
+        self.path, self.fps = Path(path), float(fps)
+        self.suffix = check_video_path(path)
+        self.frames = 0
+        self._gif: list[np.ndarray] = []
+        self._writer = None
+
+    def append(self, frame: np.ndarray) -> None:
+        """Add one frame."""
+        if self.suffix == ".gif":
+            self._gif.append(frame)
+        else:
+            if self._writer is None:
+                import imageio.v2 as imageio
+
+                self._writer = imageio.get_writer(self.path, format="FFMPEG", fps=self.fps,
+                                                  codec="libx264", quality=8, macro_block_size=2,
+                                                  pixelformat="yuv420p", ffmpeg_log_level="error")
+            self._writer.append_data(frame)
+        self.frames += 1
+
+    def close(self) -> None:
+        """Finish the file."""
+        if self.suffix == ".gif" and self._gif:
+            import imageio.v3 as iio
+
+            iio.imwrite(self.path, np.stack(self._gif), extension=".gif",
+                        duration=1000.0 / self.fps, loop=0)
+        elif self._writer is not None:
+            self._writer.close()
+
+    def __enter__(self) -> VideoWriter:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
