@@ -1,0 +1,127 @@
+"""The 3D nodes of one rollout in a viser scene, posed frame by frame.
+
+Layers (each a parent node that can be hidden): `arena` (static bodies: floor, walls,
+obstacles), `robots` (every body of each robot's subtree), `goals` (the green mocap boxes), and
+per abstract level k >= 1 `abstract_k` (red translucent discs) and `subgoals_{k-1}` (red markers
+of level k-1's subgoals). Node positions come from the rollout's recorded body poses; the scene
+depends on a Rollout only, never on a live env.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mh_mujoco.record import Rollout
+from mh_mujoco.sim.render import ABSTRACT_RGBA, MARKER_Z, SUBGOAL_RGBA, SUBGOAL_SIZE
+from mh_mujoco.viewer.meshes import body_subtree, box_mesh, cylinder_mesh, geom_meshes
+
+ROOT = "/rollout"
+
+
+def _rgb(rgba) -> tuple[int, int, int]:
+    return tuple(int(round(255 * float(c))) for c in rgba[:3])
+
+
+def layer_names(rollout: Rollout) -> list[str]:
+    """The toggleable layers of a rollout, in display order."""
+    levels = int(rollout.header["num_levels"])
+    names = ["arena", "robots", "goals"]
+    for k in range(1, levels):
+        names += [f"abstract_{k}", f"subgoals_{k - 1}"]
+    return names
+
+
+class RolloutScene:
+    """Scene nodes of a Rollout under `/rollout` in a viser server (or client) scene.
+
+    Args:
+        scene: a viser SceneApi (`server.scene`).
+        rollout: the recorded rollout.
+    """
+
+    def __init__(self, scene, rollout: Rollout):
+        self.scene, self.rollout = scene, rollout
+        header = rollout.header
+        model = rollout.load_model()
+        self.num_levels = int(header["num_levels"])
+        bounds = rollout.bounds
+        extent = float(np.abs(bounds).max()) + 1.0
+        robot_bodies: set[int] = set()
+        for i in range(int(header["num_robots"])):
+            robot_bodies.update(body_subtree(model, int(model.body(f"robot{i}/").id)))
+        goal_bodies = {int(b) for b in header["goal_bodies"]}
+        self.layers: dict[str, object] = {name: scene.add_frame(f"{ROOT}/{name}", show_axes=False)
+                                          for name in layer_names(rollout)}
+        self.body_nodes: dict[int, object] = {}  # moving bodies: body id -> frame node
+        first_pos = rollout.arrays["body_pos"][0, 0]
+        first_quat = rollout.arrays["body_quat"][0, 0]
+        for mesh in geom_meshes(model, plane_extent=extent):
+            body = mesh.body
+            if body in robot_bodies:
+                layer = "robots"
+            elif body in goal_bodies:
+                layer = "goals"
+            else:
+                layer = "arena"
+            if body not in self.body_nodes:
+                name = model.body(body).name or f"body{body}"
+                node = scene.add_frame(f"{ROOT}/{layer}/{name.replace('/', '_')}", show_axes=False,
+                                       position=first_pos[body], wxyz=first_quat[body])
+                self.body_nodes[body] = node
+            opacity = float(mesh.rgba[3]) if mesh.rgba[3] < 1 else None
+            parent = self.body_nodes[body].name
+            scene.add_mesh_simple(f"{parent}/{mesh.name.replace('/', '_')}", mesh.vertices,
+                                  mesh.faces, color=_rgb(mesh.rgba), opacity=opacity,
+                                  flat_shading=False, side="double" if layer == "arena" else "front")
+        # static bodies keep their first pose; robots and goals move
+        self.moving = sorted(b for b in self.body_nodes if b in robot_bodies or b in goal_bodies)
+        radius = float(header["robot_radius"])
+        disc_v, disc_f = cylinder_mesh(radius, 0.012)
+        box_v, box_f = box_mesh(np.full(3, SUBGOAL_SIZE))
+        self.abstract_nodes: list[list] = []
+        self.subgoal_nodes: list[list] = []
+        for k in range(1, self.num_levels):
+            alpha = ABSTRACT_RGBA[3] / k
+            self.abstract_nodes.append([
+                scene.add_mesh_simple(f"{ROOT}/abstract_{k}/robot{i}", disc_v, disc_f,
+                                      color=_rgb(ABSTRACT_RGBA), opacity=alpha, cast_shadow=False)
+                for i in range(int(header["num_robots"]))])
+            self.subgoal_nodes.append([
+                scene.add_mesh_simple(f"{ROOT}/subgoals_{k - 1}/robot{i}", box_v, box_f,
+                                      color=_rgb(SUBGOAL_RGBA))
+                for i in range(int(header["num_robots"]))])
+        self.episode = self.frame = -1
+        self.show(0, 0)
+
+    def body_position(self, body: int) -> np.ndarray:
+        """(3,) the current position of a moving body's node."""
+        return np.asarray(self.body_nodes[body].position)
+
+    def show(self, episode: int, frame: int) -> None:
+        """Pose every node as recorded at `frame` of `episode`."""
+        arrays = self.rollout.arrays
+        episode = int(np.clip(episode, 0, self.rollout.num_episodes - 1))
+        frame = int(np.clip(frame, 0, self.rollout.num_frames - 1))
+        positions, quats = arrays["body_pos"][episode, frame], arrays["body_quat"][episode, frame]
+        for body in self.moving:
+            node = self.body_nodes[body]
+            node.position = positions[body].astype(np.float64)
+            node.wxyz = quats[body].astype(np.float64)
+        for level in range(self.num_levels - 1):
+            z = MARKER_Z * (1 + 0.5 * level)
+            for i, node in enumerate(self.abstract_nodes[level]):
+                x, y = arrays["abstract_xy"][episode, frame, level, i]
+                node.position = (float(x), float(y), z)
+            for i, node in enumerate(self.subgoal_nodes[level]):
+                x, y = arrays["subgoals"][episode, frame, level, i]
+                node.position = (float(x), float(y), z + 0.012 + SUBGOAL_SIZE)
+        self.episode, self.frame = episode, frame
+
+    def set_visible(self, layer: str, visible: bool) -> None:
+        """Show or hide one layer (a name of `layer_names`)."""
+        self.layers[layer].visible = visible
+
+    def remove(self) -> None:
+        """Remove every node of this rollout from the scene."""
+        for node in self.layers.values():
+            node.remove()
