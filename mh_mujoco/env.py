@@ -22,7 +22,7 @@ import numpy as np
 from mh_mujoco import rewards
 from mh_mujoco.abstract import AbstractLevel
 from mh_mujoco.sim.arena import load_arena
-from mh_mujoco.sim.real import RealLevel
+from mh_mujoco.sim.real import RealLevel, RealStep
 from mh_mujoco.sim.robots import ACTION_DIM, check_actions
 from mh_mujoco.sim.scene import compose_scene
 from mh_mujoco.task import TaskSpec, load_task
@@ -41,7 +41,8 @@ class LevelStep:
         segment_end: this was the level's H_k-th step under the current step of the level above.
         episode_end: the episode's last real step has been taken; call reset().
         episode: at episode_end, per-env (B,) float64 arrays "return", "success", "coverage",
-            "collisions", "obstacle_hits"; else None.
+            "collisions", "obstacle_hits", "faults" (physics divergences recovered from by
+            re-spawning the robots); else None.
         info: scalar means of the reward terms, for logging.
     """
 
@@ -189,7 +190,8 @@ class HierarchyEnv:
         self._cached_obs = None
         self.acting_level = self.num_levels - 1
         self._totals = {
-            name: np.zeros(self.num_envs) for name in ("return", "collisions", "obstacle_hits")
+            name: np.zeros(self.num_envs)
+            for name in ("return", "collisions", "obstacle_hits", "faults")
         }
         self._needs_reset = False
         self._enter(self.acting_level)
@@ -247,6 +249,8 @@ class HierarchyEnv:
     def _step_real(self, actions: np.ndarray) -> tuple[np.ndarray, dict[str, float], np.ndarray]:
         actions = check_actions(actions, self.num_envs, self.num_robots)
         result = self.real.step(actions)
+        if result.faults.any():
+            result = self._recover(result)
         self._real_velocities = result.velocities
         spec = self.task.reward
         penalty = rewards.contact_penalty(result.robot_contacts, result.obstacle_contacts, spec)
@@ -269,6 +273,22 @@ class HierarchyEnv:
             "contacts/obstacle": float(result.obstacle_contacts.mean()),
         }
         return reward.astype(np.float32), info, actions
+
+    def _recover(self, result: RealStep) -> RealStep:
+        """Re-spawn the robots of envs whose physics diverged; the episode goes on (its goals
+        stay) and is marked with a fault count. No contact penalty is charged for the step."""
+        ids = np.flatnonzero(result.faults)
+        spawns = self.real.sample_spawns(self.rng, len(ids))
+        headings = None
+        if self.scene.robot.free_joint:
+            headings = self.rng.uniform(-np.pi, np.pi, size=spawns.shape[:2])
+        self.real.reset(ids, spawns, self.goals[ids], headings)
+        self._totals["faults"][ids] += 1
+        robot, obstacle = result.robot_contacts.copy(), result.obstacle_contacts.copy()
+        robot[ids], obstacle[ids] = 0, False
+        return RealStep(
+            self.real.positions(), self.real.velocities(), robot, obstacle, result.faults
+        )
 
     def _step_abstract(
         self, level: int, actions: np.ndarray
@@ -293,6 +313,7 @@ class HierarchyEnv:
             "coverage": covered.mean(axis=1),
             "collisions": self._totals["collisions"].copy(),
             "obstacle_hits": self._totals["obstacle_hits"].copy(),
+            "faults": self._totals["faults"].copy(),
         }
 
 

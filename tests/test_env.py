@@ -44,7 +44,15 @@ def test_task_builds_resets_and_steps(name):
         assert s.obs.shape == s.next_obs.shape == (3, task.num_robots, env.obs_dim(s.level))
         assert np.isfinite(s.reward).all() and np.isfinite(s.next_obs).all()
     episode = steps[-1].episode
-    assert set(episode) == {"return", "success", "coverage", "collisions", "obstacle_hits"}
+    assert set(episode) == {
+        "return",
+        "success",
+        "coverage",
+        "collisions",
+        "obstacle_hits",
+        "faults",
+    }
+    assert (episode["faults"] == 0).all()
     assert all(v.shape == (3,) and np.isfinite(v).all() for v in episode.values())
     assert np.isfinite(trace).all()
     # robots stay inside the playable bounds
@@ -174,3 +182,26 @@ def test_three_levels_schedule():
             break
     assert order == ([2] + [1, 0, 0] * 3) * 2
     assert env.obs_dim(2) == 4 + 2 * 3 + 2 * 2 and env.obs_dim(1) == 4 + 2 * 3 + 2 * 2
+
+
+def test_diverging_physics_is_detected_reset_and_counted():
+    env = mh_mujoco.make_env("spread_mid", num_envs=3, seed=0, flat=True)
+    env.reset(seed=0)
+    env.step(np.zeros((3, 3, 5)))
+    env.real.qvel[1] = 1e12  # env 1 blows up
+    step = env.step(np.zeros((3, 3, 5)))
+    assert np.isfinite(step.next_obs).all() and np.isfinite(step.reward).all()
+    positions = env.real.positions()
+    assert env.real.grid.is_free(positions[1]).all()  # re-spawned on free space
+    assert np.abs(env.real.velocities()[1]).max() == 0.0
+    while not step.episode_end:
+        step = env.step(np.zeros((3, 3, 5)))
+    np.testing.assert_array_equal(step.episode["faults"], [0, 1, 0])
+
+
+def test_single_robot_without_obstacles():
+    task = dataclasses.replace(load_task("spread_low"), num_robots=1, num_goals=1)
+    env = mh_mujoco.make_env(task, num_envs=2, seed=0)
+    steps, _ = run_episode(env)
+    assert env.obs_dim(0) == 4 + 2 * 1 and env.obs_dim(1) == 4 + 2 * 1
+    assert steps[-1].episode["collisions"].sum() == 0

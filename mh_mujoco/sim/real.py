@@ -24,6 +24,17 @@ from mh_mujoco.sim.robots import (
 from mh_mujoco.sim.scene import HIDDEN_Z, Scene
 
 SPAWN_MARGIN = 0.04  # m of free space kept around a spawned robot, beyond its radius
+DIVERGED_SPEED = 100.0  # m/s (or rad/s): far beyond any robot's top speed
+DIVERGENCE_WARNINGS = np.array(
+    [
+        int(w)
+        for w in (
+            mujoco.mjtWarning.mjWARN_BADQACC,
+            mujoco.mjtWarning.mjWARN_BADQVEL,
+            mujoco.mjtWarning.mjWARN_BADQPOS,
+        )
+    ]
+)
 
 
 @dataclass(frozen=True)
@@ -35,12 +46,16 @@ class RealStep:
         velocities: (B, N, 2) planar velocities (m/s).
         robot_contacts: (B, N) int, how many other robots robot i touches.
         obstacle_contacts: (B, N) bool, robot i touches an obstacle.
+        faults: (B,) bool, the env's physics diverged in this step (MuJoCo raised or warned of
+            an unstable state, or the state is non-finite or far out of the arena); its robots
+            must be re-spawned before the next step (HierarchyEnv does it).
     """
 
     positions: np.ndarray
     velocities: np.ndarray
     robot_contacts: np.ndarray
     obstacle_contacts: np.ndarray
+    faults: np.ndarray
 
 
 def sample_separated(
@@ -106,6 +121,7 @@ class RealLevel:
         self.sensordata = self.batch.bind("sensordata")
         self.xpos = self.batch.bind("xpos")
         self.xquat = self.batch.bind("xquat")
+        self._warning_counts = self.batch.warning[:, DIVERGENCE_WARNINGS, 1].copy()
         radius = scene.robot.radius
         self.grid: FreeSpaceGrid = free_space_grid(arena, clearance=radius + SPAWN_MARGIN)
         free = self.grid.free
@@ -171,6 +187,8 @@ class RealLevel:
         mocap[:, scene.goal_mocap, 2] = 0.06
         self.mocap_pos[env_ids] = mocap
         self.batch.forward(env_ids)
+        counts = self.batch.warning[:, DIVERGENCE_WARNINGS, 1]
+        self._warning_counts[env_ids] = counts[env_ids]
 
     # -- step ----------------------------------------------------------------------------------
     def headings(self) -> np.ndarray:
@@ -191,8 +209,11 @@ class RealLevel:
 
     def contacts(self) -> tuple[np.ndarray, np.ndarray]:
         """(B, N) robot-contact counts and (B, N) obstacle-contact flags of the last substep."""
-        found = self.sensordata[:, self._pair_adr] > 0  # (B, N, N)
-        robot = (found & self._pair_valid).sum(axis=2)
+        if self._pair_valid.any():
+            found = self.sensordata[:, self._pair_adr] > 0  # (B, N, N)
+            robot = (found & self._pair_valid).sum(axis=2)
+        else:  # a single robot
+            robot = np.zeros((self.num_envs, self.num_robots), dtype=np.int64)
         if self._has_obstacles:
             obstacle = self.sensordata[:, self._obstacle_adr] > 0
         else:
@@ -208,9 +229,30 @@ class RealLevel:
         else:
             controls = point_mass_controls(u, self.mu0)
         self.ctrl[:, self.scene.ctrl] = controls
-        self.batch.step(nstep=self.substeps)
+        faults = np.zeros(self.num_envs, dtype=bool)
+        try:
+            self.batch.step(nstep=self.substeps)
+        except mujoco.batch.SimulationError as error:  # those envs kept their previous state
+            faults[error.ids] = True
+        faults |= self.diverged()
         robot, obstacle = self.contacts()
-        return RealStep(self.positions(), self.velocities(), robot, obstacle)
+        return RealStep(self.positions(), self.velocities(), robot, obstacle, faults)
+
+    def diverged(self) -> np.ndarray:
+        """(B,) bool: a divergence warning since the last check, or a non-finite, too fast or
+        out-of-arena state. (MuJoCo resets a diverging simulation itself and warns.)"""
+        counts = self.batch.warning[:, DIVERGENCE_WARNINGS, 1].copy()
+        warned = (counts > self._warning_counts).any(axis=1)
+        self._warning_counts = counts
+        positions = self.positions()
+        low, high = self.arena.bounds
+        bad_state = (
+            ~np.isfinite(self.qpos).all(axis=1)
+            | ~np.isfinite(self.qvel).all(axis=1)
+            | (np.abs(self.qvel) > DIVERGED_SPEED).any(axis=1)
+            | ((positions < low - 1.0) | (positions > high + 1.0)).any(axis=(1, 2))
+        )
+        return warned | bad_state
 
     def poses(self) -> tuple[np.ndarray, np.ndarray]:
         """(B, nbody, 3) positions and (B, nbody, 4) quaternions of every body (for rendering),
