@@ -45,7 +45,7 @@ class Overlay:
 
 
 def arena_camera(bounds: np.ndarray, aspect: float, *, fovy_deg: float = 45.0,
-                 elevation: float = -65.0, azimuth: float = 90.0) -> mujoco.MjvCamera:
+                 elevation: float = -75.0, azimuth: float = 90.0) -> mujoco.MjvCamera:
     """A free camera that frames the whole playable rectangle.
 
     Args:
@@ -72,7 +72,7 @@ class SceneRenderer:
     """Renders frames of one compiled scene; call `close()` (or use `with`) when done."""
 
     def __init__(self, model: mujoco.MjModel, bounds: np.ndarray, *, width: int = 640,
-                 height: int = 480, robot_radius: float = 0.1, elevation: float = -65.0,
+                 height: int = 480, robot_radius: float = 0.1, elevation: float = -75.0,
                  shadows: bool = False):
         if width < 16 or height < 16 or width > 4096 or height > 4096:
             raise ValueError(f"image size must be 16..4096 pixels, got {width}x{height}")
@@ -97,13 +97,15 @@ class SceneRenderer:
         """Free the GL context."""
         self.renderer.close()
 
-    def _add(self, kind: int, size, pos, rgba) -> None:
+    def _add(self, kind: int, size, pos, rgba, emission: float = 0.4) -> None:
+        """A decoration geom (it glows a little, so its colour reads under any lighting)."""
         scene = self.renderer.scene
         if scene.ngeom >= scene.maxgeom:
             return
-        mujoco.mjv_initGeom(scene.geoms[scene.ngeom], kind, np.asarray(size, np.float64),
-                            np.asarray(pos, np.float64), self._identity,
-                            np.asarray(rgba, np.float32))
+        geom = scene.geoms[scene.ngeom]
+        mujoco.mjv_initGeom(geom, kind, np.asarray(size, np.float64), np.asarray(pos, np.float64),
+                            self._identity, np.asarray(rgba, np.float32))
+        geom.emission = emission
         scene.ngeom += 1
 
     def _add_segment(self, start, end, width: float, rgba) -> None:
