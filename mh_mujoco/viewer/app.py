@@ -9,6 +9,8 @@ viser's client and nothing else.
 
 from __future__ import annotations
 
+import contextlib
+import io
 import threading
 import time
 from pathlib import Path
@@ -18,6 +20,16 @@ from mh_mujoco.record import Rollout, RolloutError, find_rollouts, read_rollout
 from mh_mujoco.viewer.scene import RolloutScene, layer_names
 
 SPEEDS = ("0.25x", "0.5x", "1x", "2x", "4x")
+
+
+@contextlib.contextmanager
+def quiet(enabled: bool):
+    """Silence viser's start-up banner and stop notice (printed to stdout by rich)."""
+    if not enabled:
+        yield
+        return
+    with contextlib.redirect_stdout(io.StringIO()):
+        yield
 
 
 def _panel_markdown(rollout: Rollout, episode: int, frame: int) -> str:
@@ -64,7 +76,8 @@ class ViewerApp:
         if root.is_file():
             read_rollout(root)  # a bad single file is refused before a server starts
         try:
-            self.server = viser.ViserServer(host=host, port=port, verbose=verbose)
+            with quiet(not verbose):
+                self.server = viser.ViserServer(host=host, port=port, verbose=verbose)
         except OSError as exc:
             raise UserError(f"cannot serve on {host}:{port} ({exc.strerror or exc}); "
                             "pick another --port") from exc
@@ -190,7 +203,8 @@ class ViewerApp:
         """Stop playback and the server."""
         self._stop.set()
         self._player.join(timeout=2)
-        self.server.stop()
+        with quiet(True):
+            self.server.stop()
 
 
 def serve(path: str | Path, host: str = "127.0.0.1", port: int = 8080) -> None:

@@ -14,7 +14,7 @@ import tempfile
 from pathlib import Path
 
 from mh_mujoco.record import Rollout
-from mh_mujoco.viewer.app import camera_pose
+from mh_mujoco.viewer.app import quiet, camera_pose
 from mh_mujoco.viewer.scene import RolloutScene
 
 
@@ -23,7 +23,8 @@ def export_html(rollout: Rollout, out: str | Path, episode: int = 0) -> Path:
     import viser
 
     out = Path(out)
-    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    with quiet(True):
+        server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
     try:
         server.scene.set_up_direction("+z")
         position, look_at = camera_pose(rollout.bounds)
@@ -37,7 +38,8 @@ def export_html(rollout: Rollout, out: str | Path, episode: int = 0) -> Path:
             serializer.insert_sleep(dt)
         html = serializer.as_html()
     finally:
-        server.stop()
+        with quiet(True):
+            server.stop()
     fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.resolve().parent)
     try:
         with os.fdopen(fd, "w", encoding="utf-8") as stream:

@@ -1,0 +1,154 @@
+"""The viser viewer, server side: meshes from the model, the slider moves the robots, layers,
+playback, browsing a directory, and the standalone HTML export."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import mh_mujoco
+from mh_mujoco.cli import main
+from mh_mujoco.errors import UserError
+from mh_mujoco.evaluate import run_episodes
+from mh_mujoco.policies import RandomPolicy
+from mh_mujoco.record import RolloutRecorder, write_rollout
+from mh_mujoco.viewer.app import ViewerApp
+from mh_mujoco.viewer.meshes import (
+    box_mesh,
+    capsule_mesh,
+    cylinder_mesh,
+    geom_meshes,
+    sphere_mesh,
+)
+
+
+def _volume(vertices: np.ndarray, faces: np.ndarray) -> float:
+    a, b, c = (vertices[faces[:, i]].astype(np.float64) for i in range(3))
+    return float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6)
+
+
+@pytest.fixture(scope="module")
+def rollouts(tmp_path_factory):
+    """A directory with two rollouts (hierarchical and flat) and a foreign npz."""
+    root = tmp_path_factory.mktemp("view")
+    paths = []
+    for name, flat in (("hier", False), ("flat", True)):
+        env = mh_mujoco.make_env("spread_low", num_envs=2, seed=1, flat=flat)
+        recorder = RolloutRecorder(env, 2)
+        run_episodes(env, recorder.wrap(RandomPolicy(np.random.default_rng(1))), 2, 1,
+                     on_step=recorder.on_step)
+        (root / name).mkdir()
+        paths.append(write_rollout(root / name / f"{name}.rollout.npz",
+                                   recorder.rollout(policy="random", seed=1)))
+    np.savez(root / "other.npz", x=np.zeros(2))
+    return root, paths
+
+
+@pytest.fixture()
+def app(rollouts):
+    viewer = ViewerApp(rollouts[0], port=0, verbose=False)
+    yield viewer
+    viewer.close()
+
+
+def test_primitive_meshes_are_closed_and_face_outwards():
+    cases = {"box": (box_mesh([0.1, 0.2, 0.3]), 8 * 0.1 * 0.2 * 0.3),
+             "sphere": (sphere_mesh([0.5] * 3), 4 / 3 * np.pi * 0.125),
+             "capsule": (capsule_mesh(0.1, 0.2), np.pi * 0.01 * 0.4 + 4 / 3 * np.pi * 0.001),
+             "cylinder": (cylinder_mesh(0.1, 0.05), np.pi * 0.01 * 0.1)}
+    for name, ((vertices, faces), exact) in cases.items():
+        assert _volume(vertices, faces) == pytest.approx(exact, rel=0.08), name
+
+
+def test_model_geoms_become_meshes(rollouts):
+    from mh_mujoco.record import read_rollout
+
+    rollout = read_rollout(rollouts[1][0])
+    model = rollout.load_model()
+    meshes = {m.name: m for m in geom_meshes(model)}
+    assert "floor" in meshes and "robot0/disc" in meshes and "goal0" in meshes
+    for mesh in meshes.values():
+        assert mesh.faces.max() < len(mesh.vertices) and np.isfinite(mesh.vertices).all()
+    disc = meshes["robot0/disc"]
+    assert _volume(disc.vertices, disc.faces) == pytest.approx(np.pi * 0.1**2 * 0.1, rel=0.05)
+    assert disc.rgba[2] > disc.rgba[0]  # robots are blue
+    # an obstacle mesh keeps MuJoCo's vertices
+    obstacle = [m for m in meshes.values() if model.geom_type[m.geom] == 7]
+    for mesh in obstacle:
+        data_id = model.geom_dataid[mesh.geom]
+        assert len(mesh.vertices) == model.mesh_vertnum[data_id]
+        assert _volume(mesh.vertices, mesh.faces) > 0
+
+
+def test_slider_moves_the_robots_to_the_recorded_poses(app):
+    assert set(app.files) == {"flat/flat.rollout.npz", "hier/hier.rollout.npz"}  # no foreign npz
+    app.rollout_menu.value = "hier/hier.rollout.npz"
+    rollout, scene = app.rollout, app.rollout_scene
+    body = rollout.header["robot_bodies"][1]
+    for frame in (0, 17, rollout.num_frames - 1):
+        app.step_slider.value = frame
+        np.testing.assert_allclose(scene.body_position(body), rollout.arrays["body_pos"][0, frame, body],
+                                   atol=1e-6)
+        assert f"step {frame} /" in app.panel.content
+    app.episode_slider.value = 1
+    np.testing.assert_allclose(scene.body_position(body), rollout.arrays["body_pos"][1, -1, body],
+                               atol=1e-6)
+    # abstract robots and subgoals follow the recorded level-1 positions
+    xy = rollout.arrays["abstract_xy"][1, -1, 0, 2]
+    np.testing.assert_allclose(np.asarray(scene.abstract_nodes[0][2].position)[:2], xy, atol=1e-6)
+    assert "coverage" in app.panel.content and "reward/level1" in app.panel.content
+
+
+def test_layers_toggle_and_playback(app):
+    app.rollout_menu.value = "hier/hier.rollout.npz"
+    assert set(app.layer_boxes) == {"arena", "robots", "goals", "abstract_1", "subgoals_0"}
+    app.layer_boxes["robots"].value = False
+    assert app.rollout_scene.layers["robots"].visible is False
+    app.layer_boxes["robots"].value = True
+    assert app.rollout_scene.layers["robots"].visible is True
+    last = app.rollout.num_frames - 1
+    app.step_slider.value = last
+    app.loop.value = True
+    app.step_forward()
+    assert app.step_slider.value == 0  # loops back
+    app.step_slider.value = last
+    app.loop.value = False
+    app.play.value = True
+    app.step_forward()
+    assert app.step_slider.value == last and app.play.value is False  # stops at the end
+    app.step_slider.value = 0
+    app.speed.value = "4x"
+    app.play.value = True
+    import time
+
+    deadline = time.time() + 5
+    while app.step_slider.value < 3 and time.time() < deadline:
+        time.sleep(0.05)
+    app.play.value = False
+    assert app.step_slider.value >= 3  # the player thread advanced the timeline
+
+
+def test_flat_rollout_has_no_abstract_layers(app):
+    app.rollout_menu.value = "flat/flat.rollout.npz"
+    assert set(app.layer_boxes) == {"arena", "robots", "goals"}
+    app.rollout_menu.value = "../outside.npz"  # not offered: refused, nothing read
+    assert app.rollout.path.name == "flat.rollout.npz"
+
+
+def test_refusals(rollouts, tmp_path):
+    with pytest.raises(UserError, match="no rollout files"):
+        ViewerApp(tmp_path, port=0, verbose=False)
+    bad = tmp_path / "bad.rollout.npz"
+    bad.write_bytes(b"PK\x03\x04 not really")
+    with pytest.raises(UserError, match="truncated or corrupt"):
+        ViewerApp(bad, port=0, verbose=False)
+
+
+def test_export_standalone_html(rollouts, tmp_path, capsys):
+    out = tmp_path / "page.html"
+    assert main(["view", str(rollouts[1][0]), "--export", str(out)]) == 0
+    html = out.read_text()
+    assert html.startswith("<!doctype html>") and "__VISER_EMBED_DATA__" in html
+    assert "http://" not in html.split("__VISER_EMBED_DATA__")[1][:200]
+    assert main(["view", str(rollouts[0]), "--export", str(out)]) == 2
+    assert "directory" in capsys.readouterr().err
