@@ -14,7 +14,7 @@ import tempfile
 from pathlib import Path
 
 from mh_mujoco.record import Rollout
-from mh_mujoco.viewer.app import quiet, camera_pose
+from mh_mujoco.viewer.app import camera_pose, quiet
 from mh_mujoco.viewer.scene import RolloutScene
 
 
