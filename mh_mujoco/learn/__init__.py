@@ -1,0 +1,31 @@
+"""Learners: DDPG, MADDPG and MH-DDPG on batched (agents-as-a-dimension) PyTorch networks.
+
+Public API:
+- `train(TrainConfig(...)) -> run_dir`, `evaluate(run_dir, episodes, seed) -> dict` (trainer)
+- `plot_runs(run_dirs, out_png)` (plot), `bench_learners(quick) -> dict` (bench)
+- `PROFILES`, `Profile` (maddpg): the `paper` and `maddpg-reference` hyper-parameters
+- `ALGORITHMS`, `make_learner`, `run_episode` (mhddpg); `ActorCriticGroup`, `update_group`
+  (maddpg); `ReplayBuffer` (buffer); `BatchedMLP` (nets)
+
+Imports are lazy so that `import mh_mujoco.learn` does not pull in torch or matplotlib.
+"""
+
+from __future__ import annotations
+
+import importlib
+
+_EXPORTS = {
+    "train": "trainer", "evaluate": "trainer", "TrainConfig": "trainer",
+    "plot_runs": "plot", "bench_learners": "bench",
+    "PROFILES": "maddpg", "Profile": "maddpg", "ActorCriticGroup": "maddpg", "update_group": "maddpg",
+    "ALGORITHMS": "mhddpg", "make_learner": "mhddpg", "run_episode": "mhddpg",
+    "ReplayBuffer": "buffer", "BatchedMLP": "nets",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str):
+    if name not in _EXPORTS:
+        raise AttributeError(f"module 'mh_mujoco.learn' has no attribute {name!r}")
+    return getattr(importlib.import_module(f"mh_mujoco.learn.{_EXPORTS[name]}"), name)

@@ -149,8 +149,9 @@ class TrainConfig:
     """Checkpoint after the round that crosses each multiple of this many episodes (and at the end)."""
     progress: bool = True
     """Show a tqdm bar on stderr."""
-    num_threads: int = 2
-    """torch.set_num_threads."""
+    num_threads: int = 1
+    """torch.set_num_threads. 1: the minibatches are small, and OpenMP threads spinning
+    against MuJoCo's batch threads on a 2-core machine make updates over 10x slower."""
 
 
 def episode_seed(seed: int, round_index: int) -> int:
