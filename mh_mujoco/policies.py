@@ -21,6 +21,7 @@ from mh_mujoco.sim.robots import command_from_velocity
 
 POLICIES = ("random", "heuristic")
 NAV_MARGIN = 0.03  # m of free space the heuristic keeps from obstacles, beyond the radius
+NAV_MARGIN_DIFF_DRIVE = 0.07  # a diff-drive cannot strafe, so it cuts corners: keep more room
 FINAL_APPROACH = 0.35  # m of geodesic distance below which the robot aims straight at the goal
 
 
@@ -132,12 +133,16 @@ class HeuristicPolicy:
             raise ValueError(
                 "the heuristic drives the real robots directly: use make_env(..., flat=True)"
             )
-        self.grid = free_space_grid(env.arena, clearance=env.scene.robot.radius + NAV_MARGIN)
+        margin = NAV_MARGIN_DIFF_DRIVE if env.scene.robot.free_joint else NAV_MARGIN
+        self.grid = free_space_grid(env.arena, clearance=env.scene.robot.radius + margin)
         offsets = np.arange(-window, window + 1)
         dy, dx = np.meshgrid(offsets, offsets, indexing="ij")
         keep = (dy != 0) | (dx != 0)
         self.offsets = np.stack((dy[keep], dx[keep]), axis=-1)  # (W, 2)
-        self.gain, self.damping, self.tracking = gain, damping, tracking
+        # velocity overdrive suits a force-driven point mass; a diff-drive's command is already
+        # a velocity (its wheel servos track it), so it gets none
+        self.tracking = 0.0 if env.scene.robot.free_joint else tracking
+        self.gain, self.damping = gain, damping
         self.top_speed = env.scene.robot.top_speed(env.task.levels[0].sensitivity)
         self.cruise_speed = cruise_fraction * self.top_speed
 

@@ -10,7 +10,7 @@
       <joint type="hinge" axis="0 1 0" damping="0.001" armature="0.002"/>
     </default>
     <default class="caster">
-      <geom type="sphere" size="0.0175" condim="1" friction="0 0 0" rgba="0.5 0.5 0.5 1"
+      <geom type="sphere" size="0.0175" condim="1" priority="1" friction="0 0 0" rgba="0.5 0.5 0.5 1"
             mass="0.02"/>
     </default>
   </default>

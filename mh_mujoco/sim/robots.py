@@ -41,7 +41,7 @@ class RobotModel:
     """Diff-drive wheel radius (m)."""
     track: float = 0.17
     """Diff-drive distance between the wheels (m)."""
-    turn_gain: float = 6.0
+    turn_gain: float = 10.0
     """Diff-drive turn rate (rad/s) per unit of heading error sine."""
 
     def top_speed(self, mu0: float) -> float:
