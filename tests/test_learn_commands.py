@@ -8,14 +8,14 @@ import pytest
 
 from mh_mujoco.cli import main
 
-TASK_FILE = '''
+TASK_FILE = """
 from mh_mujoco.task import LevelSpec, TaskSpec
 
 TASK = TaskSpec(
     name="cli_tiny", arena="low", num_robots=2, num_goals=2,
     levels=(LevelSpec(sensitivity=5.0, horizon=3), LevelSpec(sensitivity=30.0, horizon=2)),
 )
-'''
+"""
 
 
 @pytest.fixture()
@@ -26,8 +26,20 @@ def task_file(tmp_path):
 
 
 def train_args(task_file, out, *extra, episodes=4):
-    return ["train", str(task_file), "--algo", "mhddpg", "--episodes", str(episodes), "--num-envs", "2",
-            "--out", str(out), "--no-progress", *extra]
+    return [
+        "train",
+        str(task_file),
+        "--algo",
+        "mhddpg",
+        "--episodes",
+        str(episodes),
+        "--num-envs",
+        "2",
+        "--out",
+        str(out),
+        "--no-progress",
+        *extra,
+    ]
 
 
 def test_train_eval_plot(task_file, tmp_path, capsys):

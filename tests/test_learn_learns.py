@@ -30,10 +30,21 @@ def random_return() -> float:
 @pytest.mark.slow
 @pytest.mark.parametrize("algo", ["ddpg", "maddpg", "mhddpg"])
 def test_algorithm_beats_random_policy_on_easy_task(tmp_path, algo, random_return):
-    config = TrainConfig(task=EASY, algo=algo, episodes=1280, num_envs=64, seed=0, out=tmp_path / algo,
-                         update_every=64, progress=False)
+    config = TrainConfig(
+        task=EASY,
+        algo=algo,
+        episodes=1280,
+        num_envs=64,
+        seed=0,
+        out=tmp_path / algo,
+        update_every=64,
+        progress=False,
+    )
     result = evaluate(train(config), EVAL_EPISODES, EVAL_SEED)
     # returns are negative distances: "well above" = at least 25% closer on average
-    assert result["return_mean"] > random_return + 0.25 * abs(random_return), (result, random_return)
+    assert result["return_mean"] > random_return + 0.25 * abs(random_return), (
+        result,
+        random_return,
+    )
     if algo != "mhddpg":  # the flat learners also reach the goal (random: 0 %; measured 78 %)
         assert result["success_rate"] > 0.3, result

@@ -15,12 +15,19 @@ from mh_mujoco.learn.mhddpg import make_learner, make_learning_state, run_episod
 from mh_mujoco.task import LevelSpec, TaskSpec
 
 THREE_LEVELS = TaskSpec(
-    name="three_levels", arena="low", num_robots=3, num_goals=3,
-    levels=(LevelSpec(sensitivity=5.0, horizon=4), LevelSpec(sensitivity=30.0, horizon=3),
-            LevelSpec(sensitivity=60.0, horizon=2)),
+    name="three_levels",
+    arena="low",
+    num_robots=3,
+    num_goals=3,
+    levels=(
+        LevelSpec(sensitivity=5.0, horizon=4),
+        LevelSpec(sensitivity=30.0, horizon=3),
+        LevelSpec(sensitivity=60.0, horizon=2),
+    ),
 )
 TWO_LEVELS = dataclasses.replace(
-    THREE_LEVELS, name="two_levels",
+    THREE_LEVELS,
+    name="two_levels",
     levels=(LevelSpec(sensitivity=5.0, horizon=4), LevelSpec(sensitivity=30.0, horizon=3)),
 )
 
@@ -44,11 +51,23 @@ class RecordingEnv:
 def setup(task, num_envs=4, seed=0):
     env = RecordingEnv(mh_mujoco.make_env(task, num_envs=num_envs, seed=seed))
     obs_dims = [env.obs_dim(k) for k in range(env.num_levels)]
-    profile = dataclasses.replace(PROFILES["paper"], batch_size=16, learning_starts=16, update_every=4)
-    learner = make_learner("mhddpg", num_agents=env.num_robots, obs_dims=obs_dims, profile=profile,
-                           generator=torch.Generator().manual_seed(seed))
-    learning = make_learning_state(capacity=10_000, num_agents=env.num_robots, obs_dims=obs_dims,
-                                   update_every=profile.update_every, learning_starts=profile.learning_starts)
+    profile = dataclasses.replace(
+        PROFILES["paper"], batch_size=16, learning_starts=16, update_every=4
+    )
+    learner = make_learner(
+        "mhddpg",
+        num_agents=env.num_robots,
+        obs_dims=obs_dims,
+        profile=profile,
+        generator=torch.Generator().manual_seed(seed),
+    )
+    learning = make_learning_state(
+        capacity=10_000,
+        num_agents=env.num_robots,
+        obs_dims=obs_dims,
+        update_every=profile.update_every,
+        learning_starts=profile.learning_starts,
+    )
     return env, learner, learning
 
 
@@ -58,8 +77,15 @@ def test_each_level_buffer_gets_B_times_its_steps_per_episode_and_every_level_le
     generator, rng = torch.Generator().manual_seed(1), np.random.default_rng(1)
     horizons = env.horizons
     for episode in range(1, 4):
-        run_episode(env, learner, seed=episode, explore=True, generator=generator,
-                    learning=learning, sample_rng=rng)
+        run_episode(
+            env,
+            learner,
+            seed=episode,
+            explore=True,
+            generator=generator,
+            learning=learning,
+            sample_rng=rng,
+        )
         for k, buffer in enumerate(learning.buffers):
             steps_per_episode = math.prod(horizons[k:])  # H_k * H_{k+1} * ... * H_{K-1}
             assert buffer.added == episode * env.num_envs * steps_per_episode
@@ -94,7 +120,7 @@ def test_next_abstract_state_of_level_k_is_the_subgoal_of_level_k_minus_1():
             continue
         goal = step.next_obs[..., :2]  # (B, N, 2) the abstract robots' next positions
         segment = []
-        for later in env.steps[index + 1:]:  # the H_{k-1} steps of level k-1 under this step
+        for later in env.steps[index + 1 :]:  # the H_{k-1} steps of level k-1 under this step
             if later.level >= step.level:
                 break
             if later.level == step.level - 1:

@@ -38,7 +38,12 @@ def test_batched_mlp_matches_per_member_modules():
     assert out.shape == (3, 5, 11)
     for member, module in enumerate(net.member_modules()):
         torch.testing.assert_close(out[member].T, module(x[member]))
-        np.testing.assert_allclose(out[member].T.detach().numpy(), numpy_mlp(net, member, x[member].numpy()), rtol=1e-5, atol=1e-5)
+        np.testing.assert_allclose(
+            out[member].T.detach().numpy(),
+            numpy_mlp(net, member, x[member].numpy()),
+            rtol=1e-5,
+            atol=1e-5,
+        )
     shared = torch.randn(7, 11, generator=g)
     torch.testing.assert_close(net(shared), net(shared.expand(3, 7, 11)))
 
@@ -86,7 +91,10 @@ def test_full_level0_buffer_of_three_robots_fits_in_well_under_2gb():
 def small_group(centralised: bool, **overrides) -> ActorCriticGroup:
     profile = dataclasses.replace(PROFILES["paper"], hidden_units=8, **overrides)
     return ActorCriticGroup(
-        num_agents=2, obs_dim=3, profile=profile, centralised=centralised,
+        num_agents=2,
+        obs_dim=3,
+        profile=profile,
+        centralised=centralised,
         generator=torch.Generator().manual_seed(3),
     )
 
@@ -97,8 +105,10 @@ def test_critic_target_equals_hand_computation(centralised):
     g = torch.Generator().manual_seed(4)
     s = 6
     batch = {
-        "obs": torch.randn(s, 2, 3, generator=g), "action": torch.rand(s, 2, 5, generator=g),
-        "reward": torch.randn(s, 2, generator=g), "next_obs": torch.randn(s, 2, 3, generator=g),
+        "obs": torch.randn(s, 2, 3, generator=g),
+        "action": torch.rand(s, 2, 5, generator=g),
+        "reward": torch.randn(s, 2, generator=g),
+        "next_obs": torch.randn(s, 2, 3, generator=g),
     }
     y = critic_targets(group, batch, None).squeeze(1).numpy()  # (N, S)
     nxt = batch["next_obs"].numpy()
@@ -154,11 +164,15 @@ def test_actor_moves_toward_higher_q(centralised):
 def test_q_with_own_action_equals_the_plain_critic_pass(centralised):
     group = small_group(centralised)
     g = torch.Generator().manual_seed(6)
-    obs, act, own = torch.randn(2, 3, 7, generator=g), torch.rand(2, 5, 7, generator=g), torch.rand(2, 5, 7, generator=g)
+    obs, act, own = (
+        torch.randn(2, 3, 7, generator=g),
+        torch.rand(2, 5, 7, generator=g),
+        torch.rand(2, 5, 7, generator=g),
+    )
     own.requires_grad_(True)
     fast = q_with_own_action(group, obs, act, own)
     plain = group.critic(group.critic_input_own_action(obs, act, own))
     torch.testing.assert_close(fast, plain)
-    grad_fast, = torch.autograd.grad(fast.sum(), own)
-    grad_plain, = torch.autograd.grad(plain.sum(), own)
+    (grad_fast,) = torch.autograd.grad(fast.sum(), own)
+    (grad_plain,) = torch.autograd.grad(plain.sum(), own)
     torch.testing.assert_close(grad_fast, grad_plain)

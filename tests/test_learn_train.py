@@ -20,14 +20,28 @@ from mh_mujoco.learn.trainer import (
 from mh_mujoco.task import LevelSpec, TaskSpec
 
 TINY = TaskSpec(
-    name="tiny", arena="low", num_robots=2, num_goals=2,
+    name="tiny",
+    arena="low",
+    num_robots=2,
+    num_goals=2,
     levels=(LevelSpec(sensitivity=5.0, horizon=4), LevelSpec(sensitivity=30.0, horizon=3)),
 )
 
 
 def tiny_config(out, algo="mhddpg", episodes=8, **overrides) -> TrainConfig:
-    fields = dict(task=TINY, algo=algo, episodes=episodes, num_envs=4, out=out, seed=3,
-                  update_every=8, learning_starts=16, batch_size=16, buffer_capacity=5000, progress=False)
+    fields = dict(
+        task=TINY,
+        algo=algo,
+        episodes=episodes,
+        num_envs=4,
+        out=out,
+        seed=3,
+        update_every=8,
+        learning_starts=16,
+        batch_size=16,
+        buffer_capacity=5000,
+        progress=False,
+    )
     fields.update(overrides)
     return TrainConfig(**fields)
 
@@ -40,7 +54,9 @@ def metrics(run_dir):
 def test_run_dir_contents(tmp_path):
     run_dir = train(tiny_config(tmp_path / "run"))
     config = json.loads((run_dir / "config.json").read_text())
-    assert config["algo"] == "mhddpg" and config["seed"] == 3 and config["profile"]["name"] == "paper"
+    assert (
+        config["algo"] == "mhddpg" and config["seed"] == 3 and config["profile"]["name"] == "paper"
+    )
     assert TaskSpec.from_dict(config["task"]) == TINY
     assert {"torch", "numpy", "mujoco"} <= set(config["versions"])
     rows = metrics(run_dir)
@@ -73,7 +89,9 @@ def test_resume_equals_training_straight_through(tmp_path, algo):
 
 def test_metrics_rows_after_the_checkpoint_are_dropped_on_resume(tmp_path):
     run_dir = train(tiny_config(tmp_path / "run", episodes=4))
-    with (run_dir / "metrics.csv").open("a") as handle:  # a killed run wrote rows past its checkpoint
+    with (run_dir / "metrics.csv").open(
+        "a"
+    ) as handle:  # a killed run wrote rows past its checkpoint
         handle.write("5,60,-1,0,0,0,0,1.0\n6,72,-1,0")
     train(tiny_config(tmp_path / "run", episodes=8, resume=True))
     assert [int(r["episode"]) for r in metrics(run_dir)] == list(range(1, 9))

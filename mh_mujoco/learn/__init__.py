@@ -15,11 +15,20 @@ from __future__ import annotations
 import importlib
 
 _EXPORTS = {
-    "train": "trainer", "evaluate": "trainer", "TrainConfig": "trainer",
-    "plot_runs": "plot", "bench_learners": "bench",
-    "PROFILES": "maddpg", "Profile": "maddpg", "ActorCriticGroup": "maddpg", "update_group": "maddpg",
-    "ALGORITHMS": "mhddpg", "make_learner": "mhddpg", "run_episode": "mhddpg",
-    "ReplayBuffer": "buffer", "BatchedMLP": "nets",
+    "train": "trainer",
+    "evaluate": "trainer",
+    "TrainConfig": "trainer",
+    "plot_runs": "plot",
+    "bench_learners": "bench",
+    "PROFILES": "maddpg",
+    "Profile": "maddpg",
+    "ActorCriticGroup": "maddpg",
+    "update_group": "maddpg",
+    "ALGORITHMS": "mhddpg",
+    "make_learner": "mhddpg",
+    "run_episode": "mhddpg",
+    "ReplayBuffer": "buffer",
+    "BatchedMLP": "nets",
 }
 
 __all__ = sorted(_EXPORTS)

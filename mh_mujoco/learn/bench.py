@@ -18,7 +18,6 @@ import time
 
 import numpy as np
 import torch
-from torch import nn
 
 from mh_mujoco.learn.maddpg import PROFILES, ActorCriticGroup, Profile, update_group
 from mh_mujoco.learn.nets import gumbel_softmax
@@ -42,15 +41,27 @@ class NaiveAgent:
 
 
 def naive_update(
-    agents: list[NaiveAgent], profile: Profile, batch: dict[str, torch.Tensor], generator: torch.Generator
+    agents: list[NaiveAgent],
+    profile: Profile,
+    batch: dict[str, torch.Tensor],
+    generator: torch.Generator,
 ) -> None:
     """The MADDPG update of `update_group`, one agent at a time (centralised critics)."""
-    obs, action, reward, next_obs = batch["obs"], batch["action"], batch["reward"], batch["next_obs"]
+    obs, action, reward, next_obs = (
+        batch["obs"],
+        batch["action"],
+        batch["reward"],
+        batch["next_obs"],
+    )
     obs_flat, next_flat = obs.flatten(1), next_obs.flatten(1)
     for i, agent in enumerate(agents):
         with torch.no_grad():
-            next_action = torch.cat([torch.softmax(a.target_actor(next_obs[:, j]), -1) for j, a in enumerate(agents)], 1)
-            target = reward[:, i : i + 1] + profile.gamma * agent.target_critic(torch.cat((next_flat, next_action), 1))
+            next_action = torch.cat(
+                [torch.softmax(a.target_actor(next_obs[:, j]), -1) for j, a in enumerate(agents)], 1
+            )
+            target = reward[:, i : i + 1] + profile.gamma * agent.target_critic(
+                torch.cat((next_flat, next_action), 1)
+            )
         q = agent.critic(torch.cat((obs_flat, action.flatten(1)), 1))
         critic_loss = (q - target).pow(2).mean()
         agent.critic_optimizer.zero_grad(set_to_none=True)
@@ -67,7 +78,10 @@ def naive_update(
         agent.actor_optimizer.step()
     with torch.no_grad():
         for agent in agents:
-            for target_net, net in ((agent.target_actor, agent.actor), (agent.target_critic, agent.critic)):
+            for target_net, net in (
+                (agent.target_actor, agent.actor),
+                (agent.target_critic, agent.critic),
+            ):
                 for tp, p in zip(target_net.parameters(), net.parameters(), strict=True):
                     tp.lerp_(p, profile.tau)
 
@@ -94,8 +108,13 @@ def _rate(function, seconds: float, warmup: int = 5) -> float:
 def update_rates(seconds: float = 2.0, profile: Profile = PROFILES["paper"]) -> tuple[float, float]:
     """(batched, naive) MADDPG update rounds per second, 3 agents, batch 1024."""
     generator = torch.Generator().manual_seed(0)
-    group = ActorCriticGroup(num_agents=NUM_AGENTS, obs_dim=OBS_DIM, profile=profile, centralised=True,
-                             generator=generator)
+    group = ActorCriticGroup(
+        num_agents=NUM_AGENTS,
+        obs_dim=OBS_DIM,
+        profile=profile,
+        centralised=True,
+        generator=generator,
+    )
     naive = [NaiveAgent(group, i) for i in range(NUM_AGENTS)]
     batch = _random_batch(generator)
     batched_rate = _rate(lambda: update_group(group, batch, generator), seconds)
@@ -103,7 +122,9 @@ def update_rates(seconds: float = 2.0, profile: Profile = PROFILES["paper"]) -> 
     return batched_rate, naive_rate
 
 
-def train_rate(rounds: int = 3, warmup_rounds: int = 4, num_envs: int = 64, task: str = "spread_mid") -> float:
+def train_rate(
+    rounds: int = 3, warmup_rounds: int = 4, num_envs: int = 64, task: str = "spread_mid"
+) -> float:
     """Real env steps per second of MH-DDPG training (collection + updates), `paper` profile."""
     from mh_mujoco.learn.trainer import Run
     from mh_mujoco.task import load_task

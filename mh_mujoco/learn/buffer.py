@@ -68,7 +68,9 @@ class ReplayBuffer:
         """
         count = obs.shape[0]
         if count > self.capacity:  # keep only the newest rows
-            obs, action, reward, next_obs = (x[-self.capacity :] for x in (obs, action, reward, next_obs))
+            obs, action, reward, next_obs = (
+                x[-self.capacity :] for x in (obs, action, reward, next_obs)
+            )
             self.added += count - self.capacity
             count = self.capacity
         rows = (self.cursor + np.arange(count)) % self.capacity
@@ -94,7 +96,9 @@ class ReplayBuffer:
 
     def state_dict(self) -> dict:
         """Tensors of the filled rows (in storage order) and the counters; torch.load-safe."""
-        state: dict = {name: torch.from_numpy(getattr(self, name)[: self.size].copy()) for name in FIELDS}
+        state: dict = {
+            name: torch.from_numpy(getattr(self, name)[: self.size].copy()) for name in FIELDS
+        }
         state.update(size=self.size, cursor=self.cursor, added=self.added, capacity=self.capacity)
         return state
 
@@ -107,7 +111,9 @@ class ReplayBuffer:
             data = state[name].numpy()
             target = getattr(self, name)
             if data.shape[1:] != target.shape[1:] or data.shape[0] != size:
-                raise ValueError(f"buffer field {name} has shape {tuple(data.shape)}, expected ({size}, {target.shape[1:]})")
+                raise ValueError(
+                    f"buffer field {name} has shape {tuple(data.shape)}, expected ({size}, {target.shape[1:]})"
+                )
             target[:size] = data
         self.size = size
         self.cursor = int(state["cursor"])

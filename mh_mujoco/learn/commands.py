@@ -59,20 +59,42 @@ def register(subparsers) -> None:
     p = subparsers.add_parser("train", help="train DDPG, MADDPG or MH-DDPG on a task")
     p.add_argument("task", help="a task name in tasks/ or a path to a task file")
     p.add_argument("--algo", required=True, help=f"the learner: {', '.join(ALGORITHMS)}")
-    p.add_argument("--episodes", type=int, default=1000,
-                   help="the run's total of episodes (with --resume: train up to it; default 1000)")
-    p.add_argument("--seed", type=int, default=0, help="seed of weights, noise and episodes (default 0)")
-    p.add_argument("--num-envs", type=int, default=None,
-                   help="B, parallel environments (default min(64, episodes))")
+    p.add_argument(
+        "--episodes",
+        type=int,
+        default=1000,
+        help="the run's total of episodes (with --resume: train up to it; default 1000)",
+    )
+    p.add_argument(
+        "--seed", type=int, default=0, help="seed of weights, noise and episodes (default 0)"
+    )
+    p.add_argument(
+        "--num-envs",
+        type=int,
+        default=None,
+        help="B, parallel environments (default min(64, episodes))",
+    )
     p.add_argument("--out", default=None, help="run dir (default runs/<task>_<algo>_s<seed>)")
-    p.add_argument("--resume", action="store_true", help="continue the run dir from its latest checkpoint")
-    p.add_argument("--profile", default="paper", help=f"hyper-parameters: {', '.join(PROFILES)} (default paper)")
-    p.add_argument("--update-every", type=int, default=None,
-                   help="transitions of a level between its update rounds (default: the profile's)")
+    p.add_argument(
+        "--resume", action="store_true", help="continue the run dir from its latest checkpoint"
+    )
+    p.add_argument(
+        "--profile",
+        default="paper",
+        help=f"hyper-parameters: {', '.join(PROFILES)} (default paper)",
+    )
+    p.add_argument(
+        "--update-every",
+        type=int,
+        default=None,
+        help="transitions of a level between its update rounds (default: the profile's)",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     p.set_defaults(func=cmd_train)
 
     p = subparsers.add_parser("plot", help="learning curves (return, success) of run dirs")
-    p.add_argument("run_dirs", nargs="+", metavar="RUN_DIR", help="run dirs; seeds of one task+algo are pooled")
+    p.add_argument(
+        "run_dirs", nargs="+", metavar="RUN_DIR", help="run dirs; seeds of one task+algo are pooled"
+    )
     p.add_argument("--out", required=True, help="the .png to write")
     p.set_defaults(func=cmd_plot)

@@ -20,5 +20,9 @@ def make_ddpg(
 ) -> ActorCriticGroup:
     """DDPG's single group: local (per-agent) critics."""
     return ActorCriticGroup(
-        num_agents=num_agents, obs_dim=obs_dim, profile=profile, centralised=False, generator=generator
+        num_agents=num_agents,
+        obs_dim=obs_dim,
+        profile=profile,
+        centralised=False,
+        generator=generator,
     )

@@ -120,7 +120,9 @@ class ActorCriticGroup(nn.Module):
         self.target_critic = copy.deepcopy(self.critic).requires_grad_(False)
         # One Adam over the batched parameters == N independent Adams (Adam is elementwise).
         self.actor_optimizer = torch.optim.Adam(self.actor.parameters(), lr=profile.lr, fused=True)
-        self.critic_optimizer = torch.optim.Adam(self.critic.parameters(), lr=profile.lr, fused=True)
+        self.critic_optimizer = torch.optim.Adam(
+            self.critic.parameters(), lr=profile.lr, fused=True
+        )
 
     def logits(self, obs: torch.Tensor, target: bool = False) -> torch.Tensor:
         """Actor logits, feature-major. obs `(N, D, S)` -> `(N, 5, S)`."""
@@ -128,12 +130,16 @@ class ActorCriticGroup(nn.Module):
         return actor(obs)
 
     @torch.no_grad()
-    def act(self, obs: torch.Tensor, explore: bool, generator: torch.Generator | None) -> torch.Tensor:
+    def act(
+        self, obs: torch.Tensor, explore: bool, generator: torch.Generator | None
+    ) -> torch.Tensor:
         """Actions of all agents. obs `(B, N, D)` -> `(B, N, 5)` in [0, 1].
 
         explore=True: Gumbel-softmax sample; False: softmax(logits) (deterministic)."""
         logits = self.logits(feature_major(obs))
-        action = gumbel_softmax(logits, generator, dim=1) if explore else torch.softmax(logits, dim=1)
+        action = (
+            gumbel_softmax(logits, generator, dim=1) if explore else torch.softmax(logits, dim=1)
+        )
         return action.permute(2, 0, 1)
 
     def critic_input(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
@@ -224,7 +230,9 @@ def q_with_own_action(
     with torch.no_grad():
         if stored.dim() == 2:
             members, hidden, fan_in = weight.shape
-            base = torch.addmm(bias.reshape(-1, 1), weight.reshape(-1, fan_in), stored).view(members, hidden, -1)
+            base = torch.addmm(bias.reshape(-1, 1), weight.reshape(-1, fan_in), stored).view(
+                members, hidden, -1
+            )
         else:
             base = torch.baddbmm(bias, weight, stored)
     if group.centralised:
@@ -267,7 +275,9 @@ def update_group(
     logits = group.logits(obs)  # (N, 5, S)
     own = gumbel_softmax(logits, generator, dim=1)
     q_pi = q_with_own_action(group, obs, action, own, stored)
-    actor_loss = (-q_pi.mean(dim=(1, 2)) + profile.actor_logit_reg * logits.pow(2).mean(dim=(1, 2))).sum()
+    actor_loss = (
+        -q_pi.mean(dim=(1, 2)) + profile.actor_logit_reg * logits.pow(2).mean(dim=(1, 2))
+    ).sum()
     group.actor_optimizer.zero_grad(set_to_none=True)
     actor_params = list(group.actor.parameters())
     actor_loss.backward(inputs=actor_params)
@@ -290,5 +300,9 @@ def make_maddpg(
 ) -> ActorCriticGroup:
     """MADDPG's single group: centralised critics."""
     return ActorCriticGroup(
-        num_agents=num_agents, obs_dim=obs_dim, profile=profile, centralised=True, generator=generator
+        num_agents=num_agents,
+        obs_dim=obs_dim,
+        profile=profile,
+        centralised=True,
+        generator=generator,
     )

@@ -40,7 +40,8 @@ class HierarchicalLearner(nn.Module):
     def __init__(self, algo: str, groups: Sequence[ActorCriticGroup]) -> None:
         super().__init__()
         self.algo = algo
-        self.groups = nn.ModuleList(groups)
+        self.levels = nn.ModuleList(groups)  # registers the parameters
+        self.groups: list[ActorCriticGroup] = list(groups)
 
     @property
     def num_levels(self) -> int:
@@ -95,7 +96,8 @@ def make_learner(
         raise ValueError(f"{algo} runs on the flat task (one level), got {len(obs_dims)} levels")
     build = {"ddpg": make_ddpg, "maddpg": make_maddpg, "mhddpg": make_maddpg}[algo]
     groups = [
-        build(num_agents=num_agents, obs_dim=d, profile=profile, generator=generator) for d in obs_dims
+        build(num_agents=num_agents, obs_dim=d, profile=profile, generator=generator)
+        for d in obs_dims
     ]
     return HierarchicalLearner(algo, groups)
 
@@ -130,7 +132,11 @@ class LearningState:
 
     def counters(self) -> dict:
         """Primitive counters for a checkpoint."""
-        return {"pending": list(self.pending), "updates": list(self.updates), "env_steps": self.env_steps}
+        return {
+            "pending": list(self.pending),
+            "updates": list(self.updates),
+            "env_steps": self.env_steps,
+        }
 
     def load_counters(self, counters: dict) -> None:
         """Inverse of counters()."""
@@ -140,11 +146,18 @@ class LearningState:
 
 
 def make_learning_state(
-    *, capacity: int, num_agents: int, obs_dims: Sequence[int], update_every: int, learning_starts: int
+    *,
+    capacity: int,
+    num_agents: int,
+    obs_dims: Sequence[int],
+    update_every: int,
+    learning_starts: int,
 ) -> LearningState:
     """Empty buffers (one per level) and zeroed counters."""
     buffers = [ReplayBuffer(capacity, num_agents, d) for d in obs_dims]
-    return LearningState(buffers=buffers, update_every=update_every, learning_starts=learning_starts)
+    return LearningState(
+        buffers=buffers, update_every=update_every, learning_starts=learning_starts
+    )
 
 
 def run_episode(

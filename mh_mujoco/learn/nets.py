@@ -74,7 +74,9 @@ class BatchedMLP(nn.Module):
         for index, (weight, bias) in enumerate(zip(self.weights, self.biases, strict=True)):
             if x.dim() == 2:
                 members, fan_out, fan_in = weight.shape
-                flat = torch.addmm(bias.reshape(members * fan_out, 1), weight.reshape(-1, fan_in), x)
+                flat = torch.addmm(
+                    bias.reshape(members * fan_out, 1), weight.reshape(-1, fan_in), x
+                )
                 x = flat.view(members, fan_out, -1)
             else:
                 x = torch.baddbmm(bias, weight, x)
@@ -109,7 +111,9 @@ class BatchedMLP(nn.Module):
         return modules
 
 
-def gumbel_softmax(logits: torch.Tensor, generator: torch.Generator | None, dim: int = -1) -> torch.Tensor:
+def gumbel_softmax(
+    logits: torch.Tensor, generator: torch.Generator | None, dim: int = -1
+) -> torch.Tensor:
     """Exploring action: `softmax(logits - log(-log(u)))`, u ~ U(0, 1); differentiable in logits.
 
     Args:
@@ -128,8 +132,8 @@ def gumbel_softmax(logits: torch.Tensor, generator: torch.Generator | None, dim:
 def soft_update(target: nn.Module, source: nn.Module, tau: float) -> None:
     """Polyak averaging `target <- tau * source + (1 - tau) * target`, in place."""
     with torch.no_grad():
-        target_params = list(target.parameters())
-        source_params = list(source.parameters())
+        target_params: list[torch.Tensor] = list(target.parameters())
+        source_params: list[torch.Tensor] = list(source.parameters())
         torch._foreach_lerp_(target_params, source_params, tau)
 
 

@@ -30,7 +30,9 @@ def _read_run(run_dir: Path) -> tuple[str, str, dict[str, np.ndarray]]:
         task, algo = config["task"]["name"], config["algo"]
         with metrics_path.open(newline="") as handle:
             rows = [r for r in csv.DictReader(handle) if r.get("wall_s")]
-        curves = {key: np.array([float(r[key]) for r in rows]) for key in ("episode", "return", "success")}
+        curves = {
+            key: np.array([float(r[key]) for r in rows]) for key in ("episode", "return", "success")
+        }
     except (ValueError, KeyError, TypeError) as exc:
         raise UserError(f"{run_dir} has an unreadable config.json or metrics.csv ({exc})") from exc
     if len(rows) == 0:
@@ -74,7 +76,13 @@ def plot_runs(run_dirs: list[Path], out_png: Path) -> Path:
             stacked = np.stack([smooth(r[key][:length], window) for r in runs])
             (line,) = axis.plot(episodes, stacked.mean(axis=0), label=label)
             if len(runs) > 1:
-                axis.fill_between(episodes, stacked.min(axis=0), stacked.max(axis=0), color=line.get_color(), alpha=0.2)
+                axis.fill_between(
+                    episodes,
+                    stacked.min(axis=0),
+                    stacked.max(axis=0),
+                    color=line.get_color(),
+                    alpha=0.2,
+                )
     for axis, title in zip(axes, ("episode return", "success rate"), strict=True):
         axis.set_xlabel("episode")
         axis.set_title(f"{title} (smoothed, min-max over seeds)")

@@ -38,7 +38,16 @@ from mh_mujoco.learn.mhddpg import (
 )
 from mh_mujoco.task import TaskSpec, load_task
 
-METRIC_COLUMNS = ("episode", "env_steps", "return", "success", "coverage", "collisions", "obstacle_hits", "wall_s")
+METRIC_COLUMNS = (
+    "episode",
+    "env_steps",
+    "return",
+    "success",
+    "coverage",
+    "collisions",
+    "obstacle_hits",
+    "wall_s",
+)
 STAT_KEYS = ("return", "success", "coverage", "collisions", "obstacle_hits")
 
 CHECKPOINT_FORMAT = 1
@@ -166,7 +175,9 @@ def _validate(config: TrainConfig) -> None:
         raise UserError(f"unknown profile {config.profile!r}; valid: {', '.join(PROFILES)}")
     if not (isinstance(config.episodes, int) and config.episodes >= 1):
         raise UserError(f"--episodes must be a positive integer, got {config.episodes!r}")
-    if config.num_envs is not None and not (isinstance(config.num_envs, int) and config.num_envs >= 1):
+    if config.num_envs is not None and not (
+        isinstance(config.num_envs, int) and config.num_envs >= 1
+    ):
         raise UserError(f"--num-envs must be a positive integer, got {config.num_envs!r}")
     for name in ("update_every", "learning_starts", "buffer_capacity", "batch_size"):
         value = getattr(config, name)
@@ -190,8 +201,11 @@ def _versions() -> dict[str, str]:
     import mh_mujoco
 
     return {
-        "mh_mujoco": mh_mujoco.__version__, "torch": torch.__version__, "numpy": np.__version__,
-        "mujoco": mujoco.__version__, "python": platform.python_version(),
+        "mh_mujoco": mh_mujoco.__version__,
+        "torch": torch.__version__,
+        "numpy": np.__version__,
+        "mujoco": mujoco.__version__,
+        "python": platform.python_version(),
     }
 
 
@@ -202,22 +216,32 @@ def _default_run_dir(task: TaskSpec, algo: str, seed: int) -> Path:
 class Run:
     """Everything live in a training run: env, learner, buffers, random states."""
 
-    def __init__(self, task: TaskSpec, algo: str, profile: Profile, seed: int, num_envs: int) -> None:
+    def __init__(
+        self, task: TaskSpec, algo: str, profile: Profile, seed: int, num_envs: int
+    ) -> None:
         import mh_mujoco
 
         self.task, self.algo, self.profile, self.seed = task, algo, profile, seed
         self.env = mh_mujoco.make_env(task, num_envs=num_envs, seed=seed, flat=algo != "mhddpg")
         obs_dims = [self.env.obs_dim(k) for k in range(self.env.num_levels)]
-        init_seed, noise_seed, sample_seed = np.random.SeedSequence(seed).generate_state(3, np.uint64)
+        init_seed, noise_seed, sample_seed = np.random.SeedSequence(seed).generate_state(
+            3, np.uint64
+        )
         self.learner: HierarchicalLearner = make_learner(
-            algo, num_agents=self.env.num_robots, obs_dims=obs_dims, profile=profile,
+            algo,
+            num_agents=self.env.num_robots,
+            obs_dims=obs_dims,
+            profile=profile,
             generator=torch.Generator().manual_seed(int(init_seed)),
         )
         self.noise = torch.Generator().manual_seed(int(noise_seed))
         self.sample_rng = np.random.default_rng(int(sample_seed))
         self.learning: LearningState = make_learning_state(
-            capacity=profile.buffer_capacity, num_agents=self.env.num_robots, obs_dims=obs_dims,
-            update_every=profile.update_every, learning_starts=profile.learning_starts,
+            capacity=profile.buffer_capacity,
+            num_agents=self.env.num_robots,
+            obs_dims=obs_dims,
+            update_every=profile.update_every,
+            learning_starts=profile.learning_starts,
         )
         self.rounds = 0
         self.episodes = 0
@@ -226,8 +250,13 @@ class Run:
     def play_round(self) -> dict[str, np.ndarray]:
         """One training round of B episodes."""
         stats = run_episode(
-            self.env, self.learner, seed=episode_seed(self.seed, self.rounds), explore=True,
-            generator=self.noise, learning=self.learning, sample_rng=self.sample_rng,
+            self.env,
+            self.learner,
+            seed=episode_seed(self.seed, self.rounds),
+            explore=True,
+            generator=self.noise,
+            learning=self.learning,
+            sample_rng=self.sample_rng,
         )
         self.rounds += 1
         return stats
@@ -260,10 +289,16 @@ class Run:
 
 def _prepare_run_dir(config: TrainConfig, task: TaskSpec) -> tuple[Path, dict | None]:
     """Check the run dir against --resume; returns (run_dir, stored config or None)."""
-    run_dir = Path(config.out) if config.out is not None else _default_run_dir(task, config.algo, config.seed)
+    run_dir = (
+        Path(config.out)
+        if config.out is not None
+        else _default_run_dir(task, config.algo, config.seed)
+    )
     if not config.resume:
         if run_dir.exists() and (not run_dir.is_dir() or any(run_dir.iterdir())):
-            raise UserError(f"run dir {run_dir} already exists; pass --resume to continue it or choose another --out")
+            raise UserError(
+                f"run dir {run_dir} already exists; pass --resume to continue it or choose another --out"
+            )
         return run_dir, None
     config_path = run_dir / "config.json"
     if not config_path.is_file():
@@ -272,18 +307,30 @@ def _prepare_run_dir(config: TrainConfig, task: TaskSpec) -> tuple[Path, dict | 
         stored = json.loads(config_path.read_text())
     except (OSError, json.JSONDecodeError) as exc:
         raise UserError(f"cannot resume: {config_path} is not valid JSON ({exc})") from exc
-    trained = {"algo": stored.get("algo"), "profile": stored.get("profile", {}).get("name"), "seed": stored.get("seed")}
+    trained = {
+        "algo": stored.get("algo"),
+        "profile": stored.get("profile", {}).get("name"),
+        "seed": stored.get("seed"),
+    }
     for key, value in (("algo", config.algo), ("profile", config.profile), ("seed", config.seed)):
         if trained[key] != value:
-            raise UserError(f"cannot resume: {run_dir} was trained with --{key} {trained[key]}, not {value}")
+            raise UserError(
+                f"cannot resume: {run_dir} was trained with --{key} {trained[key]}, not {value}"
+            )
     if stored["task"]["name"] != task.name:
-        raise UserError(f"cannot resume: {run_dir} was trained on task {stored['task']['name']!r}, not {task.name!r}")
+        raise UserError(
+            f"cannot resume: {run_dir} was trained on task {stored['task']['name']!r}, not {task.name!r}"
+        )
     for name in ("update_every", "learning_starts", "buffer_capacity", "batch_size"):
         value = getattr(config, name)
         if value is not None and value != stored["profile"].get(name):
-            raise UserError(f"cannot resume: {run_dir} was trained with {name}={stored['profile'].get(name)}, not {value}")
+            raise UserError(
+                f"cannot resume: {run_dir} was trained with {name}={stored['profile'].get(name)}, not {value}"
+            )
     if config.num_envs is not None and config.num_envs != stored["num_envs"]:
-        raise UserError(f"cannot resume: {run_dir} was trained with --num-envs {stored['num_envs']}, not {config.num_envs}")
+        raise UserError(
+            f"cannot resume: {run_dir} was trained with --num-envs {stored['num_envs']}, not {config.num_envs}"
+        )
     return run_dir, stored
 
 
@@ -320,9 +367,14 @@ def train(config: TrainConfig) -> Path:
         run_dir.mkdir(parents=True, exist_ok=True)
         (run_dir / "checkpoints").mkdir(exist_ok=True)
         stored = {
-            "task": task.to_dict(), "algo": config.algo, "profile": dataclasses.asdict(profile),
-            "seed": config.seed, "num_envs": num_envs, "versions": _versions(),
-            "flat": config.algo != "mhddpg", "episode_steps": task.episode_steps,
+            "task": task.to_dict(),
+            "algo": config.algo,
+            "profile": dataclasses.asdict(profile),
+            "seed": config.seed,
+            "num_envs": num_envs,
+            "versions": _versions(),
+            "flat": config.algo != "mhddpg",
+            "episode_steps": task.episode_steps,
         }
         atomic_write_text(run_dir / "config.json", json.dumps(stored, indent=2) + "\n")
         atomic_write_text(metrics_path, ",".join(METRIC_COLUMNS) + "\n")
@@ -342,8 +394,14 @@ def _train_loop(run: Run, config: TrainConfig, run_dir: Path, metrics_path: Path
     from tqdm import tqdm
 
     writer = _tensorboard(run_dir)
-    bar = tqdm(total=config.episodes, initial=run.episodes, disable=not config.progress,
-               desc=f"{run.task.name} {run.algo}", unit="ep", dynamic_ncols=True)
+    bar = tqdm(
+        total=config.episodes,
+        initial=run.episodes,
+        disable=not config.progress,
+        desc=f"{run.task.name} {run.algo}",
+        unit="ep",
+        dynamic_ncols=True,
+    )
     next_checkpoint = (run.episodes // config.checkpoint_every + 1) * config.checkpoint_every
     try:
         with metrics_path.open("a", newline="") as metrics_file:
@@ -355,8 +413,11 @@ def _train_loop(run: Run, config: TrainConfig, run_dir: Path, metrics_path: Path
                 keep = min(run.env.num_envs, config.episodes - run.episodes)
                 for b in range(keep):
                     run.episodes += 1
-                    out.writerow([run.episodes, run.learning.env_steps]
-                                 + [f"{float(stats[k][b]):.6g}" for k in STAT_KEYS] + [f"{run.wall_s:.3f}"])
+                    out.writerow(
+                        [run.episodes, run.learning.env_steps]
+                        + [f"{float(stats[k][b]):.6g}" for k in STAT_KEYS]
+                        + [f"{run.wall_s:.3f}"]
+                    )
                 metrics_file.flush()
                 success, ret = float(stats["success"].mean()), float(stats["return"].mean())
                 bar.update(keep)
@@ -368,7 +429,9 @@ def _train_loop(run: Run, config: TrainConfig, run_dir: Path, metrics_path: Path
                         writer.add_scalar(key, value, run.episodes)
                 if run.episodes >= next_checkpoint or run.episodes >= config.episodes:
                     save_checkpoint(run_dir / "checkpoints", run.episodes, run.state())
-                    next_checkpoint = (run.episodes // config.checkpoint_every + 1) * config.checkpoint_every
+                    next_checkpoint = (
+                        run.episodes // config.checkpoint_every + 1
+                    ) * config.checkpoint_every
     finally:
         bar.close()
         if writer is not None:
@@ -405,7 +468,9 @@ def evaluate(run_dir: Path, episodes: int, seed: int) -> dict:
         raise UserError(f"--episodes must be a positive integer, got {episodes!r}")
     config_path = run_dir / "config.json"
     if not config_path.is_file():
-        raise UserError(f"{run_dir} is not a run dir (no config.json); train one with `mh-mujoco train`")
+        raise UserError(
+            f"{run_dir} is not a run dir (no config.json); train one with `mh-mujoco train`"
+        )
     try:
         stored = json.loads(config_path.read_text())
         task = TaskSpec.from_dict(stored["task"])
@@ -420,20 +485,24 @@ def evaluate(run_dir: Path, episodes: int, seed: int) -> dict:
     num_envs = min(64, episodes)
     env = mh_mujoco.make_env(task, num_envs=num_envs, seed=seed, flat=algo != "mhddpg")
     obs_dims = [env.obs_dim(k) for k in range(env.num_levels)]
-    learner = make_learner(algo, num_agents=env.num_robots, obs_dims=obs_dims, profile=profile, generator=None)
+    learner = make_learner(
+        algo, num_agents=env.num_robots, obs_dims=obs_dims, profile=profile, generator=None
+    )
     try:
         learner.load_state_dict(state["learner"]["model"])
     except (KeyError, TypeError, RuntimeError, ValueError) as exc:
         raise UserError(f"checkpoint {latest} does not match the run's config ({exc})") from exc
     from mh_mujoco.evaluate import run_episodes, summarise
 
-    result = summarise(run_episodes(env, _GreedyPolicy(learner), episodes, seed))
-    result.update({
-        "seed": seed,
-        "task": task.name,
-        "algo": algo,
-        "checkpoint": latest.name,
-        "trained_episodes": int(state["episodes"]),
-    })
+    result: dict = summarise(run_episodes(env, _GreedyPolicy(learner), episodes, seed))
+    result.update(
+        {
+            "seed": seed,
+            "task": task.name,
+            "algo": algo,
+            "checkpoint": latest.name,
+            "trained_episodes": int(state["episodes"]),
+        }
+    )
     atomic_write_text(run_dir / "eval.json", json.dumps(result, indent=2) + "\n")
     return result
