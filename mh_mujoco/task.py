@@ -46,6 +46,11 @@ class LevelSpec:
             raise TaskError(f"level horizon must be an integer >= 1, got {self.horizon!r}")
 
 
+PAPER_LEVELS = (LevelSpec(sensitivity=5.0, horizon=8), LevelSpec(sensitivity=30.0, horizon=5))
+"""The paper's hierarchy (Table I): mu_0 = 5, mu_1 = 30; H_1 = 5 abstract steps of H_0 = 8 real
+steps give the paper's 40-step episode."""
+
+
 @dataclass(frozen=True, kw_only=True)
 class RewardSpec:
     """Reward terms (paper eqs. 21-25)."""
@@ -72,10 +77,7 @@ class TaskSpec:
     """N, robots in each environment."""
     num_goals: int = 3
     """M, goals in each environment."""
-    levels: tuple[LevelSpec, ...] = (
-        LevelSpec(sensitivity=5.0, horizon=8),
-        LevelSpec(sensitivity=30.0, horizon=5),
-    )
+    levels: tuple[LevelSpec, ...] = PAPER_LEVELS
     """The hierarchy, level 0 (real) first. The episode is prod(horizon) real steps."""
     reward: RewardSpec = field(default_factory=RewardSpec)
     """Reward terms."""
@@ -190,3 +192,16 @@ def load_task(task: str | Path | TaskSpec) -> TaskSpec:
             f"unknown task {text!r}; known tasks: {', '.join(names)} (or a path to a task .py file)"
         )
     return _load_task_file(TASKS_DIR / f"{text}.py")
+
+
+def spread_task(*, name: str, arena: str, robot: str = "point_mass", **overrides) -> TaskSpec:
+    """The paper's cooperative navigation task (3 robots cover 3 goals, K = 2) in an arena.
+
+    Args:
+        name: the task name (its file stem).
+        arena: arena name in assets/arenas/ or path to an MJCF file.
+        robot: one of ROBOT_KINDS.
+        **overrides: any other TaskSpec field.
+    """
+    fields = {"num_robots": 3, "num_goals": 3, "levels": PAPER_LEVELS, **overrides}
+    return TaskSpec(name=name, arena=arena, robot=robot, **fields)

@@ -1,19 +1,11 @@
 """Diff-drive variant of spread_high: 3 differential-drive robots, 3 goals, K=2.
 
-Run headless as a script to train it with its defaults: `python tasks/spread_high_diffdrive.py`
-(the same as `mh-mujoco train spread_high_diffdrive --algo mhddpg`; pass --algo / --episodes to change them).
+`python tasks/spread_high_diffdrive.py [train flags]` trains it headless (MH-DDPG unless --algo says otherwise).
 """
 
-from mh_mujoco.task import LevelSpec, TaskSpec
+from mh_mujoco.task import spread_task
 
-TASK = TaskSpec(
-    name="spread_high_diffdrive",
-    arena="high",
-    robot="diff_drive",
-    num_robots=3,
-    num_goals=3,
-    levels=(LevelSpec(sensitivity=5.0, horizon=8), LevelSpec(sensitivity=30.0, horizon=5)),
-)
+TASK = spread_task(name="spread_high_diffdrive", arena="high", robot="diff_drive")
 
 if __name__ == "__main__":
     from mh_mujoco.cli import run_task_script

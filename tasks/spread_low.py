@@ -1,19 +1,11 @@
 """Paper setting, low complexity: 3 point-mass robots, 3 goals, no obstacles, K=2 (mu 5, 30).
 
-Run headless as a script to train it with its defaults: `python tasks/spread_low.py`
-(the same as `mh-mujoco train spread_low --algo mhddpg`; pass --algo / --episodes to change them).
+`python tasks/spread_low.py [train flags]` trains it headless (MH-DDPG unless --algo says otherwise).
 """
 
-from mh_mujoco.task import LevelSpec, TaskSpec
+from mh_mujoco.task import spread_task
 
-TASK = TaskSpec(
-    name="spread_low",
-    arena="low",
-    robot="point_mass",
-    num_robots=3,
-    num_goals=3,
-    levels=(LevelSpec(sensitivity=5.0, horizon=8), LevelSpec(sensitivity=30.0, horizon=5)),
-)
+TASK = spread_task(name="spread_low", arena="low", robot="point_mass")
 
 if __name__ == "__main__":
     from mh_mujoco.cli import run_task_script
