@@ -14,7 +14,7 @@ import numpy as np
 
 VISIBLE_GROUPS = (0, 1, 2)  # MuJoCo's default visible geom groups
 DEFAULT_RGBA = (0.5, 0.5, 0.5, 1.0)  # MuJoCo's default geom rgba (the material decides)
-TEXTURED_RGBA = (0.6, 0.62, 0.64, 1.0)  # a textured material's stand-in colour
+TEXTURED_RGBA = (0.45, 0.47, 0.5, 1.0)  # a textured material's stand-in colour
 
 
 @dataclass(frozen=True)
