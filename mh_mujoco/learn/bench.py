@@ -95,7 +95,7 @@ def _random_batch(generator: torch.Generator) -> dict[str, torch.Tensor]:
     }
 
 
-def _rate(function, seconds: float, warmup: int = 5) -> float:
+def _rate(function, seconds: float, warmup: int = 3) -> float:
     for _ in range(warmup):
         function()
     count, start = 0, time.perf_counter()
@@ -105,8 +105,13 @@ def _rate(function, seconds: float, warmup: int = 5) -> float:
     return count / elapsed
 
 
-def update_rates(seconds: float = 2.0, profile: Profile = PROFILES["paper"]) -> tuple[float, float]:
-    """(batched, naive) MADDPG update rounds per second, 3 agents, batch 1024."""
+def update_rates(
+    seconds: float = 2.0, profile: Profile = PROFILES["paper"], chunks: int = 5
+) -> tuple[float, float]:
+    """(batched, naive) MADDPG update rounds per second, 3 agents, batch 1024.
+
+    The two are timed in alternating chunks and each figure is the median over its chunks, so
+    that other load on the machine hits both alike."""
     generator = torch.Generator().manual_seed(0)
     group = ActorCriticGroup(
         num_agents=NUM_AGENTS,
@@ -117,9 +122,13 @@ def update_rates(seconds: float = 2.0, profile: Profile = PROFILES["paper"]) -> 
     )
     naive = [NaiveAgent(group, i) for i in range(NUM_AGENTS)]
     batch = _random_batch(generator)
-    batched_rate = _rate(lambda: update_group(group, batch, generator), seconds)
-    naive_rate = _rate(lambda: naive_update(naive, profile, batch, generator), seconds)
-    return batched_rate, naive_rate
+    batched_rates, naive_rates = [], []
+    for _ in range(chunks):
+        batched_rates.append(_rate(lambda: update_group(group, batch, generator), seconds / chunks))
+        naive_rates.append(
+            _rate(lambda: naive_update(naive, profile, batch, generator), seconds / chunks)
+        )
+    return float(np.median(batched_rates)), float(np.median(naive_rates))
 
 
 def train_rate(
@@ -162,5 +171,4 @@ def bench_learners(quick: bool = False) -> dict:
 if __name__ == "__main__":
     import json
 
-    np.set_printoptions(precision=3)
     print(json.dumps(bench_learners(), indent=2))
