@@ -54,10 +54,10 @@ ARRAY_SCHEMA: dict[str, tuple[str, tuple[str, ...]]] = {
     "collisions": ("float64", ("E",)),
     "obstacle_hits": ("float64", ("E",)),
 }
-HEADER_KEYS = ("format", "version", "task", "policy", "seed", "episodes", "steps", "num_robots",
-               "num_goals", "num_levels", "horizons", "control_dt", "success_radius", "bounds",
-               "robot_radius", "robot_bodies", "goal_bodies", "body_names", "nq", "nmocap", "arrays",
-               "assets")
+HEADER_KEYS = tuple(
+    "format version task policy seed episodes steps num_robots num_goals num_levels "
+    "horizons control_dt success_radius bounds robot_radius robot_bodies goal_bodies body_names nq nmocap arrays assets".split()
+)
 
 
 class RolloutError(UserError):
@@ -113,8 +113,10 @@ class Rollout:
     def frame_stats(self, episode: int, frame: int) -> dict[str, float]:
         """The panel figures of one frame: per-level mean reward, coverage, contacts, success."""
         a = self.arrays
-        stats = {f"reward/level{k}": float(a["rewards"][episode, frame, k].mean())
-                 for k in range(int(self.header["num_levels"]))}
+        stats = {
+            f"reward/level{k}": float(a["rewards"][episode, frame, k].mean())
+            for k in range(int(self.header["num_levels"]))
+        }
         stats["coverage"] = float(a["coverage"][episode, frame])
         stats["contacts/robot"] = float(a["robot_contacts"][episode, frame].sum() / 2)
         stats["contacts/obstacle"] = float(a["obstacle_contacts"][episode, frame].sum())
@@ -124,32 +126,23 @@ class Rollout:
 
 
 def _dims(header: dict) -> dict[str, int]:
-    return {"E": int(header["episodes"]), "F": int(header["steps"]) + 1,
-            "N": int(header["num_robots"]), "M": int(header["num_goals"]),
-            "K": int(header["num_levels"]), "L": int(header["num_levels"]) - 1,
-            "Q": int(header["nq"]), "C": int(header["nmocap"]), "Y": len(header["body_names"])}
+    return {
+        "E": int(header["episodes"]),
+        "F": int(header["steps"]) + 1,
+        "N": int(header["num_robots"]),
+        "M": int(header["num_goals"]),
+        "K": int(header["num_levels"]),
+        "L": int(header["num_levels"]) - 1,
+        "Q": int(header["nq"]),
+        "C": int(header["nmocap"]),
+        "Y": len(header["body_names"]),
+    }
 
 
 def expected_shape(name: str, header: dict) -> tuple[int, ...]:
     """The shape ARRAY_SCHEMA gives array `name` under `header`'s dimensions."""
     dims = _dims(header)
     return tuple(dims[d] if isinstance(d, str) else d for d in ARRAY_SCHEMA[name][1])
-
-
-def check_output_path(path: str | Path, suffixes: tuple[str, ...]) -> Path:
-    """Refuse (UserError) an output path with another suffix or in a missing/unwritable dir."""
-    path = Path(path)
-    if path.suffix.lower() not in suffixes:
-        raise UserError(f"{path}: unknown output extension {path.suffix or '(none)'!r}; "
-                        f"valid: {', '.join(suffixes)}")
-    parent = path.resolve().parent
-    if not parent.is_dir():
-        raise UserError(f"{path}: directory {parent} does not exist")
-    if not os.access(parent, os.W_OK) or (path.exists() and not os.access(path, os.W_OK)):
-        raise UserError(f"{path}: not writable")
-    if path.is_dir():
-        raise UserError(f"{path}: is a directory; give a file name ending in {suffixes[0]}")
-    return path
 
 
 def write_rollout(path: str | Path, rollout: Rollout) -> Path:
@@ -166,25 +159,34 @@ def write_rollout(path: str | Path, rollout: Rollout) -> Path:
             raise ValueError(f"rollout array {name!r} is missing")
         shape = expected_shape(name, header)
         if rollout.arrays[name].shape != shape:
-            raise ValueError(f"rollout array {name!r} has shape {rollout.arrays[name].shape}, "
-                             f"expected {shape}")
-    header["arrays"] = {name: {"dtype": dtype, "shape": list(expected_shape(name, header))}
-                        for name, (dtype, _) in ARRAY_SCHEMA.items()}
+            raise ValueError(
+                f"rollout array {name!r} has shape {rollout.arrays[name].shape}, expected {shape}"
+            )
+    header["arrays"] = {
+        name: {"dtype": dtype, "shape": list(expected_shape(name, header))}
+        for name, (dtype, _) in ARRAY_SCHEMA.items()
+    }
     header["assets"] = sorted(rollout.assets)
     parent = path.resolve().parent
     if not parent.is_dir() or not os.access(parent, os.W_OK):
         raise UserError(f"{path}: cannot write there (missing or read-only directory)")
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=parent)
     try:
-        with os.fdopen(fd, "wb") as stream, zipfile.ZipFile(stream, "w", zipfile.ZIP_DEFLATED) as zf:
+        with (
+            os.fdopen(fd, "wb") as stream,
+            zipfile.ZipFile(stream, "w", zipfile.ZIP_DEFLATED) as zf,
+        ):
             zf.writestr(HEADER_MEMBER, json.dumps(header, indent=1))
             zf.writestr(SCENE_MEMBER, rollout.scene_xml)
             for name, data in sorted(rollout.assets.items()):
                 zf.writestr(ASSET_PREFIX + name, data)
             for name, (dtype, _) in ARRAY_SCHEMA.items():
                 buffer = io.BytesIO()
-                np.lib.format.write_array(buffer, np.ascontiguousarray(rollout.arrays[name], dtype=dtype),
-                                          allow_pickle=False)
+                np.lib.format.write_array(
+                    buffer,
+                    np.ascontiguousarray(rollout.arrays[name], dtype=dtype),
+                    allow_pickle=False,
+                )
                 zf.writestr(ARRAY_PREFIX + name + ".npy", buffer.getvalue())
         umask = os.umask(0)
         os.umask(umask)
@@ -197,8 +199,10 @@ def write_rollout(path: str | Path, rollout: Rollout) -> Path:
 
 
 def _refuse(path: Path, problem: str) -> RolloutError:
-    return RolloutError(f"{path}: {problem}; expected a {FORMAT} file (version {VERSION}) "
-                        f"written by `mh-mujoco rollout`")
+    return RolloutError(
+        f"{path}: {problem}; expected a {FORMAT} file (version {VERSION}) "
+        f"written by `mh-mujoco rollout`"
+    )
 
 
 def read_rollout(path: str | Path) -> Rollout:
@@ -233,8 +237,10 @@ def read_rollout(path: str | Path) -> Rollout:
             raise _refuse(path, "the header's format is not " + repr(FORMAT))
         version = header.get("version")
         if version != VERSION:
-            raise RolloutError(f"{path}: rollout format version {version!r} is not supported; "
-                               f"this mh_mujoco reads version {VERSION} (re-record it)")
+            raise RolloutError(
+                f"{path}: rollout format version {version!r} is not supported; "
+                f"this mh_mujoco reads version {VERSION} (re-record it)"
+            )
         missing = [key for key in HEADER_KEYS if key not in header]
         if missing:
             raise _refuse(path, f"header lacks {', '.join(missing)}")
@@ -247,37 +253,17 @@ def read_rollout(path: str | Path) -> Rollout:
                 array = np.lib.format.read_array(io.BytesIO(zf.read(member)), allow_pickle=False)
                 shape = expected_shape(name, header)
                 if array.shape != shape or array.dtype != np.dtype(dtype):
-                    raise _refuse(path, f"array {name!r} is {array.dtype}{list(array.shape)}, "
-                                        f"the header says {dtype}{list(shape)}")
+                    raise _refuse(
+                        path,
+                        f"array {name!r} is {array.dtype}{list(array.shape)}, "
+                        f"the header says {dtype}{list(shape)}",
+                    )
                 arrays[name] = array
             scene_xml = zf.read(SCENE_MEMBER).decode("utf-8")
             assets = {name: zf.read(ASSET_PREFIX + name) for name in header["assets"]}
         except (KeyError, ValueError, TypeError, UnicodeDecodeError) as exc:
             raise _refuse(path, f"inconsistent contents ({exc})") from None
     return Rollout(header=header, arrays=arrays, scene_xml=scene_xml, assets=assets, path=path)
-
-
-def is_rollout(path: str | Path) -> bool:
-    """Cheap test: a zip whose header member names this format (no CRC check, no arrays read)."""
-    try:
-        with zipfile.ZipFile(path) as zf:
-            return json.loads(zf.read(HEADER_MEMBER)).get("format") == FORMAT
-    except (OSError, KeyError, ValueError, AttributeError, zipfile.BadZipFile):
-        return False
-
-
-def find_rollouts(root: str | Path) -> list[Path]:
-    """Rollout files (*.npz with a rollout header) under directory `root`, resolved, sorted.
-
-    Only files inside `root` are returned: a symlink that resolves outside it is skipped.
-    """
-    root = Path(root).resolve()
-    found = set()
-    for candidate in root.rglob("*" + SUFFIX):
-        resolved = candidate.resolve()
-        if resolved.is_file() and resolved.is_relative_to(root) and is_rollout(resolved):
-            found.add(resolved)
-    return sorted(found)
 
 
 class RolloutRecorder:
@@ -316,13 +302,17 @@ class RolloutRecorder:
         env = self.env
         levels = env.num_levels - 1
         frame = {
-            "qpos": env.real.qpos.copy(), "mocap_pos": env.real.mocap_pos.copy(),
+            "qpos": env.real.qpos.copy(),
+            "mocap_pos": env.real.mocap_pos.copy(),
             "robot_xy": env.real.positions().copy(),
-            "abstract_xy": np.stack([a.positions for a in env.abstract], 1) if levels
+            "abstract_xy": np.stack([a.positions for a in env.abstract], 1)
+            if levels
             else np.zeros((env.num_envs, 0, env.num_robots, 2)),
-            "subgoals": np.stack(env.subgoals, 1) if levels
+            "subgoals": np.stack(env.subgoals, 1)
+            if levels
             else np.zeros((env.num_envs, 0, env.num_robots, 2)),
-            "rewards": rewards.copy(), "acted": acted.copy(),
+            "rewards": rewards.copy(),
+            "acted": acted.copy(),
         }
         robot, obstacle = env.real.contacts()
         frame["robot_contacts"], frame["obstacle_contacts"] = robot, obstacle
@@ -330,8 +320,17 @@ class RolloutRecorder:
             self._rounds[-1][key].append(value)
 
     def _begin_round(self) -> None:
-        keys = ("qpos", "mocap_pos", "robot_xy", "abstract_xy", "subgoals", "rewards", "acted",
-                "robot_contacts", "obstacle_contacts")
+        keys = (
+            "qpos",
+            "mocap_pos",
+            "robot_xy",
+            "abstract_xy",
+            "subgoals",
+            "rewards",
+            "acted",
+            "robot_contacts",
+            "obstacle_contacts",
+        )
         self._rounds.append({key: [] for key in keys} | {"goals": self.env.goals.copy()})
         self._pending_rewards[:] = 0
         self._pending_acted[:] = False
@@ -354,8 +353,11 @@ class RolloutRecorder:
 
     def round_arrays(self, round_index: int) -> dict[str, np.ndarray]:
         """(B, F, ...) per-frame arrays of one round (qpos, mocap_pos, robot_xy, abstract_xy, ...)."""
-        return {key: np.stack(value, 1) for key, value in self._rounds[round_index].items()
-                if key not in ("goals", "episode")}
+        return {
+            key: np.stack(value, 1)
+            for key, value in self._rounds[round_index].items()
+            if key not in ("goals", "episode")
+        }
 
     def rollout(self, *, policy: str, seed: int) -> Rollout:
         """The recorded episodes as a Rollout (poses by mj_kinematics of the recorded qpos)."""
@@ -365,13 +367,20 @@ class RolloutRecorder:
         parts = [self.round_arrays(r) for r in range(len(self._rounds))]
         arrays = {key: np.concatenate([p[key] for p in parts])[: self.episodes] for key in parts[0]}
         arrays["goals"] = np.concatenate([r["goals"] for r in self._rounds])[: self.episodes]
-        episode = {key: np.concatenate([r["episode"][key] for r in self._rounds])[: self.episodes]
-                   for key in self._rounds[0]["episode"]}
-        arrays |= {"episode_return": episode["return"], "success": episode["success"],
-                   "episode_coverage": episode["coverage"], "collisions": episode["collisions"],
-                   "obstacle_hits": episode["obstacle_hits"]}
-        gaps = np.linalg.norm(arrays["robot_xy"][:, :, :, None] - arrays["goals"][:, None, None], axis=-1)
-        arrays["covered"] = (gaps.min(axis=2) <= env.task.success_radius)
+        episode = {
+            key: np.concatenate([r["episode"][key] for r in self._rounds])[: self.episodes]
+            for key in self._rounds[0]["episode"]
+        }
+        for key in ("success", "collisions", "obstacle_hits"):
+            arrays[key] = episode[key]
+        arrays["episode_return"], arrays["episode_coverage"] = (
+            episode["return"],
+            episode["coverage"],
+        )
+        gaps = np.linalg.norm(
+            arrays["robot_xy"][:, :, :, None] - arrays["goals"][:, None, None], axis=-1
+        )
+        arrays["covered"] = gaps.min(axis=2) <= env.task.success_radius
         arrays["coverage"] = arrays["covered"].mean(axis=-1)
         model = scene.model
         data = mujoco.MjData(model)
@@ -386,16 +395,19 @@ class RolloutRecorder:
                 body_pos[i, t], body_quat[i, t] = data.xpos, data.xquat
         arrays["body_pos"], arrays["body_quat"] = body_pos, body_quat
         task = env.task
+        robots = [int(model.body(f"robot{i}/base").id) for i in range(env.num_robots)]
+        # fmt: off
         header = {
             "format": FORMAT, "version": VERSION, "task": task.name, "task_spec": task.to_dict(),
             "policy": policy, "seed": seed, "episodes": e, "steps": f - 1,
-            "num_robots": env.num_robots, "num_goals": env.num_goals, "num_levels": env.num_levels,
-            "horizons": list(env.horizons), "control_dt": task.control_dt,
-            "success_radius": task.success_radius, "bounds": env.arena.bounds.tolist(),
-            "robot_radius": scene.robot.radius, "robot_kind": task.robot,
-            "robot_bodies": [int(model.body(f"robot{i}/base").id) for i in range(env.num_robots)],
+            "num_robots": env.num_robots, "num_goals": env.num_goals,
+            "num_levels": env.num_levels, "horizons": list(env.horizons),
+            "control_dt": task.control_dt, "success_radius": task.success_radius,
+            "bounds": env.arena.bounds.tolist(), "robot_radius": scene.robot.radius,
+            "robot_kind": task.robot, "robot_bodies": robots,
             "goal_bodies": [int(model.body(f"goal{j}").id) for j in range(env.num_goals)],
             "body_names": [model.body(b).name for b in range(model.nbody)],
             "nq": int(model.nq), "nmocap": int(model.nmocap), "arrays": {}, "assets": [],
         }
+        # fmt: on
         return Rollout(header=header, arrays=arrays, scene_xml=scene.xml, assets=dict(scene.assets))

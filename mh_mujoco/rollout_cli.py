@@ -1,16 +1,17 @@
 """The `rollout`, `render` and `view` subcommands (`register(subparsers)`, called by cli.py).
 
-    mh-mujoco rollout (RUN_DIR | TASK --policy random|heuristic) [--episodes N] [--seed S]
-                      --out FILE.rollout.npz [--video FILE.mp4|.gif]
-    mh-mujoco render ROLLOUT --out FILE.mp4|FILE.gif|FILE.png [--frames 0,10,40] [--episode E]
-                     [--width W] [--height H] [--fps F] [--trail S] [--shadows]
-    mh-mujoco view PATH [--host 127.0.0.1] [--port 8080] [--export FILE.html]
+mh-mujoco rollout (RUN_DIR | TASK --policy random|heuristic) [--episodes N] [--seed S]
+                  --out FILE.rollout.npz [--video FILE.mp4|.gif]
+mh-mujoco render ROLLOUT --out FILE.mp4|FILE.gif|FILE.png [--frames 0,10,40] [--episode E]
+                 [--width W] [--height H] [--fps F] [--trail S] [--shadows]
+mh-mujoco view PATH [--host 127.0.0.1] [--port 8080] [--export FILE.html]
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -43,10 +44,32 @@ def _frame_list(text: str) -> list[int]:
     try:
         frames = [int(part) for part in text.split(",") if part.strip()]
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected comma-separated frame numbers like 0,10,40, got {text!r}") from None
+        raise argparse.ArgumentTypeError(
+            f"expected comma-separated frame numbers like 0,10,40, got {text!r}"
+        ) from None
     if not frames or min(frames) < 0:
-        raise argparse.ArgumentTypeError(f"expected non-negative frame numbers like 0,10,40, got {text!r}")
+        raise argparse.ArgumentTypeError(
+            f"expected non-negative frame numbers like 0,10,40, got {text!r}"
+        )
     return frames
+
+
+def check_output_path(path: str | Path, suffixes: tuple[str, ...]) -> Path:
+    """Refuse (UserError) an output path with another suffix or in a missing/unwritable dir."""
+    path = Path(path)
+    if path.suffix.lower() not in suffixes:
+        raise UserError(
+            f"{path}: unknown output extension {path.suffix or '(none)'!r}; "
+            f"valid: {', '.join(suffixes)}"
+        )
+    parent = path.resolve().parent
+    if not parent.is_dir():
+        raise UserError(f"{path}: directory {parent} does not exist")
+    if not os.access(parent, os.W_OK) or (path.exists() and not os.access(path, os.W_OK)):
+        raise UserError(f"{path}: not writable")
+    if path.is_dir():
+        raise UserError(f"{path}: is a directory; give a file name ending in {suffixes[0]}")
+    return path
 
 
 # -- policies -------------------------------------------------------------------------------------
@@ -60,7 +83,9 @@ def run_dir_env_policy(run_dir: Path, num_envs: int, seed: int):
 
     config_path = run_dir / "config.json"
     if not config_path.is_file():
-        raise UserError(f"{run_dir} is not a run dir (no config.json); train one with `mh-mujoco train`")
+        raise UserError(
+            f"{run_dir} is not a run dir (no config.json); train one with `mh-mujoco train`"
+        )
     try:
         stored = json.loads(config_path.read_text())
         task = TaskSpec.from_dict(stored["task"])
@@ -74,8 +99,9 @@ def run_dir_env_policy(run_dir: Path, num_envs: int, seed: int):
     state = load_checkpoint(latest)
     env = mh_mujoco.make_env(task, num_envs=num_envs, seed=seed, flat=algo != "mhddpg")
     obs_dims = [env.obs_dim(k) for k in range(env.num_levels)]
-    learner = make_learner(algo, num_agents=env.num_robots, obs_dims=obs_dims, profile=profile,
-                           generator=None)
+    learner = make_learner(
+        algo, num_agents=env.num_robots, obs_dims=obs_dims, profile=profile, generator=None
+    )
     try:
         learner.load_state_dict(state["learner"]["model"])
     except (KeyError, TypeError, RuntimeError, ValueError) as exc:
@@ -101,8 +127,10 @@ def overlay_at(arrays: dict[str, np.ndarray], episode: int, frame: int, trail: i
 
     trails = None
     if trail > 0 and frame > 0:
-        trails = arrays["robot_xy"][episode, max(0, frame - trail):frame + 1].transpose(1, 0, 2)
-    return Overlay(arrays["abstract_xy"][episode, frame], arrays["subgoals"][episode, frame], trails)
+        trails = arrays["robot_xy"][episode, max(0, frame - trail) : frame + 1].transpose(1, 0, 2)
+    return Overlay(
+        arrays["abstract_xy"][episode, frame], arrays["subgoals"][episode, frame], trails
+    )
 
 
 def render_episodes(rollout, renderer, episodes: list[int], writer, trail: int) -> int:
@@ -110,17 +138,29 @@ def render_episodes(rollout, renderer, episodes: list[int], writer, trail: int) 
     arrays = rollout.arrays
     for episode in episodes:
         for frame in range(rollout.num_frames):
-            writer.append(renderer.render(arrays["qpos"][episode, frame], arrays["mocap_pos"][episode, frame],
-                                          overlay_at(arrays, episode, frame, trail)))
+            writer.append(
+                renderer.render(
+                    arrays["qpos"][episode, frame],
+                    arrays["mocap_pos"][episode, frame],
+                    overlay_at(arrays, episode, frame, trail),
+                )
+            )
     return writer.frames
 
 
-def render_strip(rollout, renderer, episode: int, frames: list[int], trail: int,
-                 gap: int = 6) -> np.ndarray:
+def render_strip(
+    rollout, renderer, episode: int, frames: list[int], trail: int, gap: int = 6
+) -> np.ndarray:
     """(H, F W + (F-1) gap, 3) uint8: the chosen frames side by side (paper Fig. 7 style)."""
     arrays = rollout.arrays
-    images = [renderer.render(arrays["qpos"][episode, f], arrays["mocap_pos"][episode, f],
-                              overlay_at(arrays, episode, f, trail)) for f in frames]
+    images = [
+        renderer.render(
+            arrays["qpos"][episode, f],
+            arrays["mocap_pos"][episode, f],
+            overlay_at(arrays, episode, f, trail),
+        )
+        for f in frames
+    ]
     spacer = np.full((images[0].shape[0], gap, 3), 255, np.uint8)
     parts = [images[0]]
     for image in images[1:]:
@@ -132,14 +172,20 @@ def make_renderer(rollout, width: int, height: int, shadows: bool = False):
     """A SceneRenderer of a Rollout's embedded scene."""
     from mh_mujoco.sim.render import SceneRenderer
 
-    return SceneRenderer(rollout.load_model(), rollout.bounds, width=width, height=height,
-                         robot_radius=float(rollout.header["robot_radius"]), shadows=shadows)
+    return SceneRenderer(
+        rollout.load_model(),
+        rollout.bounds,
+        width=width,
+        height=height,
+        robot_radius=float(rollout.header["robot_radius"]),
+        shadows=shadows,
+    )
 
 
 # -- commands -----------------------------------------------------------------------------------
 def cmd_rollout(args: argparse.Namespace) -> int:
     from mh_mujoco.evaluate import run_episodes
-    from mh_mujoco.record import RolloutRecorder, check_output_path, write_rollout
+    from mh_mujoco.record import RolloutRecorder, write_rollout
     from mh_mujoco.sim.render import VIDEO_SUFFIXES, VideoWriter
 
     out = check_output_path(args.out, (".npz",))
@@ -152,8 +198,10 @@ def cmd_rollout(args: argparse.Namespace) -> int:
         env, policy, label = run_dir_env_policy(target, num_envs, args.seed)
     else:
         if args.policy is None:
-            raise UserError(f"{args.target!r} is not a run dir; to roll out a task pass "
-                            f"--policy {{{','.join(POLICIES)}}}")
+            raise UserError(
+                f"{args.target!r} is not a run dir; to roll out a task pass "
+                f"--policy {{{','.join(POLICIES)}}}"
+            )
         env, policy, label = scripted_env_policy(args.target, args.policy, num_envs, args.seed)
 
     writer = renderer = None
@@ -166,16 +214,29 @@ def cmd_rollout(args: argparse.Namespace) -> int:
             nonlocal renderer
             part = recorder.round_arrays(round_index)
             if renderer is None:
-                renderer = make_renderer(Rollout(header={"robot_radius": env.scene.robot.radius,
-                                                         "bounds": env.arena.bounds.tolist()},
-                                                 arrays={}, scene_xml=env.scene.xml,
-                                                 assets=dict(env.scene.assets)),
-                                         args.width, args.height)
+                renderer = make_renderer(
+                    Rollout(
+                        header={
+                            "robot_radius": env.scene.robot.radius,
+                            "bounds": env.arena.bounds.tolist(),
+                        },
+                        arrays={},
+                        scene_xml=env.scene.xml,
+                        assets=dict(env.scene.assets),
+                    ),
+                    args.width,
+                    args.height,
+                )
             keep = min(env.num_envs, args.episodes - round_index * env.num_envs)
             for episode in range(keep):
                 for frame in range(part["qpos"].shape[1]):
-                    writer.append(renderer.render(part["qpos"][episode, frame], part["mocap_pos"][episode, frame],
-                                                  overlay_at(part, episode, frame, args.trail)))
+                    writer.append(
+                        renderer.render(
+                            part["qpos"][episode, frame],
+                            part["mocap_pos"][episode, frame],
+                            overlay_at(part, episode, frame, args.trail),
+                        )
+                    )
     else:
         on_round = None
     recorder = RolloutRecorder(env, args.episodes, on_round=on_round)
@@ -189,13 +250,16 @@ def cmd_rollout(args: argparse.Namespace) -> int:
     rollout = recorder.rollout(policy=label, seed=args.seed)
     write_rollout(out, rollout)
     success = rollout.arrays["success"]
-    print(f"wrote {out}: {rollout.num_episodes} episodes of {rollout.num_frames - 1} steps, "
-          f"success {success.mean():.2f}" + (f"; video {video} ({writer.frames} frames)" if video else ""))
+    print(
+        f"wrote {out}: {rollout.num_episodes} episodes of {rollout.num_frames - 1} steps, "
+        f"success {success.mean():.2f}"
+        + (f"; video {video} ({writer.frames} frames)" if video else "")
+    )
     return 0
 
 
 def cmd_render(args: argparse.Namespace) -> int:
-    from mh_mujoco.record import check_output_path, read_rollout
+    from mh_mujoco.record import read_rollout
     from mh_mujoco.sim.render import VIDEO_SUFFIXES, VideoWriter
 
     rollout = read_rollout(args.rollout)
@@ -203,23 +267,31 @@ def cmd_render(args: argparse.Namespace) -> int:
         out = check_output_path(args.out, IMAGE_SUFFIXES)
         bad = [f for f in args.frames if f >= rollout.num_frames]
         if bad:
-            raise UserError(f"--frames {bad} out of range: the rollout has frames 0..{rollout.num_frames - 1}")
+            raise UserError(
+                f"--frames {bad} out of range: the rollout has frames 0..{rollout.num_frames - 1}"
+            )
     else:
         out = check_output_path(args.out, VIDEO_SUFFIXES + IMAGE_SUFFIXES)
         if out.suffix.lower() in IMAGE_SUFFIXES:
-            raise UserError(f"{out}: a .png is a strip of chosen steps; add --frames 0,10,40 "
-                            "(or write a .mp4 or .gif video)")
+            raise UserError(
+                f"{out}: a .png is a strip of chosen steps; add --frames 0,10,40 "
+                "(or write a .mp4 or .gif video)"
+            )
     if args.episode is not None and not 0 <= args.episode < rollout.num_episodes:
-        raise UserError(f"--episode {args.episode} out of range: the rollout has episodes "
-                        f"0..{rollout.num_episodes - 1}")
+        raise UserError(
+            f"--episode {args.episode} out of range: the rollout has episodes "
+            f"0..{rollout.num_episodes - 1}"
+        )
     with make_renderer(rollout, args.width, args.height, args.shadows) as renderer:
         if args.frames is not None:
             import imageio.v3 as iio
 
             strip = render_strip(rollout, renderer, args.episode or 0, args.frames, args.trail)
             iio.imwrite(out, strip)
-            print(f"wrote {out}: frames {args.frames} of episode {args.episode or 0}, "
-                  f"{strip.shape[1]}x{strip.shape[0]}")
+            print(
+                f"wrote {out}: frames {args.frames} of episode {args.episode or 0}, "
+                f"{strip.shape[1]}x{strip.shape[0]}"
+            )
             return 0
         episodes = list(range(rollout.num_episodes)) if args.episode is None else [args.episode]
         with VideoWriter(out, fps=args.fps) as writer:
@@ -233,7 +305,7 @@ def cmd_view(args: argparse.Namespace) -> int:
     from mh_mujoco.viewer.export import export_html
 
     if args.export:
-        from mh_mujoco.record import check_output_path, read_rollout
+        from mh_mujoco.record import read_rollout
 
         out = check_output_path(args.export, (".html",))
         source = Path(args.path)
@@ -249,8 +321,12 @@ def cmd_view(args: argparse.Namespace) -> int:
 def _add_render_flags(p: argparse.ArgumentParser, video_only: bool = False) -> None:
     p.add_argument("--width", type=_size, default=640, help="image width in pixels (default 640)")
     p.add_argument("--height", type=_size, default=480, help="image height in pixels (default 480)")
-    p.add_argument("--fps", type=float, default=10.0, help="video frames per second (default 10: real time)")
-    p.add_argument("--trail", type=int, default=10, help="trail length in steps (0: none; default 10)")
+    p.add_argument(
+        "--fps", type=float, default=10.0, help="video frames per second (default 10: real time)"
+    )
+    p.add_argument(
+        "--trail", type=int, default=10, help="trail length in steps (0: none; default 10)"
+    )
     if not video_only:
         p.add_argument("--shadows", action="store_true", help="render shadows (about 3x slower)")
 
@@ -258,28 +334,42 @@ def _add_render_flags(p: argparse.ArgumentParser, video_only: bool = False) -> N
 def register(subparsers) -> None:
     """Add the `rollout`, `render` and `view` subcommands to the mh-mujoco parser."""
     p = subparsers.add_parser("rollout", help="record episodes to a rollout file (and a video)")
-    p.add_argument("target", help="RUN_DIR (trained policy, deterministic), or a TASK name / task file")
+    p.add_argument(
+        "target", help="RUN_DIR (trained policy, deterministic), or a TASK name / task file"
+    )
     p.add_argument("--policy", choices=POLICIES, help="scripted policy for a TASK")
-    p.add_argument("--episodes", type=_positive_int, default=4, help="episodes to record (default 4)")
+    p.add_argument(
+        "--episodes", type=_positive_int, default=4, help="episodes to record (default 4)"
+    )
     p.add_argument("--seed", type=int, default=0, help="seed of the episodes")
     p.add_argument("--out", required=True, help="the rollout file to write (NAME.rollout.npz)")
     p.add_argument("--video", help="also render a video as it goes (.mp4 or .gif)")
     _add_render_flags(p, video_only=True)
     p.set_defaults(func=cmd_rollout)
 
-    p = subparsers.add_parser("render", help="render a rollout offscreen to a video or a strip of steps")
+    p = subparsers.add_parser(
+        "render", help="render a rollout offscreen to a video or a strip of steps"
+    )
     p.add_argument("rollout", help="a rollout file (from `mh-mujoco rollout`)")
     p.add_argument("--out", required=True, help="FILE.mp4 | FILE.gif, or FILE.png with --frames")
-    p.add_argument("--frames", type=_frame_list, help="comma-separated steps for a side-by-side strip, e.g. 0,10,40")
+    p.add_argument(
+        "--frames",
+        type=_frame_list,
+        help="comma-separated steps for a side-by-side strip, e.g. 0,10,40",
+    )
     p.add_argument("--episode", type=int, help="only this episode (default: all; the strip: 0)")
     _add_render_flags(p)
     p.set_defaults(func=cmd_render)
 
     p = subparsers.add_parser("view", help="browse rollouts in a viser web viewer")
     p.add_argument("path", help="a rollout file, or a directory of runs and rollouts")
-    p.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1: this machine only)")
+    p.add_argument(
+        "--host", default="127.0.0.1", help="address to bind (default 127.0.0.1: this machine only)"
+    )
     p.add_argument("--port", type=int, default=8080, help="port (default 8080; 0: any free port)")
-    p.add_argument("--export", help="write one standalone FILE.html that plays the rollout, and exit")
+    p.add_argument(
+        "--export", help="write one standalone FILE.html that plays the rollout, and exit"
+    )
     p.add_argument("--episode", type=int, help="the episode to export (default 0)")
     p.set_defaults(func=cmd_view)
 

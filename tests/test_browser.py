@@ -26,8 +26,9 @@ from mh_mujoco.policies import HeuristicPolicy
 from mh_mujoco.record import RolloutRecorder, read_rollout, write_rollout
 
 CHROMIUM = Path("/usr/bin/chromium")
-pytestmark = pytest.mark.skipif(not CHROMIUM.exists(),
-                                reason="/usr/bin/chromium is absent (run tools/ensure_chromium.sh)")
+pytestmark = pytest.mark.skipif(
+    not CHROMIUM.exists(), reason="/usr/bin/chromium is absent (run tools/ensure_chromium.sh)"
+)
 SIZE = (900, 640)
 
 
@@ -38,12 +39,28 @@ class Browser:
         from websockets.sync.client import connect
 
         self.process = subprocess.Popen(
-            [str(CHROMIUM), "--headless", "--no-sandbox", "--disable-gpu", "--use-gl=swiftshader",
-             "--enable-unsafe-swiftshader", "--disable-quic", "--no-first-run",
-             "--disable-background-networking", "--disable-component-update", "--disable-sync",
-             f"--user-data-dir={profile}", f"--window-size={SIZE[0]},{SIZE[1]}",
-             "--remote-debugging-address=127.0.0.1", "--remote-debugging-port=0", "about:blank"],
-            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+            [
+                str(CHROMIUM),
+                "--headless",
+                "--no-sandbox",
+                "--disable-gpu",
+                "--use-gl=swiftshader",
+                "--enable-unsafe-swiftshader",
+                "--disable-quic",
+                "--no-first-run",
+                "--disable-background-networking",
+                "--disable-component-update",
+                "--disable-sync",
+                f"--user-data-dir={profile}",
+                f"--window-size={SIZE[0]},{SIZE[1]}",
+                "--remote-debugging-address=127.0.0.1",
+                "--remote-debugging-port=0",
+                "about:blank",
+            ],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
         port, deadline = None, time.time() + 30
         while port is None and time.time() < deadline:
             line = self.process.stderr.readline()
@@ -120,8 +137,10 @@ def rollout_path(tmp_path_factory):
     env = mh_mujoco.make_env("spread_low", num_envs=1, seed=0, flat=True)
     recorder = RolloutRecorder(env, 1)
     run_episodes(env, recorder.wrap(HeuristicPolicy(env)), 1, 0, on_step=recorder.on_step)
-    return write_rollout(tmp_path_factory.mktemp("browser") / "b.rollout.npz",
-                         recorder.rollout(policy="heuristic", seed=0))
+    return write_rollout(
+        tmp_path_factory.mktemp("browser") / "b.rollout.npz",
+        recorder.rollout(policy="heuristic", seed=0),
+    )
 
 
 @pytest.fixture()

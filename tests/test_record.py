@@ -19,10 +19,10 @@ from mh_mujoco.record import (
     VERSION,
     RolloutError,
     RolloutRecorder,
-    find_rollouts,
     read_rollout,
     write_rollout,
 )
+from mh_mujoco.viewer.browse import find_rollouts
 
 
 def record(task: str, *, flat: bool, episodes: int, num_envs: int, seed: int = 0):
@@ -46,8 +46,12 @@ def test_recording_matches_the_episodes(hierarchical):
     e, f = 3, env.episode_steps + 1
     assert a["qpos"].shape == (e, f, env.scene.model.nq)
     assert a["abstract_xy"].shape == (e, f, env.num_levels - 1, env.num_robots, 2)
-    for key, name in (("return", "episode_return"), ("success", "success"),
-                      ("coverage", "episode_coverage"), ("collisions", "collisions")):
+    for key, name in (
+        ("return", "episode_return"),
+        ("success", "success"),
+        ("coverage", "episode_coverage"),
+        ("collisions", "collisions"),
+    ):
         np.testing.assert_allclose(a[name], results[key])
     # the last frame's coverage is the episode's coverage (same goals, same radius)
     np.testing.assert_allclose(a["coverage"][:, -1], results["coverage"])
@@ -88,7 +92,7 @@ def test_corrupt_bytes_are_refused(hierarchical, tmp_path):
     with zipfile.ZipFile(hierarchical[3]) as zf:
         info = zf.getinfo("arrays/qpos.npy")
     start = info.header_offset + 30 + len(info.filename) + len(info.extra) + 10
-    data[start:start + 8] = bytes(b ^ 0xFF for b in data[start:start + 8])
+    data[start : start + 8] = bytes(b ^ 0xFF for b in data[start : start + 8])
     broken = tmp_path / "corrupt.rollout.npz"
     broken.write_bytes(bytes(data))
     with pytest.raises(RolloutError, match="corrupt"):
@@ -136,8 +140,12 @@ def test_find_rollouts_stays_inside_the_root(hierarchical, tmp_path):
 
 def test_cli_rollout_and_user_errors(tmp_path, capsys):
     out = tmp_path / "heuristic.rollout.npz"
-    assert main(["rollout", "spread_low", "--policy", "heuristic", "--episodes", "2",
-                 "--out", str(out)]) == 0
+    assert (
+        main(
+            ["rollout", "spread_low", "--policy", "heuristic", "--episodes", "2", "--out", str(out)]
+        )
+        == 0
+    )
     rollout = read_rollout(out)
     assert rollout.num_episodes == 2 and rollout.header["policy"] == "heuristic"
     assert rollout.arrays["success"].mean() == 1.0  # the oracle solves the low arena
@@ -157,3 +165,32 @@ def test_cli_rollout_and_user_errors(tmp_path, capsys):
         err = capsys.readouterr().err
         assert err.startswith("error: ") and err.count("\n") == 1, (argv, err)
     assert not (tmp_path / "x.npz").exists()
+
+
+def test_rollout_of_a_run_dir_is_hierarchical(tmp_path):
+    from mh_mujoco.learn.trainer import TrainConfig, train
+
+    run = tmp_path / "run"
+    train(
+        TrainConfig(
+            task="spread_low",
+            algo="mhddpg",
+            episodes=2,
+            num_envs=2,
+            out=run,
+            progress=False,
+            learning_starts=64,
+            batch_size=32,
+        )
+    )
+    out = tmp_path / "run.rollout.npz"
+    assert main(["rollout", str(run), "--episodes", "2", "--seed", "5", "--out", str(out)]) == 0
+    rollout = read_rollout(out)
+    assert rollout.header["num_levels"] == 2 and rollout.header["policy"].startswith("mhddpg:")
+    a = rollout.arrays
+    # deterministic: the same run dir and seed give the same episodes
+    again = tmp_path / "again.rollout.npz"
+    assert main(["rollout", str(run), "--episodes", "2", "--seed", "5", "--out", str(again)]) == 0
+    np.testing.assert_array_equal(read_rollout(again).arrays["qpos"], a["qpos"])
+    # in paper mode the real robots chase the abstract robots' positions: subgoals == abstract
+    np.testing.assert_allclose(a["subgoals"][:, 1:], a["abstract_xy"][:, 1:])

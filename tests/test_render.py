@@ -23,8 +23,10 @@ def rollout_path(tmp_path_factory):
     recorder = RolloutRecorder(env, 2)
     policy = RandomPolicy(np.random.default_rng(3))
     run_episodes(env, recorder.wrap(policy), 2, 3, on_step=recorder.on_step)
-    return write_rollout(tmp_path_factory.mktemp("render") / "r.rollout.npz",
-                         recorder.rollout(policy="random", seed=3))
+    return write_rollout(
+        tmp_path_factory.mktemp("render") / "r.rollout.npz",
+        recorder.rollout(policy="random", seed=3),
+    )
 
 
 @pytest.fixture(scope="module")
@@ -83,12 +85,15 @@ def test_overlays_draw_subgoal_markers(rollout):
     frame = 12
     with make_renderer(rollout, WIDTH, HEIGHT) as renderer:
         plain = renderer.render(a["qpos"][0, frame], a["mocap_pos"][0, frame], Overlay())
-        decorated = renderer.render(a["qpos"][0, frame], a["mocap_pos"][0, frame],
-                                    overlay_at(a, 0, frame, trail=5))
+        decorated = renderer.render(
+            a["qpos"][0, frame], a["mocap_pos"][0, frame], overlay_at(a, 0, frame, trail=5)
+        )
         from mh_mujoco.sim.render import MARKER_Z, SUBGOAL_SIZE
 
         subgoals = a["subgoals"][0, frame, 0]
-        marker = np.column_stack((subgoals, np.full(len(subgoals), MARKER_Z + 0.012 + SUBGOAL_SIZE)))
+        marker = np.column_stack(
+            (subgoals, np.full(len(subgoals), MARKER_Z + 0.012 + SUBGOAL_SIZE))
+        )
         pixels = np.round(renderer.project(marker)).astype(int)
     assert not np.array_equal(plain, decorated)
     red = [_is_marker_red(decorated[row, col]) for col, row in pixels]
@@ -98,13 +103,31 @@ def test_overlays_draw_subgoal_markers(rollout):
 
 def test_video_has_every_frame(rollout_path, tmp_path, capsys):
     out = tmp_path / "video.mp4"
-    assert main(["render", str(rollout_path), "--out", str(out), "--width", "160", "--height", "120",
-                 "--episode", "1"]) == 0
+    assert (
+        main(
+            [
+                "render",
+                str(rollout_path),
+                "--out",
+                str(out),
+                "--width",
+                "160",
+                "--height",
+                "120",
+                "--episode",
+                "1",
+            ]
+        )
+        == 0
+    )
     frames = iio.imread(out, plugin="pyav") if _has_pyav() else _ffmpeg_frames(out)
     assert len(frames) == 41
     assert frames[0].shape == (120, 160, 3) and frames[-1].std() > 10
     gif = tmp_path / "video.gif"
-    assert main(["render", str(rollout_path), "--out", str(gif), "--width", "96", "--height", "72"]) == 0
+    assert (
+        main(["render", str(rollout_path), "--out", str(gif), "--width", "96", "--height", "72"])
+        == 0
+    )
     assert len(iio.imread(gif, index=None)) == 2 * 41
     assert "82 frames" in capsys.readouterr().out
 
@@ -126,11 +149,26 @@ def _ffmpeg_frames(path) -> list[np.ndarray]:
 
 def test_snapshot_strip(rollout_path, rollout, tmp_path):
     out = tmp_path / "strip.png"
-    assert main(["render", str(rollout_path), "--frames", "0,10,40", "--out", str(out),
-                 "--width", "160", "--height", "120"]) == 0
+    assert (
+        main(
+            [
+                "render",
+                str(rollout_path),
+                "--frames",
+                "0,10,40",
+                "--out",
+                str(out),
+                "--width",
+                "160",
+                "--height",
+                "120",
+            ]
+        )
+        == 0
+    )
     strip = iio.imread(out)
     assert strip.shape[0] == 120 and strip.shape[1] == 3 * 160 + 2 * 6
-    panels = [strip[:, i * 166:i * 166 + 160] for i in range(3)]
+    panels = [strip[:, i * 166 : i * 166 + 160] for i in range(3)]
     assert not np.array_equal(panels[0], panels[2])  # the robots moved between steps 0 and 40
     for panel in panels:  # each panel shows the robots
         blue = np.array([[_is_robot_blue(px) for px in row] for row in panel[::2, ::2]])
@@ -139,6 +177,25 @@ def test_snapshot_strip(rollout_path, rollout, tmp_path):
 
 def test_live_video_while_recording(tmp_path):
     out, video = tmp_path / "live.rollout.npz", tmp_path / "live.mp4"
-    assert main(["rollout", "spread_low", "--policy", "random", "--episodes", "2", "--out", str(out),
-                 "--video", str(video), "--width", "96", "--height", "64"]) == 0
+    assert (
+        main(
+            [
+                "rollout",
+                "spread_low",
+                "--policy",
+                "random",
+                "--episodes",
+                "2",
+                "--out",
+                str(out),
+                "--video",
+                str(video),
+                "--width",
+                "96",
+                "--height",
+                "64",
+            ]
+        )
+        == 0
+    )
     assert len(_ffmpeg_frames(video)) == 2 * (read_rollout(out).num_frames)

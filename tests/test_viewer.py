@@ -35,11 +35,19 @@ def rollouts(tmp_path_factory):
     for name, flat in (("hier", False), ("flat", True)):
         env = mh_mujoco.make_env("spread_low", num_envs=2, seed=1, flat=flat)
         recorder = RolloutRecorder(env, 2)
-        run_episodes(env, recorder.wrap(RandomPolicy(np.random.default_rng(1))), 2, 1,
-                     on_step=recorder.on_step)
+        run_episodes(
+            env,
+            recorder.wrap(RandomPolicy(np.random.default_rng(1))),
+            2,
+            1,
+            on_step=recorder.on_step,
+        )
         (root / name).mkdir()
-        paths.append(write_rollout(root / name / f"{name}.rollout.npz",
-                                   recorder.rollout(policy="random", seed=1)))
+        paths.append(
+            write_rollout(
+                root / name / f"{name}.rollout.npz", recorder.rollout(policy="random", seed=1)
+            )
+        )
     np.savez(root / "other.npz", x=np.zeros(2))
     return root, paths
 
@@ -52,10 +60,12 @@ def app(rollouts):
 
 
 def test_primitive_meshes_are_closed_and_face_outwards():
-    cases = {"box": (box_mesh([0.1, 0.2, 0.3]), 8 * 0.1 * 0.2 * 0.3),
-             "sphere": (sphere_mesh([0.5] * 3), 4 / 3 * np.pi * 0.125),
-             "capsule": (capsule_mesh(0.1, 0.2), np.pi * 0.01 * 0.4 + 4 / 3 * np.pi * 0.001),
-             "cylinder": (cylinder_mesh(0.1, 0.05), np.pi * 0.01 * 0.1)}
+    cases = {
+        "box": (box_mesh([0.1, 0.2, 0.3]), 8 * 0.1 * 0.2 * 0.3),
+        "sphere": (sphere_mesh([0.5] * 3), 4 / 3 * np.pi * 0.125),
+        "capsule": (capsule_mesh(0.1, 0.2), np.pi * 0.01 * 0.4 + 4 / 3 * np.pi * 0.001),
+        "cylinder": (cylinder_mesh(0.1, 0.05), np.pi * 0.01 * 0.1),
+    }
     for name, ((vertices, faces), exact) in cases.items():
         assert _volume(vertices, faces) == pytest.approx(exact, rel=0.08), name
 
@@ -87,12 +97,14 @@ def test_slider_moves_the_robots_to_the_recorded_poses(app):
     body = rollout.header["robot_bodies"][1]
     for frame in (0, 17, rollout.num_frames - 1):
         app.step_slider.value = frame
-        np.testing.assert_allclose(scene.body_position(body), rollout.arrays["body_pos"][0, frame, body],
-                                   atol=1e-6)
+        np.testing.assert_allclose(
+            scene.body_position(body), rollout.arrays["body_pos"][0, frame, body], atol=1e-6
+        )
         assert f"step {frame} /" in app.panel.content
     app.episode_slider.value = 1
-    np.testing.assert_allclose(scene.body_position(body), rollout.arrays["body_pos"][1, -1, body],
-                               atol=1e-6)
+    np.testing.assert_allclose(
+        scene.body_position(body), rollout.arrays["body_pos"][1, -1, body], atol=1e-6
+    )
     # abstract robots and subgoals follow the recorded level-1 positions
     xy = rollout.arrays["abstract_xy"][1, -1, 0, 2]
     np.testing.assert_allclose(np.asarray(scene.abstract_nodes[0][2].position)[:2], xy, atol=1e-6)

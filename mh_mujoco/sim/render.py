@@ -44,8 +44,14 @@ class Overlay:
     trails: np.ndarray | None = None
 
 
-def arena_camera(bounds: np.ndarray, aspect: float, *, fovy_deg: float = 45.0,
-                 elevation: float = -75.0, azimuth: float = 90.0) -> mujoco.MjvCamera:
+def arena_camera(
+    bounds: np.ndarray,
+    aspect: float,
+    *,
+    fovy_deg: float = 45.0,
+    elevation: float = -75.0,
+    azimuth: float = 90.0,
+) -> mujoco.MjvCamera:
     """A free camera that frames the whole playable rectangle.
 
     Args:
@@ -71,9 +77,17 @@ def arena_camera(bounds: np.ndarray, aspect: float, *, fovy_deg: float = 45.0,
 class SceneRenderer:
     """Renders frames of one compiled scene; call `close()` (or use `with`) when done."""
 
-    def __init__(self, model: mujoco.MjModel, bounds: np.ndarray, *, width: int = 640,
-                 height: int = 480, robot_radius: float = 0.1, elevation: float = -75.0,
-                 shadows: bool = False):
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        bounds: np.ndarray,
+        *,
+        width: int = 640,
+        height: int = 480,
+        robot_radius: float = 0.1,
+        elevation: float = -75.0,
+        shadows: bool = False,
+    ):
         if width < 16 or height < 16 or width > 4096 or height > 4096:
             raise ValueError(f"image size must be 16..4096 pixels, got {width}x{height}")
         self.model, self.width, self.height = model, width, height
@@ -82,8 +96,9 @@ class SceneRenderer:
         model.vis.global_.offheight = max(model.vis.global_.offheight, height)
         self.data = mujoco.MjData(model)
         self.renderer = mujoco.Renderer(model, height=height, width=width, max_geom=10000)
-        self.camera = arena_camera(bounds, width / height, fovy_deg=float(model.vis.global_.fovy),
-                                   elevation=elevation)
+        self.camera = arena_camera(
+            bounds, width / height, fovy_deg=float(model.vis.global_.fovy), elevation=elevation
+        )
         self.option = mujoco.MjvOption()
         self._identity = np.eye(3).reshape(-1)
 
@@ -103,8 +118,14 @@ class SceneRenderer:
         if scene.ngeom >= scene.maxgeom:
             return
         geom = scene.geoms[scene.ngeom]
-        mujoco.mjv_initGeom(geom, kind, np.asarray(size, np.float64), np.asarray(pos, np.float64),
-                            self._identity, np.asarray(rgba, np.float32))
+        mujoco.mjv_initGeom(
+            geom,
+            kind,
+            np.asarray(size, np.float64),
+            np.asarray(pos, np.float64),
+            self._identity,
+            np.asarray(rgba, np.float32),
+        )
         geom.emission = emission
         scene.ngeom += 1
 
@@ -114,10 +135,21 @@ class SceneRenderer:
         if scene.ngeom >= scene.maxgeom or np.allclose(start, end):
             return
         geom = scene.geoms[scene.ngeom]
-        mujoco.mjv_initGeom(geom, mujoco.mjtGeom.mjGEOM_LINE, np.zeros(3), np.zeros(3),
-                            self._identity, np.asarray(rgba, np.float32))
-        mujoco.mjv_connector(geom, mujoco.mjtGeom.mjGEOM_LINE, width,
-                             np.asarray(start, np.float64), np.asarray(end, np.float64))
+        mujoco.mjv_initGeom(
+            geom,
+            mujoco.mjtGeom.mjGEOM_LINE,
+            np.zeros(3),
+            np.zeros(3),
+            self._identity,
+            np.asarray(rgba, np.float32),
+        )
+        mujoco.mjv_connector(
+            geom,
+            mujoco.mjtGeom.mjGEOM_LINE,
+            width,
+            np.asarray(start, np.float64),
+            np.asarray(end, np.float64),
+        )
         scene.ngeom += 1
 
     def _decorate(self, overlay: Overlay) -> None:
@@ -126,8 +158,12 @@ class SceneRenderer:
             alpha = ABSTRACT_RGBA[3] / (1 + level)
             z = MARKER_Z * (1 + 0.5 * level)
             for x, y in overlay.abstract_xy[level]:
-                self._add(mujoco.mjtGeom.mjGEOM_CYLINDER, (self.robot_radius, ABSTRACT_HEIGHT, 0),
-                          (x, y, z), ABSTRACT_RGBA[:3] + (alpha,))
+                self._add(
+                    mujoco.mjtGeom.mjGEOM_CYLINDER,
+                    (self.robot_radius, ABSTRACT_HEIGHT, 0),
+                    (x, y, z),
+                    ABSTRACT_RGBA[:3] + (alpha,),
+                )
         for level in range(len(overlay.subgoals)):
             z = MARKER_Z * (1 + 0.5 * level) + ABSTRACT_HEIGHT + SUBGOAL_SIZE
             for x, y in overlay.subgoals[level]:
@@ -138,8 +174,9 @@ class SceneRenderer:
                 for a, b in zip(trail[:-1], trail[1:], strict=True):
                     self._add_segment((a[0], a[1], z), (b[0], b[1], z), 3.0, TRAIL_RGBA)
 
-    def render(self, qpos: np.ndarray, mocap_pos: np.ndarray,
-               overlay: Overlay | None = None) -> np.ndarray:
+    def render(
+        self, qpos: np.ndarray, mocap_pos: np.ndarray, overlay: Overlay | None = None
+    ) -> np.ndarray:
         """One frame.
 
         Args:
@@ -200,9 +237,16 @@ class VideoWriter:
             if self._writer is None:
                 import imageio.v2 as imageio
 
-                self._writer = imageio.get_writer(self.path, format="FFMPEG", fps=self.fps,
-                                                  codec="libx264", quality=8, macro_block_size=2,
-                                                  pixelformat="yuv420p", ffmpeg_log_level="error")
+                self._writer = imageio.get_writer(
+                    self.path,
+                    format="FFMPEG",
+                    fps=self.fps,
+                    codec="libx264",
+                    quality=8,
+                    macro_block_size=2,
+                    pixelformat="yuv420p",
+                    ffmpeg_log_level="error",
+                )
             self._writer.append_data(frame)
         self.frames += 1
 
@@ -211,8 +255,9 @@ class VideoWriter:
         if self.suffix == ".gif" and self._gif:
             import imageio.v3 as iio
 
-            iio.imwrite(self.path, np.stack(self._gif), extension=".gif",
-                        duration=1000.0 / self.fps, loop=0)
+            iio.imwrite(
+                self.path, np.stack(self._gif), extension=".gif", duration=1000.0 / self.fps, loop=0
+            )
         elif self._writer is not None:
             self._writer.close()
 

@@ -16,7 +16,8 @@ import time
 from pathlib import Path
 
 from mh_mujoco.errors import UserError
-from mh_mujoco.record import Rollout, RolloutError, find_rollouts, read_rollout
+from mh_mujoco.record import Rollout, RolloutError, read_rollout
+from mh_mujoco.viewer.browse import find_rollouts
 from mh_mujoco.viewer.scene import RolloutScene, layer_names
 
 SPEEDS = ("0.25x", "0.5x", "1x", "2x", "4x")
@@ -34,11 +35,20 @@ def quiet(enabled: bool):
 
 def _panel_markdown(rollout: Rollout, episode: int, frame: int) -> str:
     stats = rollout.frame_stats(episode, frame)
-    lines = [f"**{rollout.header['task']}** · {rollout.header['policy']} · seed {rollout.header['seed']}",
-             "", f"episode {episode} · step {frame} / {rollout.num_frames - 1}", "",
-             "| figure | value |", "|---|---|"]
+    lines = [
+        f"**{rollout.header['task']}** · {rollout.header['policy']} · seed {rollout.header['seed']}",
+        "",
+        f"episode {episode} · step {frame} / {rollout.num_frames - 1}",
+        "",
+        "| figure | value |",
+        "|---|---|",
+    ]
     for key, value in stats.items():
-        lines.append(f"| {key} | {value:.3f} |" if key != "success" else f"| success | {'yes' if value else 'no'} |")
+        lines.append(
+            f"| {key} | {value:.3f} |"
+            if key != "success"
+            else f"| success | {'yes' if value else 'no'} |"
+        )
     return "\n".join(lines)
 
 
@@ -60,8 +70,9 @@ class ViewerApp:
         verbose: let viser log its URL.
     """
 
-    def __init__(self, path: str | Path, host: str = "127.0.0.1", port: int = 8080,
-                 verbose: bool = True):
+    def __init__(
+        self, path: str | Path, host: str = "127.0.0.1", port: int = 8080, verbose: bool = True
+    ):
         import viser
 
         root = Path(path)
@@ -71,7 +82,9 @@ class ViewerApp:
         self.root = root if root.is_dir() else root.parent
         files = [root] if root.is_file() else find_rollouts(root)
         if not files:
-            raise UserError(f"{path}: no rollout files (*.npz written by `mh-mujoco rollout`) under it")
+            raise UserError(
+                f"{path}: no rollout files (*.npz written by `mh-mujoco rollout`) under it"
+            )
         self.files = {str(f.relative_to(self.root)): f for f in files}
         if root.is_file():
             read_rollout(root)  # a bad single file is refused before a server starts
@@ -79,8 +92,9 @@ class ViewerApp:
             with quiet(not verbose):
                 self.server = viser.ViserServer(host=host, port=port, verbose=verbose)
         except OSError as exc:
-            raise UserError(f"cannot serve on {host}:{port} ({exc.strerror or exc}); "
-                            "pick another --port") from exc
+            raise UserError(
+                f"cannot serve on {host}:{port} ({exc.strerror or exc}); pick another --port"
+            ) from exc
         self.server.scene.set_up_direction("+z")
         self.lock = threading.RLock()
         self.rollout_scene: RolloutScene | None = None
@@ -88,7 +102,9 @@ class ViewerApp:
         self._stop = threading.Event()
         self._build_gui()
         self.load(next(iter(self.files)))
-        self._player = threading.Thread(target=self._play_loop, name="mh-mujoco-player", daemon=True)
+        self._player = threading.Thread(
+            target=self._play_loop, name="mh-mujoco-player", daemon=True
+        )
         self._player.start()
 
     @property
@@ -98,7 +114,9 @@ class ViewerApp:
 
     def _build_gui(self) -> None:
         gui = self.server.gui
-        self.rollout_menu = gui.add_dropdown("rollout", tuple(self.files), initial_value=next(iter(self.files)))
+        self.rollout_menu = gui.add_dropdown(
+            "rollout", tuple(self.files), initial_value=next(iter(self.files))
+        )
         self.episode_slider = gui.add_slider("episode", min=0, max=1, step=1, initial_value=0)
         self.step_slider = gui.add_slider("step", min=0, max=1, step=1, initial_value=0)
         self.play = gui.add_checkbox("play", initial_value=False)
@@ -211,8 +229,11 @@ def serve(path: str | Path, host: str = "127.0.0.1", port: int = 8080) -> None:
     """Run the viewer until Ctrl-C."""
     app = ViewerApp(path, host=host, port=port, verbose=False)
     shown = "localhost" if host in ("127.0.0.1", "localhost") else host
-    print(f"viewing {len(app.files)} rollout(s) from {app.root} at http://{shown}:{app.port} "
-          "(Ctrl-C to stop)", flush=True)
+    print(
+        f"viewing {len(app.files)} rollout(s) from {app.root} at http://{shown}:{app.port} "
+        "(Ctrl-C to stop)",
+        flush=True,
+    )
     try:
         while True:
             time.sleep(1.0)

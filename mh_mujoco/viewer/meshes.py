@@ -48,8 +48,22 @@ def quat_to_matrix(quat: np.ndarray) -> np.ndarray:
 def box_mesh(half: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """A box of half sizes (3,): (8, 3) vertices, (12, 3) faces."""
     corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float)
-    faces = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
-                      [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]])
+    faces = np.array(
+        [
+            [0, 1, 3],
+            [0, 3, 2],
+            [4, 6, 7],
+            [4, 7, 5],
+            [0, 4, 5],
+            [0, 5, 1],
+            [2, 3, 7],
+            [2, 7, 6],
+            [0, 2, 6],
+            [0, 6, 4],
+            [1, 5, 7],
+            [1, 7, 3],
+        ]
+    )
     return corners * np.asarray(half, float), faces
 
 
@@ -63,29 +77,48 @@ def _grid_faces(rows: int, cols: int, wrap: bool = True) -> np.ndarray:
     return np.array(faces, dtype=np.int64)
 
 
-def sphere_mesh(radii: np.ndarray, rings: int = 12, segments: int = 20) -> tuple[np.ndarray, np.ndarray]:
+def sphere_mesh(
+    radii: np.ndarray, rings: int = 12, segments: int = 20
+) -> tuple[np.ndarray, np.ndarray]:
     """A UV sphere (an ellipsoid with radii (3,)); poles are degenerate rings."""
     theta = np.linspace(np.pi, 0, rings + 1)[:, None]  # from the south pole up
     phi = np.linspace(0, 2 * np.pi, segments, endpoint=False)[None, :]
-    vertices = np.stack((np.sin(theta) * np.cos(phi), np.sin(theta) * np.sin(phi),
-                         np.cos(theta) * np.ones_like(phi)), -1).reshape(-1, 3)
+    vertices = np.stack(
+        (
+            np.sin(theta) * np.cos(phi),
+            np.sin(theta) * np.sin(phi),
+            np.cos(theta) * np.ones_like(phi),
+        ),
+        -1,
+    ).reshape(-1, 3)
     return vertices * np.asarray(radii, float), _grid_faces(rings + 1, segments)
 
 
-def capsule_mesh(radius: float, half_length: float, rings: int = 6,
-                 segments: int = 20) -> tuple[np.ndarray, np.ndarray]:
+def capsule_mesh(
+    radius: float, half_length: float, rings: int = 6, segments: int = 20
+) -> tuple[np.ndarray, np.ndarray]:
     """A capsule along z: two hemispheres joined by a cylinder."""
     south = np.linspace(np.pi, np.pi / 2, rings + 1)
     north = np.linspace(np.pi / 2, 0, rings + 1)
     theta = np.concatenate((south, north))[:, None]
-    offset = np.concatenate((-np.full(rings + 1, half_length), np.full(rings + 1, half_length)))[:, None]
+    offset = np.concatenate((-np.full(rings + 1, half_length), np.full(rings + 1, half_length)))[
+        :, None
+    ]
     phi = np.linspace(0, 2 * np.pi, segments, endpoint=False)[None, :]
-    vertices = np.stack((radius * np.sin(theta) * np.cos(phi), radius * np.sin(theta) * np.sin(phi),
-                         (radius * np.cos(theta) + offset) * np.ones_like(phi)), -1).reshape(-1, 3)
+    vertices = np.stack(
+        (
+            radius * np.sin(theta) * np.cos(phi),
+            radius * np.sin(theta) * np.sin(phi),
+            (radius * np.cos(theta) + offset) * np.ones_like(phi),
+        ),
+        -1,
+    ).reshape(-1, 3)
     return vertices, _grid_faces(2 * rings + 2, segments)
 
 
-def cylinder_mesh(radius: float, half_length: float, segments: int = 24) -> tuple[np.ndarray, np.ndarray]:
+def cylinder_mesh(
+    radius: float, half_length: float, segments: int = 24
+) -> tuple[np.ndarray, np.ndarray]:
     """A closed cylinder along z."""
     phi = np.linspace(0, 2 * np.pi, segments, endpoint=False)
     ring = np.stack((radius * np.cos(phi), radius * np.sin(phi)), -1)
@@ -101,13 +134,16 @@ def cylinder_mesh(radius: float, half_length: float, segments: int = 24) -> tupl
 
 def plane_mesh(half_x: float, half_y: float) -> tuple[np.ndarray, np.ndarray]:
     """A quad in the z = 0 plane, facing +z."""
-    vertices = np.array([[-half_x, -half_y, 0], [half_x, -half_y, 0], [half_x, half_y, 0],
-                         [-half_x, half_y, 0]], float)
+    vertices = np.array(
+        [[-half_x, -half_y, 0], [half_x, -half_y, 0], [half_x, half_y, 0], [-half_x, half_y, 0]],
+        float,
+    )
     return vertices, np.array([[0, 1, 2], [0, 2, 3]])
 
 
-def geom_local_mesh(model: mujoco.MjModel, geom: int,
-                    plane_extent: float = 10.0) -> tuple[np.ndarray, np.ndarray] | None:
+def geom_local_mesh(
+    model: mujoco.MjModel, geom: int, plane_extent: float = 10.0
+) -> tuple[np.ndarray, np.ndarray] | None:
     """(V, 3), (F, 3) triangles of a geom in its own frame, or None for unsupported types.
 
     Args:
@@ -131,7 +167,9 @@ def geom_local_mesh(model: mujoco.MjModel, geom: int,
         mesh = int(model.geom_dataid[geom])
         v0, nv = int(model.mesh_vertadr[mesh]), int(model.mesh_vertnum[mesh])
         f0, nf = int(model.mesh_faceadr[mesh]), int(model.mesh_facenum[mesh])
-        return model.mesh_vert[v0:v0 + nv].astype(np.float64), model.mesh_face[f0:f0 + nf].astype(np.int64)
+        return model.mesh_vert[v0 : v0 + nv].astype(np.float64), model.mesh_face[
+            f0 : f0 + nf
+        ].astype(np.int64)
     return None
 
 
@@ -146,8 +184,9 @@ def geom_rgba(model: mujoco.MjModel, geom: int) -> np.ndarray:
     return rgba
 
 
-def geom_meshes(model: mujoco.MjModel, groups: tuple[int, ...] = VISIBLE_GROUPS,
-                plane_extent: float = 10.0) -> list[GeomMesh]:
+def geom_meshes(
+    model: mujoco.MjModel, groups: tuple[int, ...] = VISIBLE_GROUPS, plane_extent: float = 10.0
+) -> list[GeomMesh]:
     """Every visible geom (in `groups`, alpha > 0) as a GeomMesh in its body's frame."""
     meshes = []
     for geom in range(model.ngeom):
@@ -163,9 +202,16 @@ def geom_meshes(model: mujoco.MjModel, groups: tuple[int, ...] = VISIBLE_GROUPS,
         rotation = quat_to_matrix(model.geom_quat[geom])
         vertices = vertices @ rotation.T + model.geom_pos[geom]
         name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, geom) or f"geom{geom}"
-        meshes.append(GeomMesh(geom=geom, body=int(model.geom_bodyid[geom]), name=name,
-                               vertices=vertices.astype(np.float32), faces=faces.astype(np.uint32),
-                               rgba=rgba))
+        meshes.append(
+            GeomMesh(
+                geom=geom,
+                body=int(model.geom_bodyid[geom]),
+                name=name,
+                vertices=vertices.astype(np.float32),
+                faces=faces.astype(np.uint32),
+                rgba=rgba,
+            )
+        )
     return meshes
 
 

@@ -50,8 +50,10 @@ class RolloutScene:
         for i in range(int(header["num_robots"])):
             robot_bodies.update(body_subtree(model, int(model.body(f"robot{i}/").id)))
         goal_bodies = {int(b) for b in header["goal_bodies"]}
-        self.layers: dict[str, object] = {name: scene.add_frame(f"{ROOT}/{name}", show_axes=False)
-                                          for name in layer_names(rollout)}
+        self.layers: dict[str, object] = {
+            name: scene.add_frame(f"{ROOT}/{name}", show_axes=False)
+            for name in layer_names(rollout)
+        }
         self.body_nodes: dict[int, object] = {}  # moving bodies: body id -> frame node
         first_pos = rollout.arrays["body_pos"][0, 0]
         first_quat = rollout.arrays["body_quat"][0, 0]
@@ -65,14 +67,24 @@ class RolloutScene:
                 layer = "arena"
             if body not in self.body_nodes:
                 name = model.body(body).name or f"body{body}"
-                node = scene.add_frame(f"{ROOT}/{layer}/{name.replace('/', '_')}", show_axes=False,
-                                       position=first_pos[body], wxyz=first_quat[body])
+                node = scene.add_frame(
+                    f"{ROOT}/{layer}/{name.replace('/', '_')}",
+                    show_axes=False,
+                    position=first_pos[body],
+                    wxyz=first_quat[body],
+                )
                 self.body_nodes[body] = node
             opacity = float(mesh.rgba[3]) if mesh.rgba[3] < 1 else None
             parent = self.body_nodes[body].name
-            scene.add_mesh_simple(f"{parent}/{mesh.name.replace('/', '_')}", mesh.vertices,
-                                  mesh.faces, color=_rgb(mesh.rgba), opacity=opacity,
-                                  flat_shading=False, side="double" if layer == "arena" else "front")
+            scene.add_mesh_simple(
+                f"{parent}/{mesh.name.replace('/', '_')}",
+                mesh.vertices,
+                mesh.faces,
+                color=_rgb(mesh.rgba),
+                opacity=opacity,
+                flat_shading=False,
+                side="double" if layer == "arena" else "front",
+            )
         # static bodies keep their first pose; robots and goals move
         self.moving = sorted(b for b in self.body_nodes if b in robot_bodies or b in goal_bodies)
         radius = float(header["robot_radius"])
@@ -82,14 +94,27 @@ class RolloutScene:
         self.subgoal_nodes: list[list] = []
         for k in range(1, self.num_levels):
             alpha = ABSTRACT_RGBA[3] / k
-            self.abstract_nodes.append([
-                scene.add_mesh_simple(f"{ROOT}/abstract_{k}/robot{i}", disc_v, disc_f,
-                                      color=_rgb(ABSTRACT_RGBA), opacity=alpha, cast_shadow=False)
-                for i in range(int(header["num_robots"]))])
-            self.subgoal_nodes.append([
-                scene.add_mesh_simple(f"{ROOT}/subgoals_{k - 1}/robot{i}", box_v, box_f,
-                                      color=_rgb(SUBGOAL_RGBA))
-                for i in range(int(header["num_robots"]))])
+            self.abstract_nodes.append(
+                [
+                    scene.add_mesh_simple(
+                        f"{ROOT}/abstract_{k}/robot{i}",
+                        disc_v,
+                        disc_f,
+                        color=_rgb(ABSTRACT_RGBA),
+                        opacity=alpha,
+                        cast_shadow=False,
+                    )
+                    for i in range(int(header["num_robots"]))
+                ]
+            )
+            self.subgoal_nodes.append(
+                [
+                    scene.add_mesh_simple(
+                        f"{ROOT}/subgoals_{k - 1}/robot{i}", box_v, box_f, color=_rgb(SUBGOAL_RGBA)
+                    )
+                    for i in range(int(header["num_robots"]))
+                ]
+            )
         self.episode = self.frame = -1
         self.show(0, 0)
 
