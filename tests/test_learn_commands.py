@@ -87,3 +87,21 @@ def test_plot_and_eval_of_unknown_run_dir(tmp_path, capsys):
     assert main(["plot", str(tmp_path / "nope"), "--out", str(tmp_path / "x.png")]) == 2
     assert "not a run dir" in capsys.readouterr().err
     assert not (tmp_path / "x.png").exists()
+
+
+def test_help_names_match_the_learners_and_the_parser_does_not_import_torch():
+    import subprocess
+    import sys
+
+    from mh_mujoco.learn.commands import ALGORITHM_NAMES, PROFILE_NAMES
+    from mh_mujoco.learn.maddpg import PROFILES
+    from mh_mujoco.learn.mhddpg import ALGORITHMS
+
+    assert ALGORITHM_NAMES == ALGORITHMS and PROFILE_NAMES == tuple(PROFILES)
+    code = "import sys; from mh_mujoco.cli import build_parser; build_parser(); print('torch' in sys.modules)"
+    assert (
+        subprocess.run(
+            [sys.executable, "-c", code], capture_output=True, text=True, check=True
+        ).stdout.strip()
+        == "False"
+    )

@@ -12,7 +12,8 @@ import pytest
 
 import mh_mujoco
 from mh_mujoco.evaluate import run_episodes, summarise
-from mh_mujoco.learn.trainer import TrainConfig, evaluate, train
+from mh_mujoco.learn.commands import evaluate
+from mh_mujoco.learn.trainer import TrainConfig, train
 from mh_mujoco.policies import RandomPolicy
 from mh_mujoco.task import TaskSpec
 

@@ -9,10 +9,10 @@ import pytest
 import torch
 
 from mh_mujoco.errors import UserError
+from mh_mujoco.learn.commands import evaluate
 from mh_mujoco.learn.trainer import (
     METRIC_COLUMNS,
     TrainConfig,
-    evaluate,
     latest_checkpoint,
     load_checkpoint,
     train,

@@ -1,7 +1,7 @@
 """Learners: DDPG, MADDPG and MH-DDPG on batched (agents-as-a-dimension) PyTorch networks.
 
 Public API:
-- `train(TrainConfig(...)) -> run_dir`, `evaluate(run_dir, episodes, seed) -> dict` (trainer)
+- `train(TrainConfig(...)) -> run_dir`, `evaluate(run_dir, episodes, seed) -> dict` (commands)
 - `plot_runs(run_dirs, out_png)` (plot), `bench_learners(quick) -> dict` (bench)
 - `PROFILES`, `Profile` (maddpg): the `paper` and `maddpg-reference` hyper-parameters
 - `ALGORITHMS`, `make_learner`, `run_episode` (mhddpg); `ActorCriticGroup`, `update_group`
@@ -16,7 +16,7 @@ import importlib
 
 _EXPORTS = {
     "train": "trainer",
-    "evaluate": "trainer",
+    "evaluate": "commands",
     "TrainConfig": "trainer",
     "plot_runs": "plot",
     "bench_learners": "bench",

@@ -1,4 +1,4 @@
-"""The learners' subcommands of `mh-mujoco`: `train` and `plot`, and `eval RUN_DIR`.
+"""The learners' subcommands of `mh-mujoco`: `train` and `plot`, and `eval RUN_DIR` (`evaluate`).
 
 `register(subparsers)` adds them to the CLI's argparse subparsers; each handler returns an exit
 code and raises `UserError` for a user's mistake (the CLI prints `error: ...`, exits 2).
@@ -7,11 +7,21 @@ code and raises `UserError` for a user's mistake (the CLI prints `error: ...`, e
 from __future__ import annotations
 
 import argparse
+import json
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from mh_mujoco.errors import UserError
-from mh_mujoco.learn.maddpg import PROFILES
-from mh_mujoco.learn.mhddpg import ALGORITHMS
+
+if TYPE_CHECKING:
+    import numpy as np
+
+    from mh_mujoco.learn.mhddpg import HierarchicalLearner
+
+# Only for --help, so that building the CLI parser does not import torch (about 1.5 s); the
+# trainer validates against mhddpg.ALGORITHMS and maddpg.PROFILES (a test keeps them equal).
+ALGORITHM_NAMES = ("ddpg", "maddpg", "mhddpg")
+PROFILE_NAMES = ("paper", "maddpg-reference")
 
 
 def cmd_train(args: argparse.Namespace) -> int:
@@ -49,16 +59,87 @@ def cmd_plot(args: argparse.Namespace) -> int:
 
 def eval_run_dir(run_dir: Path, episodes: int, seed: int) -> dict:
     """Evaluate a run dir's latest checkpoint (the `eval RUN_DIR` figures; writes eval.json)."""
-    from mh_mujoco.learn.trainer import evaluate
-
     return evaluate(Path(run_dir), episodes, seed)
+
+
+class _GreedyPolicy:
+    """The learner as a `mh_mujoco.evaluate` policy: softmax(logits), no noise, every level."""
+
+    def __init__(self, learner: HierarchicalLearner) -> None:
+        self.learner = learner
+
+    def reset(self, env) -> None:
+        """Nothing to plan."""
+
+    def act(self, env) -> np.ndarray:
+        """(B, N, 5) actions of the acting level."""
+        level = env.acting_level
+        return self.learner.act(level, env.observe(level), explore=False, generator=None)
+
+
+def evaluate(run_dir: Path, episodes: int, seed: int) -> dict:
+    """Evaluate a run's latest checkpoint deterministically (softmax of the logits, no noise).
+
+    Episodes run in rounds of B = min(64, episodes) envs reset with seeds seed, seed + 1, ...
+    (`mh_mujoco.evaluate.run_episodes`, the same episodes as the scripted policies' eval).
+    Writes and returns `eval.json`: success_rate, coverage, return_mean, return_std,
+    collisions_mean, obstacle_hits_mean, episodes, seed, task, algo, checkpoint, trained_episodes.
+    """
+    import mh_mujoco
+    from mh_mujoco.evaluate import run_episodes, summarise
+    from mh_mujoco.learn.maddpg import Profile
+    from mh_mujoco.learn.mhddpg import make_learner
+    from mh_mujoco.learn.trainer import atomic_write_text, latest_checkpoint, load_checkpoint
+    from mh_mujoco.task import TaskSpec
+
+    run_dir = Path(run_dir)
+    if not (isinstance(episodes, int) and episodes >= 1):
+        raise UserError(f"--episodes must be a positive integer, got {episodes!r}")
+    config_path = run_dir / "config.json"
+    if not config_path.is_file():
+        raise UserError(
+            f"{run_dir} is not a run dir (no config.json); train one with `mh-mujoco train`"
+        )
+    try:
+        stored = json.loads(config_path.read_text())
+        task = TaskSpec.from_dict(stored["task"])
+        profile = Profile(**stored["profile"])
+        algo = stored["algo"]
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise UserError(f"{config_path} is not a valid run config ({exc})") from exc
+    latest = latest_checkpoint(run_dir / "checkpoints")
+    if latest is None:
+        raise UserError(f"{run_dir / 'checkpoints'} holds no checkpoint to evaluate")
+    state = load_checkpoint(latest)
+    num_envs = min(64, episodes)
+    env = mh_mujoco.make_env(task, num_envs=num_envs, seed=seed, flat=algo != "mhddpg")
+    obs_dims = [env.obs_dim(k) for k in range(env.num_levels)]
+    learner = make_learner(
+        algo, num_agents=env.num_robots, obs_dims=obs_dims, profile=profile, generator=None
+    )
+    try:
+        learner.load_state_dict(state["learner"]["model"])
+    except (KeyError, TypeError, RuntimeError, ValueError) as exc:
+        raise UserError(f"checkpoint {latest} does not match the run's config ({exc})") from exc
+    result: dict = summarise(run_episodes(env, _GreedyPolicy(learner), episodes, seed))
+    result.update(
+        {
+            "seed": seed,
+            "task": task.name,
+            "algo": algo,
+            "checkpoint": latest.name,
+            "trained_episodes": int(state["episodes"]),
+        }
+    )
+    atomic_write_text(run_dir / "eval.json", json.dumps(result, indent=2) + "\n")
+    return result
 
 
 def register(subparsers) -> None:
     """Add `train` and `plot` to an argparse subparsers object."""
     p = subparsers.add_parser("train", help="train DDPG, MADDPG or MH-DDPG on a task")
     p.add_argument("task", help="a task name in tasks/ or a path to a task file")
-    p.add_argument("--algo", required=True, help=f"the learner: {', '.join(ALGORITHMS)}")
+    p.add_argument("--algo", required=True, help=f"the learner: {', '.join(ALGORITHM_NAMES)}")
     p.add_argument(
         "--episodes",
         type=int,
@@ -81,7 +162,7 @@ def register(subparsers) -> None:
     p.add_argument(
         "--profile",
         default="paper",
-        help=f"hyper-parameters: {', '.join(PROFILES)} (default paper)",
+        help=f"hyper-parameters: {', '.join(PROFILE_NAMES)} (default paper)",
     )
     p.add_argument(
         "--update-every",

@@ -3,7 +3,7 @@
 A run dir holds `config.json` (resolved task, algorithm, profile, seed, versions), `metrics.csv`
 (one row per finished episode), `checkpoints/ckpt_<episodes>.pt` (written atomically: tmp file,
 fsync, os.replace; only tensors and primitive containers, loaded with `weights_only=True`),
-TensorBoard events when `tensorboard` is importable, and `eval.json` after `evaluate`.
+TensorBoard events when `tensorboard` is importable, and `eval.json` after `commands.evaluate`.
 
 Episodes run in rounds of B synchronous envs. Every algorithm gets the same real-step budget per
 episode, T = prod(H_k) (DDPG and MADDPG run the flat task, T real steps against the goals).
@@ -154,8 +154,11 @@ class TrainConfig:
     """Override the profile's replay rows per level."""
     batch_size: int | None = None
     """Override the profile's minibatch rows."""
-    checkpoint_every: int = 1000
+    checkpoint_every: int = 10_000
     """Checkpoint after the round that crosses each multiple of this many episodes (and at the end)."""
+    checkpoint_seconds: float = 300.0
+    """Also checkpoint when this much wall time has passed since the last one. A checkpoint
+    holds the replay buffers (up to ~0.4 GB per full level-0 buffer of 3 robots)."""
     progress: bool = True
     """Show a tqdm bar on stderr."""
     num_threads: int = 1
@@ -343,7 +346,10 @@ def train(config: TrainConfig) -> Path:
     if stored is not None:
         latest = latest_checkpoint(run_dir / "checkpoints")
         if latest is None:
-            raise UserError(f"cannot resume: {run_dir / 'checkpoints'} holds no checkpoint")
+            raise UserError(
+                f"cannot resume: {run_dir / 'checkpoints'} holds no checkpoint (the run stopped "
+                "before its first one); delete the run dir to start it again"
+            )
         checkpoint_state = load_checkpoint(latest)  # UserError when corrupt
         task = TaskSpec.from_dict(stored["task"])
         profile = Profile(**stored["profile"])
@@ -403,6 +409,7 @@ def _train_loop(run: Run, config: TrainConfig, run_dir: Path, metrics_path: Path
         dynamic_ncols=True,
     )
     next_checkpoint = (run.episodes // config.checkpoint_every + 1) * config.checkpoint_every
+    last_checkpoint = time.monotonic()
     try:
         with metrics_path.open("a", newline="") as metrics_file:
             out = csv.writer(metrics_file)
@@ -427,8 +434,10 @@ def _train_loop(run: Run, config: TrainConfig, run_dir: Path, metrics_path: Path
                     writer.add_scalar("perf/success", success, run.episodes)
                     for key, value in run.learning.last_stats.items():
                         writer.add_scalar(key, value, run.episodes)
-                if run.episodes >= next_checkpoint or run.episodes >= config.episodes:
+                overdue = time.monotonic() - last_checkpoint >= config.checkpoint_seconds
+                if run.episodes >= next_checkpoint or run.episodes >= config.episodes or overdue:
                     save_checkpoint(run_dir / "checkpoints", run.episodes, run.state())
+                    last_checkpoint = time.monotonic()
                     next_checkpoint = (
                         run.episodes // config.checkpoint_every + 1
                     ) * config.checkpoint_every
@@ -436,73 +445,3 @@ def _train_loop(run: Run, config: TrainConfig, run_dir: Path, metrics_path: Path
         bar.close()
         if writer is not None:
             writer.close()
-
-
-class _GreedyPolicy:
-    """The learner as a `mh_mujoco.evaluate` policy: softmax(logits), no noise, every level."""
-
-    def __init__(self, learner: HierarchicalLearner) -> None:
-        self.learner = learner
-
-    def reset(self, env) -> None:
-        """Nothing to plan."""
-
-    def act(self, env) -> np.ndarray:
-        """(B, N, 5) actions of the acting level."""
-        level = env.acting_level
-        return self.learner.act(level, env.observe(level), explore=False, generator=None)
-
-
-def evaluate(run_dir: Path, episodes: int, seed: int) -> dict:
-    """Evaluate a run's latest checkpoint deterministically (softmax of the logits, no noise).
-
-    Episodes run in rounds of B = min(64, episodes) envs reset with seeds seed, seed + 1, ...
-    (`mh_mujoco.evaluate.run_episodes`, the same episodes as the scripted policies' eval).
-    Writes and returns `eval.json`: success_rate, coverage, return_mean, return_std,
-    collisions_mean, obstacle_hits_mean, episodes, seed, task, algo, checkpoint, trained_episodes.
-    """
-    import mh_mujoco
-
-    run_dir = Path(run_dir)
-    if not (isinstance(episodes, int) and episodes >= 1):
-        raise UserError(f"--episodes must be a positive integer, got {episodes!r}")
-    config_path = run_dir / "config.json"
-    if not config_path.is_file():
-        raise UserError(
-            f"{run_dir} is not a run dir (no config.json); train one with `mh-mujoco train`"
-        )
-    try:
-        stored = json.loads(config_path.read_text())
-        task = TaskSpec.from_dict(stored["task"])
-        profile = Profile(**stored["profile"])
-        algo = stored["algo"]
-    except (OSError, ValueError, KeyError, TypeError) as exc:
-        raise UserError(f"{config_path} is not a valid run config ({exc})") from exc
-    latest = latest_checkpoint(run_dir / "checkpoints")
-    if latest is None:
-        raise UserError(f"{run_dir / 'checkpoints'} holds no checkpoint to evaluate")
-    state = load_checkpoint(latest)
-    num_envs = min(64, episodes)
-    env = mh_mujoco.make_env(task, num_envs=num_envs, seed=seed, flat=algo != "mhddpg")
-    obs_dims = [env.obs_dim(k) for k in range(env.num_levels)]
-    learner = make_learner(
-        algo, num_agents=env.num_robots, obs_dims=obs_dims, profile=profile, generator=None
-    )
-    try:
-        learner.load_state_dict(state["learner"]["model"])
-    except (KeyError, TypeError, RuntimeError, ValueError) as exc:
-        raise UserError(f"checkpoint {latest} does not match the run's config ({exc})") from exc
-    from mh_mujoco.evaluate import run_episodes, summarise
-
-    result: dict = summarise(run_episodes(env, _GreedyPolicy(learner), episodes, seed))
-    result.update(
-        {
-            "seed": seed,
-            "task": task.name,
-            "algo": algo,
-            "checkpoint": latest.name,
-            "trained_episodes": int(state["episodes"]),
-        }
-    )
-    atomic_write_text(run_dir / "eval.json", json.dumps(result, indent=2) + "\n")
-    return result
