@@ -13,6 +13,7 @@ import argparse
 import json
 import os
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -73,12 +74,27 @@ def check_output_path(path: str | Path, suffixes: tuple[str, ...]) -> Path:
 
 
 # -- policies -------------------------------------------------------------------------------------
+class GreedyPolicy:
+    """A trained learner as a run_episodes policy: every level acts without noise."""
+
+    def __init__(self, learner) -> None:
+        self.learner = learner
+
+    def reset(self, env) -> None:
+        """Nothing to plan."""
+
+    def act(self, env) -> np.ndarray:
+        """(B, N, 5) actions of the acting level."""
+        level = env.acting_level
+        return self.learner.act(level, env.observe(level), explore=False, generator=None)
+
+
 def run_dir_env_policy(run_dir: Path, num_envs: int, seed: int):
     """(env, policy, label) of a run dir's latest checkpoint, acting deterministically."""
     import mh_mujoco
     from mh_mujoco.learn.maddpg import Profile
     from mh_mujoco.learn.mhddpg import make_learner
-    from mh_mujoco.learn.trainer import _GreedyPolicy, latest_checkpoint, load_checkpoint
+    from mh_mujoco.learn.trainer import latest_checkpoint, load_checkpoint
     from mh_mujoco.task import TaskSpec
 
     config_path = run_dir / "config.json"
@@ -106,7 +122,7 @@ def run_dir_env_policy(run_dir: Path, num_envs: int, seed: int):
         learner.load_state_dict(state["learner"]["model"])
     except (KeyError, TypeError, RuntimeError, ValueError) as exc:
         raise UserError(f"checkpoint {latest} does not match the run's config ({exc})") from exc
-    return env, _GreedyPolicy(learner), f"{algo}:{run_dir.name}/{latest.name}"
+    return env, GreedyPolicy(learner), f"{algo}:{run_dir.name}/{latest.name}"
 
 
 def scripted_env_policy(task_name: str, policy_name: str, num_envs: int, seed: int):
@@ -133,18 +149,15 @@ def overlay_at(arrays: dict[str, np.ndarray], episode: int, frame: int, trail: i
     )
 
 
-def render_episodes(rollout, renderer, episodes: list[int], writer, trail: int) -> int:
-    """Append every frame of `episodes` of a Rollout to a VideoWriter; returns frames written."""
-    arrays = rollout.arrays
+def render_episodes(arrays: dict[str, np.ndarray], episodes, renderer, writer, trail: int) -> int:
+    """Append every frame of `episodes` (rows of rollout-shaped `arrays`) to a VideoWriter.
+
+    Returns the writer's frame count.
+    """
     for episode in episodes:
-        for frame in range(rollout.num_frames):
-            writer.append(
-                renderer.render(
-                    arrays["qpos"][episode, frame],
-                    arrays["mocap_pos"][episode, frame],
-                    overlay_at(arrays, episode, frame, trail),
-                )
-            )
+        for frame in range(arrays["qpos"].shape[1]):
+            qpos, mocap = arrays["qpos"][episode, frame], arrays["mocap_pos"][episode, frame]
+            writer.append(renderer.render(qpos, mocap, overlay_at(arrays, episode, frame, trail)))
     return writer.frames
 
 
@@ -169,15 +182,16 @@ def render_strip(
 
 
 def make_renderer(rollout, width: int, height: int, shadows: bool = False):
-    """A SceneRenderer of a Rollout's embedded scene."""
+    """A SceneRenderer of a Rollout's embedded scene (compiled afresh from the file's MJCF)."""
     from mh_mujoco.sim.render import SceneRenderer
 
+    radius = float(rollout.header["robot_radius"])
     return SceneRenderer(
         rollout.load_model(),
         rollout.bounds,
         width=width,
         height=height,
-        robot_radius=float(rollout.header["robot_radius"]),
+        robot_radius=radius,
         shadows=shadows,
     )
 
@@ -206,7 +220,9 @@ def cmd_rollout(args: argparse.Namespace) -> int:
 
     writer = renderer = None
     if video is not None:
-        from mh_mujoco.record import Rollout
+        import mujoco
+
+        from mh_mujoco.sim.render import SceneRenderer
 
         writer = VideoWriter(video, fps=args.fps)
 
@@ -214,29 +230,17 @@ def cmd_rollout(args: argparse.Namespace) -> int:
             nonlocal renderer
             part = recorder.round_arrays(round_index)
             if renderer is None:
-                renderer = make_renderer(
-                    Rollout(
-                        header={
-                            "robot_radius": env.scene.robot.radius,
-                            "bounds": env.arena.bounds.tolist(),
-                        },
-                        arrays={},
-                        scene_xml=env.scene.xml,
-                        assets=dict(env.scene.assets),
-                    ),
-                    args.width,
-                    args.height,
+                scene = env.scene  # a fresh model: the renderer resizes its offscreen buffer
+                model = mujoco.MjModel.from_xml_string(scene.xml, dict(scene.assets))
+                renderer = SceneRenderer(
+                    model,
+                    env.arena.bounds,
+                    width=args.width,
+                    height=args.height,
+                    robot_radius=scene.robot.radius,
                 )
             keep = min(env.num_envs, args.episodes - round_index * env.num_envs)
-            for episode in range(keep):
-                for frame in range(part["qpos"].shape[1]):
-                    writer.append(
-                        renderer.render(
-                            part["qpos"][episode, frame],
-                            part["mocap_pos"][episode, frame],
-                            overlay_at(part, episode, frame, args.trail),
-                        )
-                    )
+            render_episodes(part, range(keep), renderer, writer, args.trail)
     else:
         on_round = None
     recorder = RolloutRecorder(env, args.episodes, on_round=on_round)
@@ -294,9 +298,14 @@ def cmd_render(args: argparse.Namespace) -> int:
             )
             return 0
         episodes = list(range(rollout.num_episodes)) if args.episode is None else [args.episode]
+        start = time.perf_counter()
         with VideoWriter(out, fps=args.fps) as writer:
-            frames = render_episodes(rollout, renderer, episodes, writer, args.trail)
-    print(f"wrote {out}: {frames} frames ({len(episodes)} episodes) at {args.fps:g} fps")
+            frames = render_episodes(rollout.arrays, episodes, renderer, writer, args.trail)
+        speed = frames / (time.perf_counter() - start)
+    print(
+        f"wrote {out}: {frames} frames ({len(episodes)} episodes) at {args.fps:g} fps; "
+        f"rendered and encoded {speed:.1f} frames/s"
+    )
     return 0
 
 
