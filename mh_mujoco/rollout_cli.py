@@ -34,6 +34,26 @@ def _positive_int(text: str) -> int:
     return value
 
 
+def _fps(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected frames per second, got {text!r}") from None
+    if not 0.1 <= value <= 240:
+        raise argparse.ArgumentTypeError(f"expected 0.1..240 frames per second, got {value:g}")
+    return value
+
+
+def _steps(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of steps, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected 0 or more steps, got {value}")
+    return value
+
+
 def _size(text: str) -> int:
     value = _positive_int(text)
     if not 16 <= value <= 4096:
@@ -224,7 +244,7 @@ def cmd_rollout(args: argparse.Namespace) -> int:
 
         from mh_mujoco.sim.render import SceneRenderer
 
-        writer = VideoWriter(video, fps=args.fps)
+        writer = VideoWriter(video, fps=args.fps or 1.0 / env.task.control_dt)
 
         def on_round(recorder: RolloutRecorder, round_index: int) -> None:
             nonlocal renderer
@@ -299,11 +319,12 @@ def cmd_render(args: argparse.Namespace) -> int:
             return 0
         episodes = list(range(rollout.num_episodes)) if args.episode is None else [args.episode]
         start = time.perf_counter()
-        with VideoWriter(out, fps=args.fps) as writer:
+        fps = args.fps or 1.0 / float(rollout.header["control_dt"])
+        with VideoWriter(out, fps=fps) as writer:
             frames = render_episodes(rollout.arrays, episodes, renderer, writer, args.trail)
         speed = frames / (time.perf_counter() - start)
     print(
-        f"wrote {out}: {frames} frames ({len(episodes)} episodes) at {args.fps:g} fps; "
+        f"wrote {out}: {frames} frames ({len(episodes)} episodes) at {fps:g} fps; "
         f"rendered and encoded {speed:.1f} frames/s"
     )
     return 0
@@ -331,10 +352,10 @@ def _add_render_flags(p: argparse.ArgumentParser, video_only: bool = False) -> N
     p.add_argument("--width", type=_size, default=640, help="image width in pixels (default 640)")
     p.add_argument("--height", type=_size, default=480, help="image height in pixels (default 480)")
     p.add_argument(
-        "--fps", type=float, default=10.0, help="video frames per second (default 10: real time)"
+        "--fps", type=_fps, default=None, help="video frames per second (default: real time)"
     )
     p.add_argument(
-        "--trail", type=int, default=10, help="trail length in steps (0: none; default 10)"
+        "--trail", type=_steps, default=10, help="trail length in steps (0: none; default 10)"
     )
     if not video_only:
         p.add_argument("--shadows", action="store_true", help="render shadows (about 3x slower)")
