@@ -18,6 +18,7 @@ import tempfile
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -33,7 +34,7 @@ ARRAY_PREFIX = "arrays/"
 
 # name -> (dtype, shape) with symbols: E episodes, F = T+1 frames, N robots, M goals,
 # L = K-1 abstract levels, K levels, Q nq, C nmocap, Y nbody.
-ARRAY_SCHEMA: dict[str, tuple[str, tuple[str, ...]]] = {
+ARRAY_SCHEMA: dict[str, tuple[str, tuple[str | int, ...]]] = {
     "qpos": ("float64", ("E", "F", "Q")),
     "mocap_pos": ("float64", ("E", "F", "C", 3)),
     "body_pos": ("float32", ("E", "F", "Y", 3)),
@@ -280,7 +281,7 @@ class RolloutRecorder:
         """Args: env: the HierarchyEnv; episodes: E to keep; on_round: called (recorder, round)
         when a round of B episodes ends (to render video as it goes)."""
         self.env, self.episodes, self.on_round = env, episodes, on_round
-        self._rounds: list[dict[str, list]] = []
+        self._rounds: list[dict[str, Any]] = []
         self._pending_rewards = np.zeros((env.num_envs, env.num_levels, env.num_robots), np.float32)
         self._pending_acted = np.zeros((env.num_envs, env.num_levels), bool)
 

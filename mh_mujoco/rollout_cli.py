@@ -238,7 +238,9 @@ def cmd_rollout(args: argparse.Namespace) -> int:
             )
         env, policy, label = scripted_env_policy(args.target, args.policy, num_envs, args.seed)
 
-    writer = renderer = None
+    writer: VideoWriter | None = None
+    renderer = None
+    on_round = None
     if video is not None:
         import mujoco
 
@@ -246,7 +248,7 @@ def cmd_rollout(args: argparse.Namespace) -> int:
 
         writer = VideoWriter(video, fps=args.fps or 1.0 / env.task.control_dt)
 
-        def on_round(recorder: RolloutRecorder, round_index: int) -> None:
+        def render_round(recorder: RolloutRecorder, round_index: int) -> None:
             nonlocal renderer
             part = recorder.round_arrays(round_index)
             if renderer is None:
@@ -261,8 +263,8 @@ def cmd_rollout(args: argparse.Namespace) -> int:
                 )
             keep = min(env.num_envs, args.episodes - round_index * env.num_envs)
             render_episodes(part, range(keep), renderer, writer, args.trail)
-    else:
-        on_round = None
+
+        on_round = render_round
     recorder = RolloutRecorder(env, args.episodes, on_round=on_round)
     try:
         run_episodes(env, recorder.wrap(policy), args.episodes, args.seed, on_step=recorder.on_step)
@@ -277,7 +279,7 @@ def cmd_rollout(args: argparse.Namespace) -> int:
     print(
         f"wrote {out}: {rollout.num_episodes} episodes of {rollout.num_frames - 1} steps, "
         f"success {success.mean():.2f}"
-        + (f"; video {video} ({writer.frames} frames)" if video else "")
+        + (f"; video {video} ({writer.frames} frames)" if writer is not None else "")
     )
     return 0
 

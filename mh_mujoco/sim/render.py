@@ -12,6 +12,7 @@ import math
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
     os.environ["MUJOCO_GL"] = "egl"
@@ -227,7 +228,7 @@ class VideoWriter:
         self.suffix = check_video_path(path)
         self.frames = 0
         self._gif: list[np.ndarray] = []
-        self._writer = None
+        self._writer: Any = None  # an imageio ffmpeg writer, opened on the first frame
 
     def append(self, frame: np.ndarray) -> None:
         """Add one frame."""

@@ -14,6 +14,7 @@ import io
 import threading
 import time
 from pathlib import Path
+from typing import Any
 
 from mh_mujoco.errors import UserError
 from mh_mujoco.record import Rollout, RolloutError, read_rollout
@@ -123,7 +124,7 @@ class ViewerApp:
         self.speed = gui.add_dropdown("speed", SPEEDS, initial_value="1x")
         self.loop = gui.add_checkbox("loop", initial_value=True)
         self.layer_folder = gui.add_folder("layers")
-        self.layer_boxes: dict[str, object] = {}
+        self.layer_boxes: dict[str, Any] = {}
         self.panel = gui.add_markdown("")
         self.message = gui.add_markdown("")
 
@@ -165,8 +166,8 @@ class ViewerApp:
             self.episode_slider.max = max(1, rollout.num_episodes - 1)
             self.episode_slider.disabled = rollout.num_episodes == 1
             self.step_slider.max = rollout.num_frames - 1
-            self.episode_slider.value = 0
-            self.step_slider.value = 0
+            self.episode_slider.value = 0  # type: ignore[misc]
+            self.step_slider.value = 0  # type: ignore[misc]
             self.show(0, 0)
 
     def _rebuild_layer_toggles(self, names: list[str]) -> None:
@@ -203,10 +204,10 @@ class ViewerApp:
             nxt = int(self.step_slider.value) + 1
             if nxt >= self.rollout.num_frames:
                 if not self.loop.value:
-                    self.play.value = False
+                    self.play.value = False  # type: ignore[misc]
                     return
                 nxt = 0
-            self.step_slider.value = nxt
+            self.step_slider.value = nxt  # type: ignore[misc]
 
     def _play_loop(self) -> None:
         while not self._stop.is_set():

@@ -9,6 +9,8 @@ depends on a Rollout only, never on a live env.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from mh_mujoco.record import Rollout
@@ -19,7 +21,8 @@ ROOT = "/rollout"
 
 
 def _rgb(rgba) -> tuple[int, int, int]:
-    return tuple(int(round(255 * float(c))) for c in rgba[:3])
+    r, g, b = (int(round(255 * float(c))) for c in rgba[:3])
+    return r, g, b
 
 
 def layer_names(rollout: Rollout) -> list[str]:
@@ -50,11 +53,11 @@ class RolloutScene:
         for i in range(int(header["num_robots"])):
             robot_bodies.update(body_subtree(model, int(model.body(f"robot{i}/").id)))
         goal_bodies = {int(b) for b in header["goal_bodies"]}
-        self.layers: dict[str, object] = {
+        self.layers: dict[str, Any] = {
             name: scene.add_frame(f"{ROOT}/{name}", show_axes=False)
             for name in layer_names(rollout)
         }
-        self.body_nodes: dict[int, object] = {}  # moving bodies: body id -> frame node
+        self.body_nodes: dict[int, Any] = {}  # moving bodies: body id -> frame node
         first_pos = rollout.arrays["body_pos"][0, 0]
         first_quat = rollout.arrays["body_quat"][0, 0]
         for mesh in geom_meshes(model, plane_extent=extent):
