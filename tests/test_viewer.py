@@ -109,11 +109,22 @@ def test_slider_moves_the_robots_to_the_recorded_poses(app):
     xy = rollout.arrays["abstract_xy"][1, -1, 0, 2]
     np.testing.assert_allclose(np.asarray(scene.abstract_nodes[0][2].position)[:2], xy, atol=1e-6)
     assert "coverage" in app.panel.content and "reward/level1" in app.panel.content
+    # each robot's trail runs through its recorded positions up to the shown step
+    trail = np.asarray(scene.trail_nodes[2].points)
+    np.testing.assert_allclose(trail[-1, 1, :2], rollout.arrays["robot_xy"][1, -1, 2], atol=1e-5)
+    assert len(trail) == rollout.num_frames
 
 
 def test_layers_toggle_and_playback(app):
     app.rollout_menu.value = "hier/hier.rollout.npz"
-    assert set(app.layer_boxes) == {"arena", "robots", "goals", "abstract_1", "subgoals_0"}
+    assert set(app.layer_boxes) == {
+        "arena",
+        "robots",
+        "goals",
+        "trails",
+        "abstract_1",
+        "subgoals_0",
+    }
     app.layer_boxes["robots"].value = False
     assert app.rollout_scene.layers["robots"].visible is False
     app.layer_boxes["robots"].value = True
@@ -142,7 +153,7 @@ def test_layers_toggle_and_playback(app):
 
 def test_flat_rollout_has_no_abstract_layers(app):
     app.rollout_menu.value = "flat/flat.rollout.npz"
-    assert set(app.layer_boxes) == {"arena", "robots", "goals"}
+    assert set(app.layer_boxes) == {"arena", "robots", "goals", "trails"}
     app.rollout_menu.value = "../outside.npz"  # not offered: refused, nothing read
     assert app.rollout.path.name == "flat.rollout.npz"
 

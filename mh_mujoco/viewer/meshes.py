@@ -222,3 +222,30 @@ def body_subtree(model: mujoco.MjModel, root: int) -> list[int]:
         if int(model.body_parentid[body]) in inside:
             inside.add(body)
     return sorted(inside)
+
+
+def site_meshes(model: mujoco.MjModel, groups: tuple[int, ...] = VISIBLE_GROUPS) -> list[GeomMesh]:
+    """Visible box sites (the arena's translucent spawn and goal regions) as GeomMeshes.
+
+    `geom` holds the site id; sites of other shapes and invisible ones (alpha 0) are skipped.
+    """
+    meshes = []
+    for site in range(model.nsite):
+        rgba = np.asarray(model.site_rgba[site], dtype=np.float64)
+        box = int(model.site_type[site]) == mujoco.mjtGeom.mjGEOM_BOX
+        if not box or rgba[3] <= 0 or int(model.site_group[site]) not in groups:
+            continue
+        vertices, faces = box_mesh(model.site_size[site])
+        vertices = vertices @ quat_to_matrix(model.site_quat[site]).T + model.site_pos[site]
+        name = "site_" + (mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_SITE, site) or str(site))
+        meshes.append(
+            GeomMesh(
+                geom=site,
+                body=int(model.site_bodyid[site]),
+                name=name,
+                vertices=vertices.astype(np.float32),
+                faces=faces.astype(np.uint32),
+                rgba=rgba,
+            )
+        )
+    return meshes

@@ -1,7 +1,8 @@
 """The 3D nodes of one rollout in a viser scene, posed frame by frame.
 
 Layers (each a parent node that can be hidden): `arena` (static bodies: floor, walls,
-obstacles), `robots` (every body of each robot's subtree), `goals` (the green mocap boxes), and
+obstacles), `robots` (every body of each robot's subtree), `goals` (the green mocap boxes), `trails` (each robot's path so far),
+and
 per abstract level k >= 1 `abstract_k` (red translucent discs) and `subgoals_{k-1}` (red markers
 of level k-1's subgoals). Node positions come from the rollout's recorded body poses; the scene
 depends on a Rollout only, never on a live env.
@@ -14,10 +15,17 @@ from typing import Any
 import numpy as np
 
 from mh_mujoco.record import Rollout
-from mh_mujoco.sim.render import ABSTRACT_RGBA, MARKER_Z, SUBGOAL_RGBA, SUBGOAL_SIZE
-from mh_mujoco.viewer.meshes import body_subtree, box_mesh, cylinder_mesh, geom_meshes
+from mh_mujoco.sim.render import ABSTRACT_RGBA, MARKER_Z, SUBGOAL_RGBA, SUBGOAL_SIZE, TRAIL_RGBA
+from mh_mujoco.viewer.meshes import (
+    body_subtree,
+    box_mesh,
+    cylinder_mesh,
+    geom_meshes,
+    site_meshes,
+)
 
 ROOT = "/rollout"
+TRAIL_Z = 0.02  # m above the floor
 
 
 def _rgb(rgba) -> tuple[int, int, int]:
@@ -28,7 +36,7 @@ def _rgb(rgba) -> tuple[int, int, int]:
 def layer_names(rollout: Rollout) -> list[str]:
     """The toggleable layers of a rollout, in display order."""
     levels = int(rollout.header["num_levels"])
-    names = ["arena", "robots", "goals"]
+    names = ["arena", "robots", "goals", "trails"]
     for k in range(1, levels):
         names += [f"abstract_{k}", f"subgoals_{k - 1}"]
     return names
@@ -60,7 +68,7 @@ class RolloutScene:
         self.body_nodes: dict[int, Any] = {}  # moving bodies: body id -> frame node
         first_pos = rollout.arrays["body_pos"][0, 0]
         first_quat = rollout.arrays["body_quat"][0, 0]
-        for mesh in geom_meshes(model, plane_extent=extent):
+        for mesh in geom_meshes(model, plane_extent=extent) + site_meshes(model):
             body = mesh.body
             if body in robot_bodies:
                 layer = "robots"
@@ -118,6 +126,15 @@ class RolloutScene:
                     for i in range(int(header["num_robots"]))
                 ]
             )
+        self.trail_nodes = [
+            scene.add_line_segments(
+                f"{ROOT}/trails/robot{i}",
+                np.zeros((1, 2, 3)),
+                colors=_rgb(TRAIL_RGBA),
+                thickness=0.015,
+            )
+            for i in range(int(header["num_robots"]))
+        ]
         self.episode = self.frame = -1
         self.show(0, 0)
 
@@ -143,6 +160,11 @@ class RolloutScene:
             for i, node in enumerate(self.subgoal_nodes[level]):
                 x, y = arrays["subgoals"][episode, frame, level, i]
                 node.position = (float(x), float(y), z + 0.012 + SUBGOAL_SIZE)
+        path = arrays["robot_xy"][episode, : frame + 1]  # (frame + 1, N, 2)
+        path = np.concatenate((path[:1], path))  # at least one (degenerate) segment
+        for i, node in enumerate(self.trail_nodes):
+            points = np.column_stack((path[:, i], np.full(len(path), TRAIL_Z)))
+            node.points = np.stack((points[:-1], points[1:]), axis=1).astype(np.float32)
         self.episode, self.frame = episode, frame
 
     def set_visible(self, layer: str, visible: bool) -> None:
