@@ -181,16 +181,34 @@ def render_episodes(arrays: dict[str, np.ndarray], episodes, renderer, writer, t
     return writer.frames
 
 
+def label_image(image: np.ndarray, text: str) -> np.ndarray:
+    """A copy of an (H, W, 3) uint8 image with `text` in white on a dark box, top left."""
+    from PIL import Image, ImageDraw, ImageFont
+
+    canvas = Image.fromarray(image)
+    draw = ImageDraw.Draw(canvas)
+    font = ImageFont.load_default(size=max(10, image.shape[0] // 18))
+    left, top, right, bottom = draw.textbbox((6, 4), text, font=font)
+    draw.rectangle((left - 3, top - 2, right + 3, bottom + 2), fill=(20, 20, 20))
+    draw.text((6, 4), text, fill=(255, 255, 255), font=font)
+    return np.asarray(canvas)
+
+
 def render_strip(
     rollout, renderer, episode: int, frames: list[int], trail: int, gap: int = 6
 ) -> np.ndarray:
-    """(H, F W + (F-1) gap, 3) uint8: the chosen frames side by side (paper Fig. 7 style)."""
+    """(H, F W + (F-1) gap, 3) uint8: the chosen frames side by side (paper Fig. 7 style),
+    each labelled with its step and time."""
     arrays = rollout.arrays
+    dt = float(rollout.header["control_dt"])
     images = [
-        renderer.render(
-            arrays["qpos"][episode, f],
-            arrays["mocap_pos"][episode, f],
-            overlay_at(arrays, episode, f, trail),
+        label_image(
+            renderer.render(
+                arrays["qpos"][episode, f],
+                arrays["mocap_pos"][episode, f],
+                overlay_at(arrays, episode, f, trail),
+            ),
+            f"step {f}  t = {f * dt:.1f} s",
         )
         for f in frames
     ]
