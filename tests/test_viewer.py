@@ -175,3 +175,29 @@ def test_export_standalone_html(rollouts, tmp_path, capsys):
     assert "http://" not in html.split("__VISER_EMBED_DATA__")[1][:200]
     assert main(["view", str(rollouts[0]), "--export", str(out)]) == 2
     assert "directory" in capsys.readouterr().err
+
+
+def test_a_corrupt_rollout_in_a_directory_is_reported_not_fatal(rollouts, tmp_path):
+    import zipfile
+
+    good = rollouts[1][1]
+    (tmp_path / "a").mkdir()
+    broken = tmp_path / "a" / "broken.rollout.npz"
+    data = bytearray(good.read_bytes())
+    with zipfile.ZipFile(good) as zf:
+        info = zf.getinfo("arrays/body_pos.npy")
+    start = info.header_offset + 30 + len(info.filename) + len(info.extra) + 20
+    data[start : start + 16] = bytes(16)
+    broken.write_bytes(bytes(data))
+    (tmp_path / "b.rollout.npz").write_bytes(good.read_bytes())
+    viewer = ViewerApp(tmp_path, port=0, verbose=False)
+    try:
+        assert set(viewer.files) == {"a/broken.rollout.npz", "b.rollout.npz"}
+        assert "cannot open" in viewer.message.content  # the first (broken) one
+        viewer.rollout_menu.value = "b.rollout.npz"
+        assert viewer.rollout is not None and viewer.message.content == ""
+        viewer.rollout_menu.value = "a/broken.rollout.npz"
+        assert "cannot open" in viewer.message.content
+        assert viewer.rollout.path.name == "b.rollout.npz"  # the good one stays shown
+    finally:
+        viewer.close()
