@@ -16,6 +16,7 @@ from mh_mujoco.learn.maddpg import (
     feature_major,
     q_with_own_action,
     update_group,
+    update_group_fast,
 )
 from mh_mujoco.learn.nets import BatchedMLP, clip_grad_per_member, gumbel_softmax
 
@@ -176,3 +177,58 @@ def test_q_with_own_action_equals_the_plain_critic_pass(centralised):
     (grad_fast,) = torch.autograd.grad(fast.sum(), own)
     (grad_plain,) = torch.autograd.grad(plain.sum(), own)
     torch.testing.assert_close(grad_fast, grad_plain)
+
+
+@pytest.mark.parametrize("profile_name", ["paper", "maddpg-reference"])
+@pytest.mark.parametrize("centralised", [False, True])
+def test_hand_written_backward_update_equals_the_autograd_update(profile_name, centralised):
+    profile = dataclasses.replace(PROFILES[profile_name], hidden_units=16)
+    groups = [
+        ActorCriticGroup(
+            num_agents=3,
+            obs_dim=4,
+            profile=profile,
+            centralised=centralised,
+            generator=torch.Generator().manual_seed(7),
+        )
+        for _ in range(2)
+    ]
+    g = torch.Generator().manual_seed(8)
+    for _ in range(3):
+        batch = {
+            "obs": torch.randn(32, 3, 4, generator=g),
+            "action": torch.rand(32, 3, 5, generator=g),
+            "reward": torch.randn(32, 3, generator=g),
+            "next_obs": torch.randn(32, 3, 4, generator=g),
+        }
+        seed = int(torch.randint(0, 2**31, (1,), generator=g))
+        slow = update_group(groups[0], batch, torch.Generator().manual_seed(seed))
+        fast = update_group_fast(groups[1], batch, torch.Generator().manual_seed(seed))
+        assert fast == pytest.approx(slow, rel=1e-4, abs=1e-5)
+    for (name, a), b in zip(
+        groups[0].state_dict().items(), groups[1].state_dict().values(), strict=True
+    ):
+        torch.testing.assert_close(b, a, rtol=1e-4, atol=1e-5, msg=name)
+
+
+def test_fused_adam_equals_torch_adam():
+    from mh_mujoco.learn.nets import FusedAdam
+
+    g = torch.Generator().manual_seed(9)
+    a = [
+        torch.nn.Parameter(torch.randn(3, 4, 5, generator=g)),
+        torch.nn.Parameter(torch.randn(3, 4, 1, generator=g)),
+    ]
+    b = [torch.nn.Parameter(p.detach().clone()) for p in a]
+    mine, reference = FusedAdam(a, lr=1e-2), torch.optim.Adam(b, lr=1e-2)
+    for _ in range(5):
+        grads = [torch.randn(p.shape, generator=g) for p in a]
+        for p, q, grad in zip(a, b, grads, strict=True):
+            p.grad, q.grad = grad.clone(), grad.clone()
+        mine.step()
+        reference.step()
+    for p, q in zip(a, b, strict=True):
+        torch.testing.assert_close(p, q)
+    restored = FusedAdam([torch.nn.Parameter(p.detach().clone()) for p in a], lr=1e-2)
+    restored.load_state_dict(mine.state_dict())
+    torch.testing.assert_close(restored.exp_avg_sq[0], mine.exp_avg_sq[0])

@@ -3,7 +3,10 @@
 `bench_learners()` returns
 - `learner_updates_per_s`: full MADDPG update rounds per second (critic, actor, targets of all
   3 agents) on one minibatch of 1024, observations of 3 robots / 3 goals (D = 14), the `paper`
-  networks, batched over agents (`maddpg.update_group`);
+  networks, batched over agents, hand-written backward (`maddpg.update_group_fast`, the one
+  the trainer uses);
+- `autograd_learner_updates_per_s`: the same batched update through autograd
+  (`maddpg.update_group`, the readable reference);
 - `naive_learner_updates_per_s`: the same networks, batch and maths with one `nn.Module` (and
   one pair of Adam optimisers) per agent, updated in a Python loop;
 - `learner_speedup`: their ratio;
@@ -19,7 +22,13 @@ import time
 import numpy as np
 import torch
 
-from mh_mujoco.learn.maddpg import PROFILES, ActorCriticGroup, Profile, update_group
+from mh_mujoco.learn.maddpg import (
+    PROFILES,
+    ActorCriticGroup,
+    Profile,
+    update_group,
+    update_group_fast,
+)
 from mh_mujoco.learn.nets import gumbel_softmax
 
 NUM_AGENTS = 3
@@ -107,11 +116,12 @@ def _rate(function, seconds: float, warmup: int = 3) -> float:
 
 def update_rates(
     seconds: float = 2.0, profile: Profile = PROFILES["paper"], chunks: int = 5
-) -> tuple[float, float]:
-    """(batched, naive) MADDPG update rounds per second, 3 agents, batch 1024.
+) -> tuple[float, float, float]:
+    """(batched, batched through autograd, naive) MADDPG update rounds per second, 3 agents,
+    batch 1024.
 
-    The two are timed in alternating chunks and each figure is the median over its chunks, so
-    that other load on the machine hits both alike."""
+    The three are timed in alternating chunks (`seconds` in all) and each figure is the median
+    over its chunks, so that other load on the machine hits them alike."""
     generator = torch.Generator().manual_seed(0)
     group = ActorCriticGroup(
         num_agents=NUM_AGENTS,
@@ -122,13 +132,17 @@ def update_rates(
     )
     naive = [NaiveAgent(group, i) for i in range(NUM_AGENTS)]
     batch = _random_batch(generator)
-    batched_rates, naive_rates = [], []
+    steps = (
+        lambda: update_group_fast(group, batch, generator),
+        lambda: update_group(group, batch, generator),
+        lambda: naive_update(naive, profile, batch, generator),
+    )
+    rates: list[list[float]] = [[] for _ in steps]
     for _ in range(chunks):
-        batched_rates.append(_rate(lambda: update_group(group, batch, generator), seconds / chunks))
-        naive_rates.append(
-            _rate(lambda: naive_update(naive, profile, batch, generator), seconds / chunks)
-        )
-    return float(np.median(batched_rates)), float(np.median(naive_rates))
+        for rate, step in zip(rates, steps, strict=True):
+            rate.append(_rate(step, seconds / (chunks * len(steps))))
+    fast, autograd, naive_rate = (float(np.median(r)) for r in rates)
+    return fast, autograd, naive_rate
 
 
 def train_rate(
@@ -153,13 +167,14 @@ def bench_learners(quick: bool = False) -> dict:
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
-        batched, naive = update_rates(seconds=0.5 if quick else 3.0)
+        batched, autograd, naive = update_rates(seconds=0.5 if quick else 4.5)
         train_steps = train_rate(rounds=1 if quick else 4, warmup_rounds=4)
     finally:
         torch.set_num_threads(threads)
     return {
         "learner_updates_per_s": batched,
         "naive_learner_updates_per_s": naive,
+        "autograd_learner_updates_per_s": autograd,
         "learner_speedup": batched / naive,
         "train_env_steps_per_s": train_steps,
         "learner_batch": BATCH,

@@ -25,7 +25,12 @@ from dataclasses import dataclass
 import torch
 from torch import nn
 
-from mh_mujoco.learn.nets import BatchedMLP, clip_grad_per_member, gumbel_softmax, soft_update
+from mh_mujoco.learn.nets import (
+    BatchedMLP,
+    clip_grad_per_member,
+    gumbel_softmax,
+    soft_update,
+)
 
 ACTION_DIM = 5
 
@@ -222,17 +227,25 @@ def q_with_own_action(
     Returns:
         `(N, 1, S)`.
     """
-    critic = group.critic
-    weight, bias = critic.weights[0], critic.biases[0]
-    n, d = group.num_agents, group.obs_dim
     if stored is None:
         stored = group.critic_input(obs, action)
+    base, own_weight = _own_action_parts(group, stored)
+    pre_activation = torch.baddbmm(base, own_weight, own - action)
+    return group.critic.after_first_layer(pre_activation)
+
+
+def _own_action_parts(
+    group: ActorCriticGroup, stored: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """First critic layer on the stored joint action `(N, h, S)` (no grad) and each critic's
+    weight columns of its own agent's action `(N, h, 5)`."""
+    weight, bias = group.critic.weights[0], group.critic.biases[0]
+    n, d = group.num_agents, group.obs_dim
     with torch.no_grad():
         if stored.dim() == 2:
             members, hidden, fan_in = weight.shape
-            base = torch.addmm(bias.reshape(-1, 1), weight.reshape(-1, fan_in), stored).view(
-                members, hidden, -1
-            )
+            flat = torch.addmm(bias.reshape(-1, 1), weight.reshape(-1, fan_in), stored)
+            base = flat.view(members, hidden, -1)
         else:
             base = torch.baddbmm(bias, weight, stored)
     if group.centralised:
@@ -241,8 +254,7 @@ def q_with_own_action(
         start = torch.full((n,), d)
     columns = start[:, None] + torch.arange(ACTION_DIM)  # (N, 5)
     own_weight = torch.take_along_dim(weight, columns[:, None, :], dim=2)  # (N, hidden, 5)
-    pre_activation = torch.baddbmm(base, own_weight, own - action)
-    return critic.after_first_layer(pre_activation)
+    return base, own_weight
 
 
 def update_group(
@@ -283,6 +295,57 @@ def update_group(
     actor_loss.backward(inputs=actor_params)
     if profile.grad_clip is not None:
         clip_grad_per_member(actor_params, profile.grad_clip)
+    group.actor_optimizer.step()
+
+    soft_update(group.target_actor, group.actor, profile.tau)
+    soft_update(group.target_critic, group.critic, profile.tau)
+    n = group.num_agents
+    return {
+        "loss/critic": critic_loss.item() / n,
+        "loss/actor": actor_loss.item() / n,
+        "q/mean": q.mean().item(),
+    }
+
+
+@torch.no_grad()
+def update_group_fast(
+    group: ActorCriticGroup, batch: dict[str, torch.Tensor], generator: torch.Generator | None
+) -> dict[str, float]:
+    """`update_group` with hand-written backpropagation (no autograd graph): the same update
+    (a test checks equal parameters) in fewer, larger ops. The trainer uses this one."""
+    profile = group.profile
+    target = critic_targets(group, batch, generator)
+    obs, action = feature_major(batch["obs"]), feature_major(batch["action"])
+    samples = obs.shape[-1]
+    stored = group.critic_input(obs, action)
+    q, critic_cache = group.critic.forward_cached(stored)  # (N, 1, S)
+    error = q - target
+    critic_loss = error.pow(2).mean(dim=(1, 2)).sum()
+    weight_grad, bias_grad, _ = group.critic.backward(critic_cache, error * (2.0 / samples))
+    group.critic.set_grads(weight_grad, bias_grad)
+    if profile.grad_clip is not None:
+        clip_grad_per_member(list(group.critic.parameters()), profile.grad_clip)
+    group.critic_optimizer.step()
+
+    logits, actor_cache = group.actor.forward_cached(obs)  # (N, 5, S)
+    own = gumbel_softmax(logits, generator, dim=1)
+    base, own_weight = _own_action_parts(group, stored)
+    q_pi, q_cache = group.critic.after_first_layer_cached(
+        torch.baddbmm(base, own_weight, own - action)
+    )
+    _, _, grad_pre = group.critic.backward(
+        q_cache, torch.full_like(q_pi, -1.0 / samples), weight_grads=False
+    )
+    grad_own = torch.bmm(own_weight.transpose(1, 2), grad_pre)  # (N, 5, S)
+    grad_logits = own * (grad_own - (own * grad_own).sum(dim=1, keepdim=True))  # softmax backward
+    grad_logits.add_(logits, alpha=2.0 * profile.actor_logit_reg / (ACTION_DIM * samples))
+    actor_loss = (
+        -q_pi.mean(dim=(1, 2)) + profile.actor_logit_reg * logits.pow(2).mean(dim=(1, 2))
+    ).sum()
+    weight_grad, bias_grad, _ = group.actor.backward(actor_cache, grad_logits)
+    group.actor.set_grads(weight_grad, bias_grad)
+    if profile.grad_clip is not None:
+        clip_grad_per_member(list(group.actor.parameters()), profile.grad_clip)
     group.actor_optimizer.step()
 
     soft_update(group.target_actor, group.actor, profile.tau)

@@ -24,7 +24,7 @@ from torch import nn
 
 from mh_mujoco.learn.buffer import ReplayBuffer
 from mh_mujoco.learn.ddpg import make_ddpg
-from mh_mujoco.learn.maddpg import ActorCriticGroup, Profile, make_maddpg, update_group
+from mh_mujoco.learn.maddpg import ActorCriticGroup, Profile, make_maddpg, update_group_fast
 
 ALGORITHMS = ("ddpg", "maddpg", "mhddpg")
 
@@ -223,6 +223,6 @@ def _maybe_update(
     while learning.pending[level] >= learning.update_every:
         learning.pending[level] -= learning.update_every
         batch = buffer.sample(group.profile.batch_size, sample_rng)
-        stats = update_group(group, batch, generator)
+        stats = update_group_fast(group, batch, generator)
         learning.updates[level] += 1
         learning.last_stats.update({f"level{level}/{k}": v for k, v in stats.items()})

@@ -92,6 +92,79 @@ class BatchedMLP(nn.Module):
             x = torch.baddbmm(bias, weight, torch.relu(x))  # not in place: x may be a caller's
         return x
 
+    @torch.no_grad()
+    def forward_cached(self, x: torch.Tensor) -> tuple[torch.Tensor, list[torch.Tensor]]:
+        """`forward` without autograd, keeping each layer's input for `backward`.
+
+        Returns:
+            `(A, out, S)` and the inputs of layers 0..L-1 (x, then the ReLU outputs).
+        """
+        inputs: list[torch.Tensor] = []
+        last = len(self.weights) - 1
+        for index, (weight, bias) in enumerate(zip(self.weights, self.biases, strict=True)):
+            inputs.append(x)
+            if x.dim() == 2:
+                members, fan_out, fan_in = weight.shape
+                x = torch.addmm(bias.reshape(-1, 1), weight.reshape(-1, fan_in), x).view(
+                    members, fan_out, -1
+                )
+            else:
+                x = torch.baddbmm(bias, weight, x)
+            if index < last:
+                x = x.relu_()
+        return x, inputs
+
+    @torch.no_grad()
+    def after_first_layer_cached(self, pre_activation: torch.Tensor) -> tuple[torch.Tensor, list]:
+        """`after_first_layer` without autograd; the inputs list has None for layer 0."""
+        inputs: list = [None]
+        x = pre_activation
+        for weight, bias in zip(list(self.weights)[1:], list(self.biases)[1:], strict=True):
+            x = torch.relu(x)
+            inputs.append(x)
+            x = torch.baddbmm(bias, weight, x)
+        return x, inputs
+
+    @torch.no_grad()
+    def backward(
+        self, inputs: list, grad_out: torch.Tensor, *, weight_grads: bool = True
+    ) -> tuple[list[torch.Tensor], list[torch.Tensor], torch.Tensor]:
+        """Hand-written backpropagation of `grad_out` through the cached forward.
+
+        Args:
+            inputs: from `forward_cached` (or `after_first_layer_cached`, weight_grads=False).
+            grad_out: `(A, out, S)` gradient of the loss at the output.
+            weight_grads: compute the parameters' gradients (else only the returned one).
+
+        Returns:
+            weight gradients and bias gradients per layer (empty lists if not weight_grads), and
+            the gradient at the first layer's pre-activation `(A, h_1, S)`.
+        """
+        grad = grad_out
+        weight_grad: list[torch.Tensor] = []
+        bias_grad: list[torch.Tensor] = []
+        for index in range(len(self.weights) - 1, -1, -1):
+            weight = self.weights[index]
+            if weight_grads:
+                x = inputs[index]
+                if x.dim() == 2:  # shared input: one GEMM for all members
+                    weight_grad.append((grad.reshape(-1, grad.shape[-1]) @ x.T).view_as(weight))
+                else:
+                    weight_grad.append(torch.bmm(grad, x.transpose(1, 2)))
+                bias_grad.append(grad.sum(dim=2, keepdim=True))
+            if index > 0:
+                grad = torch.bmm(weight.transpose(1, 2), grad)
+                # ReLU backward in one pass (autograd's own kernel): grad where input > 0, else 0
+                grad = torch.ops.aten.threshold_backward(grad, inputs[index], 0.0)
+        return weight_grad[::-1], bias_grad[::-1], grad
+
+    def set_grads(self, weight_grad: list[torch.Tensor], bias_grad: list[torch.Tensor]) -> None:
+        """Store `backward`'s gradients in `.grad` for an optimiser."""
+        for param, grad in zip(self.weights, weight_grad, strict=True):
+            param.grad = grad
+        for param, grad in zip(self.biases, bias_grad, strict=True):
+            param.grad = grad
+
     def member_modules(self) -> list[nn.Sequential]:
         """The same networks as A separate `nn.Sequential` of `nn.Linear` (copies of the weights),
         for the naive-loop benchmark and equivalence tests."""
@@ -109,6 +182,77 @@ class BatchedMLP(nn.Module):
                     layers.append(nn.ReLU())
             modules.append(nn.Sequential(*layers))
         return modules
+
+
+class FusedAdam:
+    """Adam with torch.optim.Adam(fused=True)'s maths and kernel (`torch._fused_adam_`), without
+    the Optimizer machinery, whose Python overhead (~0.3 ms a step here) was a large part of a
+    whole update of 3 small agents. Default betas and eps; no weight decay.
+
+    Args:
+        params: the parameters (leaf tensors), stepped together.
+        lr: learning rate.
+    """
+
+    def __init__(
+        self, params, lr: float, betas: tuple[float, float] = (0.9, 0.999), eps: float = 1e-8
+    ) -> None:
+        self.params: list[torch.Tensor] = list(params)
+        self.lr, self.betas, self.eps = lr, betas, eps
+        self.exp_avg = [
+            torch.zeros_like(p, memory_format=torch.preserve_format) for p in self.params
+        ]
+        self.exp_avg_sq = [
+            torch.zeros_like(p, memory_format=torch.preserve_format) for p in self.params
+        ]
+        self.steps = [torch.zeros((), dtype=torch.float32) for _ in self.params]
+
+    def zero_grad(self, set_to_none: bool = True) -> None:
+        """Drop the gradients."""
+        for param in self.params:
+            param.grad = None
+
+    @torch.no_grad()
+    def step(self) -> None:
+        """One Adam step on every parameter with a gradient."""
+        live = [i for i, p in enumerate(self.params) if p.grad is not None]
+        if not live:
+            return
+        grads: list[torch.Tensor] = [self.params[i].grad for i in live]  # type: ignore[misc]
+        steps = [self.steps[i] for i in live]
+        torch._foreach_add_(steps, 1)
+        torch._fused_adam_(
+            [self.params[i] for i in live],
+            grads,
+            [self.exp_avg[i] for i in live],
+            [self.exp_avg_sq[i] for i in live],
+            [],
+            steps,
+            amsgrad=False,
+            lr=self.lr,
+            beta1=self.betas[0],
+            beta2=self.betas[1],
+            weight_decay=0.0,
+            eps=self.eps,
+            maximize=False,
+        )
+
+    def state_dict(self) -> dict:
+        """Moments and step counts (tensors), torch.load(weights_only=True)-safe."""
+        return {
+            "exp_avg": self.exp_avg,
+            "exp_avg_sq": self.exp_avg_sq,
+            "steps": self.steps,
+            "lr": self.lr,
+        }
+
+    def load_state_dict(self, state: dict) -> None:
+        """Restore from `state_dict()` (shapes must match)."""
+        with torch.no_grad():
+            for name in ("exp_avg", "exp_avg_sq", "steps"):
+                for mine, theirs in zip(getattr(self, name), state[name], strict=True):
+                    mine.copy_(theirs)
+        self.lr = float(state["lr"])
 
 
 def gumbel_softmax(
