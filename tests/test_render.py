@@ -11,8 +11,8 @@ from mh_mujoco.cli import main
 from mh_mujoco.evaluate import run_episodes
 from mh_mujoco.policies import RandomPolicy
 from mh_mujoco.record import RolloutRecorder, read_rollout, write_rollout
-from mh_mujoco.rollout_cli import make_renderer, overlay_at
-from mh_mujoco.sim.render import Overlay, arena_camera
+from mh_mujoco.rollout_cli import make_renderer
+from mh_mujoco.sim.render import Overlay, arena_camera, overlay_at
 
 WIDTH, HEIGHT = 320, 240
 

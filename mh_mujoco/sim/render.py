@@ -212,6 +212,72 @@ class SceneRenderer:
         return np.stack((column, row), axis=-1)
 
 
+# -- rollout-shaped arrays (leading dims (E, F, ...), see docs/FORMATS.md) -> frames
+def overlay_at(arrays: dict[str, np.ndarray], episode: int, frame: int, trail: int):
+    """The render Overlay of one frame: abstract robots, subgoals, the last `trail` positions."""
+    trails = None
+    if trail > 0 and frame > 0:
+        trails = arrays["robot_xy"][episode, max(0, frame - trail) : frame + 1].transpose(1, 0, 2)
+    return Overlay(
+        arrays["abstract_xy"][episode, frame], arrays["subgoals"][episode, frame], trails
+    )
+
+
+def render_episodes(arrays: dict[str, np.ndarray], episodes, renderer, writer, trail: int) -> int:
+    """Append every frame of `episodes` (rows of rollout-shaped `arrays`) to a VideoWriter.
+
+    Returns the writer's frame count.
+    """
+    for episode in episodes:
+        for frame in range(arrays["qpos"].shape[1]):
+            qpos, mocap = arrays["qpos"][episode, frame], arrays["mocap_pos"][episode, frame]
+            writer.append(renderer.render(qpos, mocap, overlay_at(arrays, episode, frame, trail)))
+    return writer.frames
+
+
+def label_image(image: np.ndarray, text: str) -> np.ndarray:
+    """A copy of an (H, W, 3) uint8 image with `text` in white on a dark box, top left."""
+    from PIL import Image, ImageDraw, ImageFont
+
+    canvas = Image.fromarray(image)
+    draw = ImageDraw.Draw(canvas)
+    font = ImageFont.load_default(size=max(10, image.shape[0] // 18))
+    left, top, right, bottom = draw.textbbox((6, 4), text, font=font)
+    draw.rectangle((left - 3, top - 2, right + 3, bottom + 2), fill=(20, 20, 20))
+    draw.text((6, 4), text, fill=(255, 255, 255), font=font)
+    return np.asarray(canvas)
+
+
+def render_strip(
+    arrays: dict[str, np.ndarray],
+    renderer: SceneRenderer,
+    episode: int,
+    frames: list[int],
+    *,
+    trail: int,
+    dt: float,
+    gap: int = 6,
+) -> np.ndarray:
+    """(H, F W + (F-1) gap, 3) uint8: the chosen frames side by side (paper Fig. 7 style),
+    each labelled with its step and time (`dt` seconds per step)."""
+    images = [
+        label_image(
+            renderer.render(
+                arrays["qpos"][episode, f],
+                arrays["mocap_pos"][episode, f],
+                overlay_at(arrays, episode, f, trail),
+            ),
+            f"step {f}  t = {f * dt:.1f} s",
+        )
+        for f in frames
+    ]
+    spacer = np.full((images[0].shape[0], gap, 3), 255, np.uint8)
+    parts = [images[0]]
+    for image in images[1:]:
+        parts += [spacer, image]
+    return np.concatenate(parts, axis=1)
+
+
 def check_video_path(path: str | Path) -> str:
     """The suffix of a video path (.mp4 or .gif); ValueError for another one."""
     suffix = Path(path).suffix.lower()
