@@ -26,6 +26,7 @@ demo: setup
 	$(BIN)/mh-mujoco eval $(DEMO_RUN) --episodes 20
 
 test: setup
+	bash tools/ensure_chromium.sh  # the real-browser viewer test needs Debian's chromium
 	$(BIN)/python -m pytest -q
 
 lint: setup
