@@ -27,6 +27,7 @@ from torch import nn
 
 from mh_mujoco.learn.nets import (
     BatchedMLP,
+    FusedAdam,
     clip_grad_per_member,
     gumbel_softmax,
     soft_update,
@@ -124,10 +125,8 @@ class ActorCriticGroup(nn.Module):
         self.target_actor = copy.deepcopy(self.actor).requires_grad_(False)
         self.target_critic = copy.deepcopy(self.critic).requires_grad_(False)
         # One Adam over the batched parameters == N independent Adams (Adam is elementwise).
-        self.actor_optimizer = torch.optim.Adam(self.actor.parameters(), lr=profile.lr, fused=True)
-        self.critic_optimizer = torch.optim.Adam(
-            self.critic.parameters(), lr=profile.lr, fused=True
-        )
+        self.actor_optimizer = FusedAdam(self.actor.parameters(), lr=profile.lr)
+        self.critic_optimizer = FusedAdam(self.critic.parameters(), lr=profile.lr)
 
     def logits(self, obs: torch.Tensor, target: bool = False) -> torch.Tensor:
         """Actor logits, feature-major. obs `(N, D, S)` -> `(N, 5, S)`."""
