@@ -14,6 +14,12 @@ Exploration and the actor's reparameterisation are Gumbel-softmax as in the MADD
 code (see `nets`). The critic target is `y_i = r_i + gamma * Q'_i(x', a'_1..a'_N)` with
 `a'_j = pi'_j(o'_j)`; bootstrapping never stops at the time limit (done = False throughout).
 
+Two implementations of the same update: `update_group` through autograd (the readable
+reference) and `update_group_fast` with hand-written batched backpropagation and a fused Adam
+(the trainer's; a test checks that both give the same parameters). Within an update round all
+N agents share one minibatch; the critic is stepped first, then the actor against the updated
+critic, then the targets (the MADDPG reference order).
+
 The hyper-parameter profiles live here, in `PROFILES`.
 """
 
