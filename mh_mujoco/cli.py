@@ -11,6 +11,7 @@ import json
 import sys
 from pathlib import Path
 
+from mh_mujoco.cli_args import positive_int as _positive_int
 from mh_mujoco.errors import UserError
 
 EXIT_USAGE = 2
@@ -22,16 +23,6 @@ class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> None:  # type: ignore[override]
         print(f"error: {message} (see `{self.prog} --help`)", file=sys.stderr)
         raise SystemExit(EXIT_USAGE)
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
-    return value
 
 
 def _print_json(payload: dict) -> None:
@@ -125,22 +116,12 @@ def cmd_eval(args: argparse.Namespace) -> int:
 
 def evaluate_scripted(task_name: str, policy_name: str, episodes: int, seed: int) -> dict:
     """Success and friends of a scripted policy on a task (the flat real level)."""
-    import numpy as np
-
-    from mh_mujoco.env import make_env
     from mh_mujoco.evaluate import run_episodes, summarise
-    from mh_mujoco.policies import HeuristicPolicy, RandomPolicy
-    from mh_mujoco.task import load_task
+    from mh_mujoco.policies import scripted_env_policy
 
-    task = load_task(task_name)
-    env = make_env(task, num_envs=min(episodes, 64), seed=seed, flat=True)
-    policy = (
-        HeuristicPolicy(env)
-        if policy_name == "heuristic"
-        else RandomPolicy(np.random.default_rng(seed))
-    )
+    env, policy = scripted_env_policy(task_name, policy_name, min(episodes, 64), seed)
     summary = summarise(run_episodes(env, policy, episodes, seed))
-    return {"task": task.name, "policy": policy_name, "seed": seed, **summary}
+    return {"task": env.task.name, "policy": policy_name, "seed": seed, **summary}
 
 
 # -- bench -----------------------------------------------------------------------------------

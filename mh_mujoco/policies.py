@@ -191,3 +191,19 @@ class HeuristicPolicy:
         # track the desired velocity: overdrive by the velocity error (the robot lags by ~0.4 s)
         command = desired + self.tracking * (desired - velocities)
         return command_from_velocity(command, self.top_speed)
+
+
+def scripted_env_policy(task, policy_name: str, num_envs: int, seed: int):
+    """(env, policy): a scripted policy and the flat env of `task` it drives.
+
+    Raises:
+        ValueError: an unknown policy name (valid: POLICIES).
+    """
+    from mh_mujoco.env import make_env
+
+    if policy_name not in POLICIES:
+        raise ValueError(f"unknown policy {policy_name!r}; valid: {', '.join(POLICIES)}")
+    env = make_env(task, num_envs=num_envs, seed=seed, flat=True)
+    if policy_name == "heuristic":
+        return env, HeuristicPolicy(env)
+    return env, RandomPolicy(np.random.default_rng(seed))

@@ -10,28 +10,16 @@ mh-mujoco view PATH [--host 127.0.0.1] [--port 8080] [--export FILE.html]
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 import time
 from pathlib import Path
 
-import numpy as np
-
+from mh_mujoco.cli_args import positive_int as _positive_int
 from mh_mujoco.errors import UserError
 
 POLICIES = ("random", "heuristic")
 IMAGE_SUFFIXES = (".png",)
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
-    return value
 
 
 def _fps(text: str) -> float:
@@ -94,66 +82,20 @@ def check_output_path(path: str | Path, suffixes: tuple[str, ...]) -> Path:
 
 
 # -- policies -------------------------------------------------------------------------------------
-class GreedyPolicy:
-    """A trained learner as a run_episodes policy: every level acts without noise."""
-
-    def __init__(self, learner) -> None:
-        self.learner = learner
-
-    def reset(self, env) -> None:
-        """Nothing to plan."""
-
-    def act(self, env) -> np.ndarray:
-        """(B, N, 5) actions of the acting level."""
-        level = env.acting_level
-        return self.learner.act(level, env.observe(level), explore=False, generator=None)
-
-
 def run_dir_env_policy(run_dir: Path, num_envs: int, seed: int):
     """(env, policy, label) of a run dir's latest checkpoint, acting deterministically."""
-    import mh_mujoco
-    from mh_mujoco.learn.maddpg import Profile
-    from mh_mujoco.learn.mhddpg import make_learner
-    from mh_mujoco.learn.trainer import latest_checkpoint, load_checkpoint
-    from mh_mujoco.task import TaskSpec
+    from mh_mujoco.learn.policy import load_run_policy
 
-    config_path = run_dir / "config.json"
-    if not config_path.is_file():
-        raise UserError(
-            f"{run_dir} is not a run dir (no config.json); train one with `mh-mujoco train`"
-        )
-    try:
-        stored = json.loads(config_path.read_text())
-        task = TaskSpec.from_dict(stored["task"])
-        profile = Profile(**stored["profile"])
-        algo = stored["algo"]
-    except (OSError, ValueError, KeyError, TypeError) as exc:
-        raise UserError(f"{config_path} is not a valid run config ({exc})") from exc
-    latest = latest_checkpoint(run_dir / "checkpoints")
-    if latest is None:
-        raise UserError(f"{run_dir / 'checkpoints'} holds no checkpoint to roll out")
-    state = load_checkpoint(latest)
-    env = mh_mujoco.make_env(task, num_envs=num_envs, seed=seed, flat=algo != "mhddpg")
-    obs_dims = [env.obs_dim(k) for k in range(env.num_levels)]
-    learner = make_learner(
-        algo, num_agents=env.num_robots, obs_dims=obs_dims, profile=profile, generator=None
-    )
-    try:
-        learner.load_state_dict(state["learner"]["model"])
-    except (KeyError, TypeError, RuntimeError, ValueError) as exc:
-        raise UserError(f"checkpoint {latest} does not match the run's config ({exc})") from exc
-    return env, GreedyPolicy(learner), f"{algo}:{run_dir.name}/{latest.name}"
+    run = load_run_policy(run_dir, num_envs, seed)
+    return run.env, run.policy, f"{run.algo}:{Path(run_dir).name}/{run.checkpoint.name}"
 
 
 def scripted_env_policy(task_name: str, policy_name: str, num_envs: int, seed: int):
     """(env, policy, label) of a scripted policy on a task's flat env."""
-    from mh_mujoco.env import make_env
-    from mh_mujoco.policies import HeuristicPolicy, RandomPolicy
+    from mh_mujoco.policies import scripted_env_policy as build
 
-    env = make_env(task_name, num_envs=num_envs, seed=seed, flat=True)
-    if policy_name == "heuristic":
-        return env, HeuristicPolicy(env), "heuristic"
-    return env, RandomPolicy(np.random.default_rng(seed)), "random"
+    env, policy = build(task_name, policy_name, num_envs, seed)
+    return env, policy, policy_name
 
 
 # -- rendering a rollout ------------------------------------------------------------------------

@@ -1,0 +1,96 @@
+"""A run dir's trained policy, loaded for evaluation, rollouts and the demo."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from mh_mujoco.errors import UserError
+
+
+class GreedyPolicy:
+    """A trained learner as a `mh_mujoco.evaluate` policy: softmax(logits), no noise, every
+    level acting with its own actors."""
+
+    def __init__(self, learner) -> None:
+        self.learner = learner
+
+    def reset(self, env) -> None:
+        """Nothing to plan."""
+
+    def act(self, env) -> np.ndarray:
+        """(B, N, 5) actions of the acting level."""
+        level = env.acting_level
+        return self.learner.act(level, env.observe(level), explore=False, generator=None)
+
+
+@dataclass(frozen=True)
+class RunPolicy:
+    """What `load_run_policy` returns.
+
+    Attributes:
+        env: a fresh env of the run's task (hierarchical for mhddpg, flat otherwise).
+        policy: the GreedyPolicy of the latest checkpoint.
+        task, algo: the run's task name and algorithm.
+        checkpoint: the checkpoint file used.
+        trained_episodes: episodes the checkpoint had trained.
+    """
+
+    env: object
+    policy: GreedyPolicy
+    task: str
+    algo: str
+    checkpoint: Path
+    trained_episodes: int
+
+
+def load_run_policy(run_dir: Path, num_envs: int, seed: int) -> RunPolicy:
+    """The deterministic policy of a run dir's latest checkpoint, with an env to run it in.
+
+    Raises:
+        UserError: not a run dir, an unreadable config, no checkpoint, or a checkpoint that is
+            corrupt or does not match the config.
+    """
+    import mh_mujoco
+    from mh_mujoco.learn.maddpg import Profile
+    from mh_mujoco.learn.mhddpg import make_learner
+    from mh_mujoco.learn.trainer import latest_checkpoint, load_checkpoint
+    from mh_mujoco.task import TaskSpec
+
+    run_dir = Path(run_dir)
+    config_path = run_dir / "config.json"
+    if not config_path.is_file():
+        raise UserError(
+            f"{run_dir} is not a run dir (no config.json); train one with `mh-mujoco train`"
+        )
+    try:
+        stored = json.loads(config_path.read_text())
+        task = TaskSpec.from_dict(stored["task"])
+        profile = Profile(**stored["profile"])
+        algo = stored["algo"]
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise UserError(f"{config_path} is not a valid run config ({exc})") from exc
+    latest = latest_checkpoint(run_dir / "checkpoints")
+    if latest is None:
+        raise UserError(f"{run_dir / 'checkpoints'} holds no checkpoint")
+    state = load_checkpoint(latest)
+    env = mh_mujoco.make_env(task, num_envs=num_envs, seed=seed, flat=algo != "mhddpg")
+    obs_dims = [env.obs_dim(k) for k in range(env.num_levels)]
+    learner = make_learner(
+        algo, num_agents=env.num_robots, obs_dims=obs_dims, profile=profile, generator=None
+    )
+    try:
+        learner.load_state_dict(state["learner"]["model"])
+    except (KeyError, TypeError, RuntimeError, ValueError) as exc:
+        raise UserError(f"checkpoint {latest} does not match the run's config ({exc})") from exc
+    return RunPolicy(
+        env=env,
+        policy=GreedyPolicy(learner),
+        task=task.name,
+        algo=algo,
+        checkpoint=latest,
+        trained_episodes=int(state["episodes"]),
+    )
