@@ -59,7 +59,12 @@ def bench_real_env(num_envs: int, steps: int, repeats: int, nthread: int) -> tup
             batch.step(nstep=substeps)
 
     run_env(10), run_raw(10)  # warm up
-    return (_rate(run_env, steps, repeats) * num_envs, _rate(run_raw, steps, repeats) * num_envs)
+    # interleaved, best of each: a load change on the shared machine hits both alike
+    env_rate = raw_rate = 0.0
+    for _ in range(repeats):
+        env_rate = max(env_rate, _rate(run_env, steps, 1))
+        raw_rate = max(raw_rate, _rate(run_raw, steps, 1))
+    return env_rate * num_envs, raw_rate * num_envs
 
 
 def bench_mpe2(steps: int, repeats: int) -> float | None:
@@ -89,7 +94,7 @@ def bench_mpe2(steps: int, repeats: int) -> float | None:
 
 def run_bench(quick: bool = False, num_envs: int = 64, nthread: int = 0) -> dict:
     """All figures of `bench --json` (learner figures when the learners are installed)."""
-    steps, repeats = (40, 1) if quick else (400, 3)
+    steps, repeats = (40, 1) if quick else (400, 5)
     real, raw = bench_real_env(num_envs, steps, repeats, nthread)
     mpe = bench_mpe2(steps * 4, repeats)
     result: dict = {
