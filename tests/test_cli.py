@@ -95,3 +95,27 @@ def test_bench_quick_json():
     data = json.loads(mh("bench", "--quick", "--json", "--num-envs", "8").stdout)
     for key in ("real_env_steps_per_s", "raw_physics_env_steps_per_s", "mpe2_env_steps_per_s"):
         assert data[key] > 0
+
+
+def test_task_file_runs_headless_as_a_script(tmp_path):
+    out = tmp_path / "run"
+    result = subprocess.run(
+        [
+            sys.executable,
+            "tasks/spread_low.py",
+            "--episodes",
+            "8",
+            "--num-envs",
+            "8",
+            "--out",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert result.returncode == 0, result.stderr
+    config = json.loads((out / "config.json").read_text())
+    assert config["algo"] == "mhddpg" and config["task"]["name"] == "spread_low"
+    rows = (out / "metrics.csv").read_text().strip().splitlines()
+    assert len(rows) == 1 + 8  # header + one row per episode
