@@ -9,14 +9,8 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 from mh_mujoco.errors import UserError
-
-if TYPE_CHECKING:
-    import numpy as np
-
-    from mh_mujoco.learn.mhddpg import HierarchicalLearner
 
 # Only for --help, so that building the CLI parser does not import torch (about 1.5 s); the
 # trainer validates against mhddpg.ALGORITHMS and maddpg.PROFILES (a test keeps them equal).
@@ -38,6 +32,7 @@ def cmd_train(args: argparse.Namespace) -> int:
         resume=args.resume,
         profile=args.profile,
         update_every=args.update_every,
+        checkpoint_every=args.checkpoint_every,
         progress=not args.no_progress,
     )
     run_dir = train(config)
@@ -62,21 +57,6 @@ def eval_run_dir(run_dir: Path, episodes: int, seed: int) -> dict:
     return evaluate(Path(run_dir), episodes, seed)
 
 
-class _GreedyPolicy:
-    """The learner as a `mh_mujoco.evaluate` policy: softmax(logits), no noise, every level."""
-
-    def __init__(self, learner: HierarchicalLearner) -> None:
-        self.learner = learner
-
-    def reset(self, env) -> None:
-        """Nothing to plan."""
-
-    def act(self, env) -> np.ndarray:
-        """(B, N, 5) actions of the acting level."""
-        level = env.acting_level
-        return self.learner.act(level, env.observe(level), explore=False, generator=None)
-
-
 def evaluate(run_dir: Path, episodes: int, seed: int) -> dict:
     """Evaluate a run's latest checkpoint deterministically (softmax of the logits, no noise).
 
@@ -85,50 +65,25 @@ def evaluate(run_dir: Path, episodes: int, seed: int) -> dict:
     Writes and returns `eval.json`: success_rate, coverage, return_mean, return_std,
     collisions_mean, obstacle_hits_mean, episodes, seed, task, algo, checkpoint, trained_episodes.
     """
-    import mh_mujoco
     from mh_mujoco.evaluate import run_episodes, summarise
-    from mh_mujoco.learn.maddpg import Profile
-    from mh_mujoco.learn.mhddpg import make_learner
-    from mh_mujoco.learn.trainer import atomic_write_text, latest_checkpoint, load_checkpoint
-    from mh_mujoco.task import TaskSpec
+    from mh_mujoco.learn.policy import load_run_policy
+    from mh_mujoco.learn.trainer import atomic_write_text
 
     run_dir = Path(run_dir)
     if not (isinstance(episodes, int) and episodes >= 1):
         raise UserError(f"--episodes must be a positive integer, got {episodes!r}")
-    config_path = run_dir / "config.json"
-    if not config_path.is_file():
-        raise UserError(
-            f"{run_dir} is not a run dir (no config.json); train one with `mh-mujoco train`"
-        )
     try:
-        stored = json.loads(config_path.read_text())
-        task = TaskSpec.from_dict(stored["task"])
-        profile = Profile(**stored["profile"])
-        algo = stored["algo"]
-    except (OSError, ValueError, KeyError, TypeError) as exc:
-        raise UserError(f"{config_path} is not a valid run config ({exc})") from exc
-    latest = latest_checkpoint(run_dir / "checkpoints")
-    if latest is None:
-        raise UserError(f"{run_dir / 'checkpoints'} holds no checkpoint to evaluate")
-    state = load_checkpoint(latest)
-    num_envs = min(64, episodes)
-    env = mh_mujoco.make_env(task, num_envs=num_envs, seed=seed, flat=algo != "mhddpg")
-    obs_dims = [env.obs_dim(k) for k in range(env.num_levels)]
-    learner = make_learner(
-        algo, num_agents=env.num_robots, obs_dims=obs_dims, profile=profile, generator=None
-    )
-    try:
-        learner.load_state_dict(state["learner"]["model"])
-    except (KeyError, TypeError, RuntimeError, ValueError) as exc:
-        raise UserError(f"checkpoint {latest} does not match the run's config ({exc})") from exc
-    result: dict = summarise(run_episodes(env, _GreedyPolicy(learner), episodes, seed))
+        loaded = load_run_policy(run_dir, num_envs=min(64, episodes), seed=seed)
+    except UserError as exc:  # torch's load_state_dict messages span several lines
+        raise UserError(" ".join(str(exc).split())) from exc
+    result: dict = summarise(run_episodes(loaded.env, loaded.policy, episodes, seed))
     result.update(
         {
             "seed": seed,
-            "task": task.name,
-            "algo": algo,
-            "checkpoint": latest.name,
-            "trained_episodes": int(state["episodes"]),
+            "task": loaded.task,
+            "algo": loaded.algo,
+            "checkpoint": loaded.checkpoint.name,
+            "trained_episodes": loaded.trained_episodes,
         }
     )
     atomic_write_text(run_dir / "eval.json", json.dumps(result, indent=2) + "\n")
@@ -169,6 +124,14 @@ def register(subparsers) -> None:
         type=int,
         default=None,
         help="transitions of a level between its update rounds (default: the profile's)",
+    )
+    p.add_argument(
+        "--checkpoint-every",
+        type=int,
+        default=10_000,
+        metavar="EPISODES",
+        help="checkpoint after the round that crosses each multiple of this many episodes, at "
+        "the end and at least every 5 minutes (default 10000); a kill loses at most this much",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     p.set_defaults(func=cmd_train)

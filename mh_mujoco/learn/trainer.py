@@ -66,9 +66,25 @@ def _fsync_dir(path: Path) -> None:
         os.close(fd)
 
 
+TMP_MARK = ".tmp"
+
+
+def _tmp_path(path: Path) -> Path:
+    return path.with_name(f".{path.name}{TMP_MARK}{os.getpid()}")
+
+
+def stray_temp_files(run_dir: Path) -> list[Path]:
+    """Temp files a killed writer left in a run dir (or its checkpoints/)."""
+    found: list[Path] = []
+    for directory in (run_dir, run_dir / "checkpoints"):
+        if directory.is_dir():
+            found += [p for p in directory.glob(f".*{TMP_MARK}*") if p.is_file()]
+    return sorted(found)
+
+
 def _atomic_write(path: Path, write) -> None:
     """Write via `write(file)` to a tmp file beside `path`, fsync, then os.replace."""
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    tmp = _tmp_path(path)
     try:
         with tmp.open("wb") as handle:
             write(handle)
@@ -100,30 +116,57 @@ def latest_checkpoint(directory: Path) -> Path | None:
     return found[-1] if found else None
 
 
+def one_line(exc: BaseException, limit: int = 300) -> str:
+    """`Type: message` on one line (torch's messages span several), at most `limit` chars."""
+    text = " ".join(f"{type(exc).__name__}: {exc}".split())
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
 def load_checkpoint(path: Path) -> dict:
     """Load a checkpoint (weights_only); UserError when it is corrupt, truncated or foreign."""
     try:
         state = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as exc:  # zip, pickle, EOF and unpickler errors alike
         raise UserError(
-            f"checkpoint {path} is corrupt or truncated ({type(exc).__name__}: {exc}); "
-            "delete it to fall back to an earlier checkpoint"
+            f"checkpoint {path} is corrupt or truncated, or not a checkpoint "
+            f"({one_line(exc)}); delete it to fall back to an earlier checkpoint"
         ) from exc
     if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT:
         raise UserError(f"{path} is not an mh_mujoco checkpoint of format {CHECKPOINT_FORMAT}")
     return state
 
 
-def truncate_metrics(path: Path, episodes: int, columns: tuple[str, ...]) -> None:
-    """Keep the header and the well-formed rows of episodes 1..episodes (after a resume)."""
-    rows: list[list[str]] = []
+def checked_metrics(path: Path, episodes: int, columns: tuple[str, ...]) -> str:
+    """The text of `path` cut to its header and the rows of episodes 1..episodes, each once.
+
+    Rows past `episodes` (written after the last checkpoint by a run that was killed) and a
+    torn last line are dropped. Raises UserError, before anything is written, when a row of
+    1..episodes is missing.
+    """
+    rows: dict[int, list[str]] = {}
     if path.is_file():
-        with path.open(newline="") as handle:
-            for row in list(csv.reader(handle))[1:]:
-                if len(row) == len(columns) and row[0].isdigit() and int(row[0]) <= episodes:
-                    rows.append(row)
-    lines = [",".join(columns)] + [",".join(row) for row in rows]
-    atomic_write_text(path, "\n".join(lines) + "\n")
+        try:
+            with path.open(newline="") as handle:
+                body = list(csv.reader(handle))[1:]
+        except (OSError, UnicodeDecodeError, csv.Error) as exc:
+            raise UserError(f"cannot resume: {path} is unreadable ({exc})") from exc
+        for row in body:
+            if len(row) == len(columns) and row[0].isdigit() and 1 <= int(row[0]) <= episodes:
+                rows.setdefault(int(row[0]), row)
+    missing = episodes - len(rows)
+    if missing:
+        first = min(set(range(1, episodes + 1)) - set(rows))
+        raise UserError(
+            f"cannot resume: {path} lacks {missing} of the {episodes} episodes the latest "
+            f"checkpoint holds (the first: {first}); restore it or start a new run"
+        )
+    lines = [",".join(columns)] + [",".join(rows[e]) for e in range(1, episodes + 1)]
+    return "\n".join(lines) + "\n"
+
+
+def truncate_metrics(path: Path, episodes: int, columns: tuple[str, ...]) -> None:
+    """Keep the header and the rows of episodes 1..episodes, atomically (after a resume)."""
+    atomic_write_text(path, checked_metrics(path, episodes, columns))
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -184,8 +227,14 @@ def _validate(config: TrainConfig) -> None:
         raise UserError(f"--num-envs must be a positive integer, got {config.num_envs!r}")
     for name in ("update_every", "learning_starts", "buffer_capacity", "batch_size"):
         value = getattr(config, name)
-        if value is not None and value < 1:
-            raise UserError(f"{name} must be >= 1, got {value}")
+        if value is not None and not (isinstance(value, int) and value >= 1):
+            raise UserError(f"--{name.replace('_', '-')} must be a positive integer, got {value!r}")
+    if not (isinstance(config.checkpoint_every, int) and config.checkpoint_every >= 1):
+        raise UserError(
+            f"--checkpoint-every must be a positive integer, got {config.checkpoint_every!r}"
+        )
+    if not config.checkpoint_seconds > 0:
+        raise UserError(f"checkpoint_seconds must be > 0, got {config.checkpoint_seconds!r}")
 
 
 def resolve_profile(config: TrainConfig) -> Profile:
@@ -279,7 +328,18 @@ class Run:
         }
 
     def load(self, state: dict) -> None:
-        """Inverse of state()."""
+        """Inverse of state(); UserError when the checkpoint does not fit this run."""
+        try:
+            self._load(state)
+        except (KeyError, TypeError, ValueError, RuntimeError, IndexError) as exc:
+            raise UserError(
+                f"the checkpoint does not match the run's config.json ({one_line(exc)}); "
+                "it was not written by this run"
+            ) from exc
+
+    def _load(self, state: dict) -> None:
+        if state.get("algo") != self.algo:
+            raise ValueError(f"it holds a {state.get('algo')!r} learner, not {self.algo!r}")
         self.learner.load_training_state(state["learner"])
         for buffer, buffer_state in zip(self.learning.buffers, state["buffers"], strict=True):
             buffer.load_state_dict(buffer_state)
@@ -308,21 +368,28 @@ def _prepare_run_dir(config: TrainConfig, task: TaskSpec) -> tuple[Path, dict | 
         raise UserError(f"cannot resume: {run_dir} is not a run dir (no config.json)")
     try:
         stored = json.loads(config_path.read_text())
-    except (OSError, json.JSONDecodeError) as exc:
+        trained = {
+            "algo": stored["algo"],
+            "profile": stored["profile"]["name"],
+            "seed": stored["seed"],
+        }
+        stored_task = TaskSpec.from_dict(stored["task"])
+        Profile(**stored["profile"])
+        int(stored["num_envs"])
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise UserError(f"cannot resume: {config_path} is not valid JSON ({exc})") from exc
-    trained = {
-        "algo": stored.get("algo"),
-        "profile": stored.get("profile", {}).get("name"),
-        "seed": stored.get("seed"),
-    }
+    except (KeyError, TypeError, ValueError) as exc:
+        raise UserError(
+            f"cannot resume: {config_path} is not a run config ({type(exc).__name__}: {exc})"
+        ) from exc
     for key, value in (("algo", config.algo), ("profile", config.profile), ("seed", config.seed)):
         if trained[key] != value:
             raise UserError(
                 f"cannot resume: {run_dir} was trained with --{key} {trained[key]}, not {value}"
             )
-    if stored["task"]["name"] != task.name:
+    if stored_task.name != task.name:
         raise UserError(
-            f"cannot resume: {run_dir} was trained on task {stored['task']['name']!r}, not {task.name!r}"
+            f"cannot resume: {run_dir} was trained on task {stored_task.name!r}, not {task.name!r}"
         )
     for name in ("update_every", "learning_starts", "buffer_capacity", "batch_size"):
         value = getattr(config, name)
@@ -367,11 +434,14 @@ def train(config: TrainConfig) -> Path:
     run = Run(task, config.algo, profile, config.seed, num_envs)
     metrics_path = run_dir / "metrics.csv"
     if checkpoint_state is not None:
-        run.load(checkpoint_state)
-        truncate_metrics(metrics_path, run.episodes, METRIC_COLUMNS)
+        run.load(checkpoint_state)  # UserError when it does not fit the config
+        metrics_text = checked_metrics(metrics_path, run.episodes, METRIC_COLUMNS)
+        # Everything is checked: from here on the run dir may change.
+        for stray in stray_temp_files(run_dir):  # left by a writer that was killed
+            stray.unlink(missing_ok=True)
+        atomic_write_text(metrics_path, metrics_text)
     else:
         run_dir.mkdir(parents=True, exist_ok=True)
-        (run_dir / "checkpoints").mkdir(exist_ok=True)
         stored = {
             "task": task.to_dict(),
             "algo": config.algo,
@@ -384,6 +454,7 @@ def train(config: TrainConfig) -> Path:
         }
         atomic_write_text(run_dir / "config.json", json.dumps(stored, indent=2) + "\n")
         atomic_write_text(metrics_path, ",".join(METRIC_COLUMNS) + "\n")
+        (run_dir / "checkpoints").mkdir(exist_ok=True)
     _train_loop(run, config, run_dir, metrics_path)
     return run_dir
 
@@ -394,6 +465,12 @@ def _tensorboard(run_dir: Path):
     except ImportError:
         return None
     return SummaryWriter(log_dir=str(run_dir / "tensorboard"))
+
+
+def _write_all(handle, data: bytes) -> None:
+    view = memoryview(data)
+    while view:
+        view = view[handle.write(view) :]
 
 
 def _train_loop(run: Run, config: TrainConfig, run_dir: Path, metrics_path: Path) -> None:
@@ -411,21 +488,21 @@ def _train_loop(run: Run, config: TrainConfig, run_dir: Path, metrics_path: Path
     next_checkpoint = (run.episodes // config.checkpoint_every + 1) * config.checkpoint_every
     last_checkpoint = time.monotonic()
     try:
-        with metrics_path.open("a", newline="") as metrics_file:
-            out = csv.writer(metrics_file)
+        # Unbuffered appends, one write() of whole lines per round: a kill leaves at most a
+        # torn last line, past the last checkpoint, which a resume drops.
+        with metrics_path.open("ab", buffering=0) as metrics_file:
             while run.episodes < config.episodes:
                 start = time.perf_counter()
                 stats = run.play_round()
                 run.wall_s += time.perf_counter() - start
                 keep = min(run.env.num_envs, config.episodes - run.episodes)
+                lines = []
                 for b in range(keep):
                     run.episodes += 1
-                    out.writerow(
-                        [run.episodes, run.learning.env_steps]
-                        + [f"{float(stats[k][b]):.6g}" for k in STAT_KEYS]
-                        + [f"{run.wall_s:.3f}"]
-                    )
-                metrics_file.flush()
+                    row = [str(run.episodes), str(run.learning.env_steps)]
+                    row += [f"{float(stats[k][b]):.6g}" for k in STAT_KEYS]
+                    lines.append(",".join(row + [f"{run.wall_s:.3f}"]) + "\n")
+                _write_all(metrics_file, "".join(lines).encode())
                 success, ret = float(stats["success"].mean()), float(stats["return"].mean())
                 bar.update(keep)
                 bar.set_postfix(success=f"{success:.2f}", ret=f"{ret:.1f}")
@@ -436,6 +513,7 @@ def _train_loop(run: Run, config: TrainConfig, run_dir: Path, metrics_path: Path
                         writer.add_scalar(key, value, run.episodes)
                 overdue = time.monotonic() - last_checkpoint >= config.checkpoint_seconds
                 if run.episodes >= next_checkpoint or run.episodes >= config.episodes or overdue:
+                    os.fsync(metrics_file.fileno())  # its rows are on disk before the checkpoint
                     save_checkpoint(run_dir / "checkpoints", run.episodes, run.state())
                     last_checkpoint = time.monotonic()
                     next_checkpoint = (
