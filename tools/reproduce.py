@@ -1,0 +1,218 @@
+"""Run the paper's experiment: tasks x algorithms x seeds, the same real-step budget for all.
+
+    python tools/reproduce.py                         # the full protocol (see --help)
+    python tools/reproduce.py --episodes 3000 --seeds 0 --tasks spread_low   # a quick look
+
+Every cell trains with `mh-mujoco train` (same episodes of T = 40 real steps for every
+algorithm), then evaluates the deterministic policy with `mh-mujoco eval` on the same
+`--eval-episodes` fixed-seed episodes. `--jobs` runs cells side by side (2 uses both cores). An
+interrupted protocol resumes: a cell with its eval.json is kept, a cell with a checkpoint is
+resumed (`--resume`), the rest start over. Results go to `docs/results.json`, learning curves to
+`docs/curves_<task>.png`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import subprocess
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from mh_mujoco.task import task_names  # noqa: E402
+
+ALGORITHMS = ("ddpg", "maddpg", "mhddpg")
+PAPER_TASKS = ("spread_low", "spread_mid", "spread_high")
+EVAL_SEED = 100_000  # evaluation episodes never share seeds with training rounds
+
+
+def fail(message: str) -> None:
+    print(f"error: {message}", file=sys.stderr)
+    raise SystemExit(2)
+
+
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--tasks", default=",".join(PAPER_TASKS), help="comma-separated task names")
+    parser.add_argument("--algos", default=",".join(ALGORITHMS), help="comma-separated algorithms")
+    parser.add_argument("--seeds", default="0,1,2", help="comma-separated training seeds")
+    parser.add_argument("--episodes", type=int, default=15_000, help="training episodes per cell")
+    parser.add_argument(
+        "--eval-episodes", type=int, default=200, help="evaluation episodes per cell"
+    )
+    parser.add_argument("--num-envs", type=int, default=64, help="B, parallel envs while training")
+    parser.add_argument("--profile", default="paper", help="learner hyper-parameter profile")
+    parser.add_argument("--jobs", type=int, default=2, help="cells run side by side")
+    parser.add_argument("--out", default="runs/reproduce", help="where the run dirs go")
+    parser.add_argument("--results", default="docs/results.json", help="the results file")
+    parser.add_argument("--plots", default="docs", help="folder for curves_<task>.png")
+    args = parser.parse_args(argv)
+    args.tasks = [t for t in args.tasks.split(",") if t]
+    args.algos = [a for a in args.algos.split(",") if a]
+    known = task_names()
+    for task in args.tasks:
+        if task not in known:
+            fail(f"unknown task {task!r}; known tasks: {', '.join(known)}")
+    for algo in args.algos:
+        if algo not in ALGORITHMS:
+            fail(f"unknown algorithm {algo!r}; valid: {', '.join(ALGORITHMS)}")
+    try:
+        args.seeds = [int(s) for s in args.seeds.split(",") if s]
+    except ValueError:
+        fail(f"--seeds must be comma-separated integers, got {args.seeds!r}")
+    for flag in ("episodes", "eval_episodes", "num_envs", "jobs"):
+        if getattr(args, flag) < 1:
+            fail(
+                f"--{flag.replace('_', '-')} must be a positive integer, got {getattr(args, flag)}"
+            )
+    if not args.seeds:
+        fail("--seeds must name at least one seed")
+    return args
+
+
+def mh(*args: str, log: Path) -> None:
+    """Run one `mh-mujoco` command, its output appended to `log`; raise on failure."""
+    env = dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
+    with log.open("a") as out:
+        code = subprocess.call(
+            [sys.executable, "-m", "mh_mujoco.cli", *args],
+            stdout=out,
+            stderr=subprocess.STDOUT,
+            env=env,
+            cwd=ROOT,
+        )
+    if code != 0:
+        raise RuntimeError(f"`mh-mujoco {' '.join(args)}` failed (exit {code}); see {log}")
+
+
+def run_cell(args: argparse.Namespace, task: str, algo: str, seed: int) -> Path:
+    """Train (or resume) and evaluate one cell; returns its run dir."""
+    run_dir = Path(args.out) / task / algo / f"s{seed}"
+    eval_path = run_dir / "eval.json"
+    if eval_path.is_file():
+        done = json.loads(eval_path.read_text())
+        if (
+            done.get("trained_episodes") == args.episodes
+            and done.get("episodes") == args.eval_episodes
+        ):
+            return run_dir
+    log = Path(args.out) / "logs" / f"{task}_{algo}_s{seed}.log"
+    log.parent.mkdir(parents=True, exist_ok=True)
+    resume = ["--resume"] if (run_dir / "config.json").is_file() else []
+    start = time.time()
+    mh(
+        "train",
+        task,
+        "--algo",
+        algo,
+        "--seed",
+        str(seed),
+        "--episodes",
+        str(args.episodes),
+        "--num-envs",
+        str(args.num_envs),
+        "--profile",
+        args.profile,
+        "--out",
+        str(run_dir),
+        "--no-progress",
+        *resume,
+        log=log,
+    )
+    mh(
+        "eval",
+        str(run_dir),
+        "--episodes",
+        str(args.eval_episodes),
+        "--seed",
+        str(EVAL_SEED),
+        "--json",
+        log=log,
+    )
+    print(f"{task:12s} {algo:7s} seed {seed}: {time.time() - start:6.0f} s", flush=True)
+    return run_dir
+
+
+def learning_success(run_dir: Path, fraction: float = 0.1) -> float:
+    """Mean success of the last `fraction` of training episodes (the paper's Fig. 8 reads
+    success during learning)."""
+    with (run_dir / "metrics.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    tail = rows[-max(1, int(len(rows) * fraction)) :]
+    return float(np.mean([float(row["success"]) for row in tail]))
+
+
+def summarise(args: argparse.Namespace, cells: dict) -> dict:
+    results: dict = {
+        "protocol": {
+            "episodes": args.episodes,
+            "eval_episodes": args.eval_episodes,
+            "eval_seed": EVAL_SEED,
+            "seeds": args.seeds,
+            "num_envs": args.num_envs,
+            "profile": args.profile,
+            "command": "python tools/reproduce.py " + " ".join(sys.argv[1:]),
+        }
+    }
+    for (task, algo), run_dirs in cells.items():
+        evals = [json.loads((d / "eval.json").read_text()) for d in run_dirs]
+        walls = []
+        for d in run_dirs:
+            with (d / "metrics.csv").open() as f:
+                rows = list(csv.DictReader(f))
+            walls.append(float(rows[-1]["wall_s"]))
+        success = np.array([e["success_rate"] for e in evals])
+        results.setdefault(task, {})[algo] = {
+            "success_mean": float(success.mean()),
+            "success_std": float(success.std()),
+            "seeds": len(evals),
+            "episodes": args.episodes,
+            "success_per_seed": success.tolist(),
+            "learning_success_last10pct_mean": float(
+                np.mean([learning_success(d) for d in run_dirs])
+            ),
+            "coverage_mean": float(np.mean([e["coverage"] for e in evals])),
+            "return_mean": float(np.mean([e["return_mean"] for e in evals])),
+            "collisions_mean": float(np.mean([e["collisions_mean"] for e in evals])),
+            "obstacle_hits_mean": float(np.mean([e["obstacle_hits_mean"] for e in evals])),
+            "train_wall_s_mean": float(np.mean(walls)),
+        }
+    return results
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    jobs = [(task, algo, seed) for task in args.tasks for algo in args.algos for seed in args.seeds]
+    cells: dict = {}
+    with ThreadPoolExecutor(max_workers=args.jobs) as pool:
+        for (task, algo, _seed), run_dir in zip(
+            jobs, pool.map(lambda j: run_cell(args, *j), jobs), strict=True
+        ):
+            cells.setdefault((task, algo), []).append(run_dir)
+    results = summarise(args, cells)
+    Path(args.results).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.results).write_text(json.dumps(results, indent=2) + "\n")
+    for task in args.tasks:
+        dirs = [str(d) for (t, _a), ds in cells.items() if t == task for d in ds]
+        mh(
+            "plot",
+            *dirs,
+            "--out",
+            str(Path(args.plots) / f"curves_{task}.png"),
+            log=Path(args.out) / "logs" / "plot.log",
+        )
+    print(f"wrote {args.results}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
