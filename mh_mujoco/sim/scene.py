@@ -74,6 +74,9 @@ def compose_mjcf(
     root = mjcf.from_path(str(arena.path))
     root.option.timestep = timestep
     root.option.integrator = "implicitfast"  # stiff wheel velocity servos stay stable
+    if not robot.free_joint:  # point masses float above the floor: skip its collision tests
+        floor = root.find("geom", "floor")
+        floor.contype, floor.conaffinity = 0, 0
     for i in range(num_robots):
         part = mjcf.from_path(str(robot.xml))
         part.model = f"robot{i}"
