@@ -18,7 +18,7 @@ from typing import Any
 
 from mh_mujoco.errors import UserError
 from mh_mujoco.record import Rollout, RolloutError, read_rollout
-from mh_mujoco.viewer.browse import find_rollouts
+from mh_mujoco.viewer.browse import find_rollouts, inside
 from mh_mujoco.viewer.scene import RolloutScene, layer_names
 
 SPEEDS = ("0.25x", "0.5x", "1x", "2x", "4x")
@@ -142,9 +142,14 @@ class ViewerApp:
 
     def load(self, name: str) -> None:
         """Open rollout `name` (a key of `files`, relative to the root) and show its frame 0."""
-        path = self.files.get(name)
+        path = self.files.get(name) if isinstance(name, str) else None
         if path is None:  # only files found at start-up are ever read
             self.message.content = f"unknown rollout {name!r}"
+            return
+        if inside(self.root, path) != path:  # since replaced by a link leading elsewhere
+            self.message.content = (
+                f"**cannot open** {name}: it no longer resolves inside {self.root}"
+            )
             return
         try:
             rollout = read_rollout(path)

@@ -18,15 +18,29 @@ def is_rollout(path: str | Path) -> bool:
         return False
 
 
+def inside(root: Path, path: str | Path) -> Path | None:
+    """`path` resolved (symlinks followed) when it is a regular file inside the resolved
+    directory `root`, else None."""
+    try:
+        resolved = (root / path).resolve(strict=True)
+    except (OSError, RuntimeError, ValueError):  # missing, a symlink loop, a NUL byte
+        return None
+    if not resolved.is_relative_to(root) or not resolved.is_file():
+        return None
+    return resolved
+
+
 def find_rollouts(root: str | Path) -> list[Path]:
     """Rollout files (*.npz with a rollout header) under directory `root`, resolved, sorted.
 
-    Only files inside `root` are returned: a symlink that resolves outside it is skipped.
+    Only files inside `root` are returned: a symlink (to a file or a directory) that resolves
+    outside it is skipped, symlinked directories are not descended into (no loops), and each
+    file is listed once however many links lead to it.
     """
     root = Path(root).resolve()
     found = set()
-    for candidate in root.rglob("*" + SUFFIX):
-        resolved = candidate.resolve()
-        if resolved.is_file() and resolved.is_relative_to(root) and is_rollout(resolved):
+    for candidate in root.rglob("*" + SUFFIX):  # rglob does not follow directory symlinks
+        resolved = inside(root, candidate)
+        if resolved is not None and is_rollout(resolved):
             found.add(resolved)
     return sorted(found)
