@@ -67,10 +67,24 @@ class Profile:
     update_every: int = 512
     """Transitions added to a level's buffer between two update rounds of that level (with
     B parallel envs, one batched step adds B)."""
+    update_every_upper: int | None = None
+    """`update_every` of the abstract levels k > 0 of MH-DDPG (None: the same as level 0). A
+    level k > 0 gets prod(H_0..H_{k-1}) times fewer transitions than level 0 (8x in the paper
+    tasks), so with one `update_every` for all levels it also gets that many times fewer
+    update rounds."""
     learning_starts: int = 1024
     """Rows a level's buffer must hold before that level is updated."""
     actor_logit_reg: float = 1e-3
     """Weight of mean(logits^2) in the actor loss (MADDPG reference)."""
+    cartesian_inputs: bool = False
+    """The networks also see every (distance, angle) pair of the observation as the Cartesian
+    offset (d cos a, d sin a) (appended; the observation and the buffers stay as they are). A
+    one-layer ReLU net needs many updates to learn the products d cos a from polar inputs, and
+    the abstract level's large, one-shot moves need exactly that offset."""
+    actor_on_sample: bool = True
+    """The actor loss evaluates Q at a Gumbel-softmax sample of the policy (MADDPG reference)
+    instead of at the deterministic action softmax(logits) (the DDPG policy gradient, paper
+    eq. for the actor update). Evaluation acts with softmax(logits)."""
     sample_target_actions: bool = False
     """Gumbel-sample the target policy's actions in the critic target (MADDPG reference)
     instead of the deterministic softmax(logits') (paper eq. 20)."""
@@ -123,10 +137,14 @@ class ActorCriticGroup(nn.Module):
         self.obs_dim = obs_dim
         self.profile = profile
         self.centralised = centralised
-        per_agent = obs_dim + ACTION_DIM
+        self.input_dim = obs_dim
+        """Network input per agent: obs_dim, plus the Cartesian offsets with cartesian_inputs."""
+        if profile.cartesian_inputs:
+            self.input_dim = obs_dim + (obs_dim - 4)
+        per_agent = self.input_dim + ACTION_DIM
         critic_in = num_agents * per_agent if centralised else per_agent
         shape = dict(hidden_units=profile.hidden_units, hidden_layers=profile.hidden_layers)
-        self.actor = BatchedMLP(num_agents, obs_dim, ACTION_DIM, generator=generator, **shape)
+        self.actor = BatchedMLP(num_agents, self.input_dim, ACTION_DIM, generator=generator, **shape)
         self.critic = BatchedMLP(num_agents, critic_in, 1, generator=generator, **shape)
         self.target_actor = copy.deepcopy(self.actor).requires_grad_(False)
         self.target_critic = copy.deepcopy(self.critic).requires_grad_(False)
@@ -146,11 +164,23 @@ class ActorCriticGroup(nn.Module):
         """Actions of all agents. obs `(B, N, D)` -> `(B, N, 5)` in [0, 1].
 
         explore=True: Gumbel-softmax sample; False: softmax(logits) (deterministic)."""
-        logits = self.logits(feature_major(obs))
+        logits = self.logits(feature_major(self.features(obs)))
         action = (
             gumbel_softmax(logits, generator, dim=1) if explore else torch.softmax(logits, dim=1)
         )
         return action.permute(2, 0, 1)
+
+    def features(self, obs: torch.Tensor) -> torch.Tensor:
+        """Network inputs from observations `(..., N, D)` -> `(..., N, input_dim)` (row-major).
+
+        Identity unless `profile.cartesian_inputs`: then the observation
+        `[x, y, vx, vy, (d, a) pairs]` gets `(d cos a, d sin a)` of every pair appended."""
+        if not self.profile.cartesian_inputs:
+            return obs
+        pairs = obs[..., 4:].unflatten(-1, (-1, 2))
+        distance, angle = pairs[..., 0], pairs[..., 1]
+        offsets = torch.stack((distance * torch.cos(angle), distance * torch.sin(angle)), -1)
+        return torch.cat((obs, offsets.flatten(-2)), dim=-1)
 
     def critic_input(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
         """Critic input for a joint action, feature-major.
@@ -200,7 +230,7 @@ def critic_targets(
 
     `batch` is `update_group`'s (row-major, as sampled)."""
     with torch.no_grad():
-        next_obs = feature_major(batch["next_obs"])
+        next_obs = feature_major(group.features(batch["next_obs"]))
         next_logits = group.logits(next_obs, target=True)
         if group.profile.sample_target_actions:
             next_action = gumbel_softmax(next_logits, generator, dim=1)
@@ -245,7 +275,7 @@ def _own_action_parts(
     """First critic layer on the stored joint action `(N, h, S)` (no grad) and each critic's
     weight columns of its own agent's action `(N, h, 5)`."""
     weight, bias = group.critic.weights[0], group.critic.biases[0]
-    n, d = group.num_agents, group.obs_dim
+    n, d = group.num_agents, group.input_dim
     with torch.no_grad():
         if stored.dim() == 2:
             members, hidden, fan_in = weight.shape
@@ -260,6 +290,17 @@ def _own_action_parts(
     columns = start[:, None] + torch.arange(ACTION_DIM)  # (N, 5)
     own_weight = torch.take_along_dim(weight, columns[:, None, :], dim=2)  # (N, hidden, 5)
     return base, own_weight
+
+
+def _policy_action(
+    group: ActorCriticGroup, logits: torch.Tensor, generator: torch.Generator | None
+) -> torch.Tensor:
+    """The action the actor loss evaluates the critic at, `(N, 5, S)`: a Gumbel-softmax sample
+    or softmax(logits) (`Profile.actor_on_sample`). Both have the same backward to the logits
+    (the noise is additive), `own * (g - sum(own * g))`."""
+    if group.profile.actor_on_sample:
+        return gumbel_softmax(logits, generator, dim=1)
+    return torch.softmax(logits, dim=1)
 
 
 def update_group(
@@ -278,7 +319,7 @@ def update_group(
     """
     profile = group.profile
     target = critic_targets(group, batch, generator)
-    obs, action = feature_major(batch["obs"]), feature_major(batch["action"])
+    obs, action = feature_major(group.features(batch["obs"])), feature_major(batch["action"])
     stored = group.critic_input(obs, action)
     q = group.critic(stored)  # (N, 1, S)
     # Sum over agents of each agent's mean loss: agent i's gradient is its own loss's gradient.
@@ -290,7 +331,7 @@ def update_group(
     group.critic_optimizer.step()
 
     logits = group.logits(obs)  # (N, 5, S)
-    own = gumbel_softmax(logits, generator, dim=1)
+    own = _policy_action(group, logits, generator)
     q_pi = q_with_own_action(group, obs, action, own, stored)
     actor_loss = (
         -q_pi.mean(dim=(1, 2)) + profile.actor_logit_reg * logits.pow(2).mean(dim=(1, 2))
@@ -320,7 +361,7 @@ def update_group_fast(
     (a test checks equal parameters) in fewer, larger ops. The trainer uses this one."""
     profile = group.profile
     target = critic_targets(group, batch, generator)
-    obs, action = feature_major(batch["obs"]), feature_major(batch["action"])
+    obs, action = feature_major(group.features(batch["obs"])), feature_major(batch["action"])
     samples = obs.shape[-1]
     stored = group.critic_input(obs, action)
     q, critic_cache = group.critic.forward_cached(stored)  # (N, 1, S)
@@ -333,7 +374,7 @@ def update_group_fast(
     group.critic_optimizer.step()
 
     logits, actor_cache = group.actor.forward_cached(obs)  # (N, 5, S)
-    own = gumbel_softmax(logits, generator, dim=1)
+    own = _policy_action(group, logits, generator)
     base, own_weight = _own_action_parts(group, stored)
     q_pi, q_cache = group.critic.after_first_layer_cached(
         torch.baddbmm(base, own_weight, own - action)

@@ -216,12 +216,15 @@ def _maybe_update(
         raise ValueError("learning needs a sample_rng for the minibatch indices")
     buffer = learning.buffers[level]
     group = learner.groups[level]
+    every = learning.update_every
+    if level > 0 and group.profile.update_every_upper is not None:
+        every = group.profile.update_every_upper
     learning.pending[level] += added
     if len(buffer) < max(learning.learning_starts, group.profile.batch_size):
-        learning.pending[level] %= learning.update_every
+        learning.pending[level] %= every
         return
-    while learning.pending[level] >= learning.update_every:
-        learning.pending[level] -= learning.update_every
+    while learning.pending[level] >= every:
+        learning.pending[level] -= every
         batch = buffer.sample(group.profile.batch_size, sample_rng)
         stats = update_group_fast(group, batch, generator)
         learning.updates[level] += 1
