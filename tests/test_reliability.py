@@ -506,3 +506,70 @@ def test_same_seed_same_eval_figures_in_two_processes(trained, tmp_path):
         for _ in range(2)
     ]
     assert scripted[0] == scripted[1]
+
+
+def test_a_second_trainer_on_a_live_run_dir_is_refused(tmp_path):
+    out = tmp_path / "run"
+    args = train_args("spread_low", out, 100_000, "--checkpoint-every", "16")
+    process = subprocess.Popen(
+        [sys.executable, "-m", "mh_mujoco.cli", *args],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        env=cli_env(),
+    )
+    try:
+        wait_for(
+            lambda: (out / "checkpoints").is_dir() and checkpoint_episodes(out),
+            process,
+            "a first checkpoint",
+        )
+        second = run_cli(*args, "--resume", check=False)
+        assert second.returncode == 2, second.stderr
+        assert second.stderr.count("\n") == 1
+        assert second.stderr.startswith("error: ") and "another process" in second.stderr
+        assert process.poll() is None  # the first one goes on
+    finally:
+        process.kill()
+        process.wait()
+        process.stderr.close()
+    done = checkpoint_episodes(out)[-1]  # the kill released the lock
+    run_cli(*train_args("spread_low", out, done + 32, "--checkpoint-every", "16", "--resume"))
+    assert_complete_run(out, done + 32)
+
+
+def test_a_failed_checkpoint_write_is_a_user_error_and_loses_nothing(tmp_path, monkeypatch):
+    import errno
+
+    import mh_mujoco.learn.trainer as trainer
+    from mh_mujoco.errors import UserError
+    from mh_mujoco.learn.trainer import TrainConfig, train
+
+    config = dict(
+        task=str(Path(__file__).parents[1] / "tasks" / "spread_low.py"),
+        algo="ddpg",
+        num_envs=4,
+        out=tmp_path / "run",
+        seed=2,
+        update_every=8,
+        learning_starts=16,
+        batch_size=16,
+        checkpoint_every=4,
+        progress=False,
+    )
+    real_save, calls = torch.save, []
+
+    def full_disk(obj, handle, *args, **kwargs):
+        calls.append(1)
+        if len(calls) == 2:
+            handle.write(b"PK\x03\x04partial")
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return real_save(obj, handle, *args, **kwargs)
+
+    monkeypatch.setattr(trainer.torch, "save", full_disk)
+    with pytest.raises(UserError, match="cannot write .*No space left on device"):
+        train(TrainConfig(episodes=12, **config))
+    monkeypatch.setattr(trainer.torch, "save", real_save)
+    run_dir = tmp_path / "run"
+    assert checkpoint_episodes(run_dir) == [4] and not temp_files(run_dir)
+    train(TrainConfig(episodes=12, resume=True, **config))
+    assert_complete_run(run_dir, 12)

@@ -14,8 +14,10 @@ chunk's total is a multiple of B.
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import dataclasses
+import fcntl
 import json
 import os
 import platform
@@ -83,7 +85,10 @@ def stray_temp_files(run_dir: Path) -> list[Path]:
 
 
 def _atomic_write(path: Path, write) -> None:
-    """Write via `write(file)` to a tmp file beside `path`, fsync, then os.replace."""
+    """Write via `write(file)` to a tmp file beside `path`, fsync, then os.replace.
+
+    Raises UserError when the disk refuses (full, read-only, gone); `path` is then untouched.
+    """
     tmp = _tmp_path(path)
     try:
         with tmp.open("wb") as handle:
@@ -91,6 +96,10 @@ def _atomic_write(path: Path, write) -> None:
             handle.flush()
             os.fsync(handle.fileno())
         os.replace(tmp, path)
+    except OSError as exc:
+        raise UserError(f"cannot write {path}: {exc.strerror or exc}; {path} is unchanged") from exc
+    except RuntimeError as exc:  # torch.save reports a failed write as a RuntimeError
+        raise UserError(f"cannot write {path}: {one_line(exc)}; {path} is unchanged") from exc
     finally:
         tmp.unlink(missing_ok=True)
     _fsync_dir(path.parent)
@@ -409,6 +418,40 @@ def train(config: TrainConfig) -> Path:
     _validate(config)
     task = load_task(config.task)
     run_dir, stored = _prepare_run_dir(config, task)
+    created = stored is None and not run_dir.exists()
+    if stored is None:  # nothing in it yet (checked); the lock needs the directory
+        run_dir.mkdir(parents=True, exist_ok=True)
+    try:
+        with _exclusive(run_dir):
+            if stored is None and (run_dir / "config.json").exists():
+                raise UserError(f"run dir {run_dir} was started meanwhile by another process")
+            return _train_locked(config, task, run_dir, stored)
+    except BaseException:
+        if created:  # a refusal before anything was written leaves no empty run dir behind
+            with contextlib.suppress(OSError):
+                run_dir.rmdir()
+        raise
+
+
+@contextlib.contextmanager
+def _exclusive(run_dir: Path):
+    """Hold an flock on the run dir itself (no lock file; the kernel drops it when the
+    process dies, even by SIGKILL); UserError when another trainer holds it."""
+    fd = os.open(run_dir, os.O_RDONLY)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise UserError(
+                f"run dir {run_dir} is being trained by another process; wait for it to end or "
+                "stop it, then --resume"
+            ) from None
+        yield
+    finally:
+        os.close(fd)
+
+
+def _train_locked(config: TrainConfig, task: TaskSpec, run_dir: Path, stored: dict | None) -> Path:
     checkpoint_state = None
     if stored is not None:
         latest = latest_checkpoint(run_dir / "checkpoints")
@@ -441,7 +484,6 @@ def train(config: TrainConfig) -> Path:
             stray.unlink(missing_ok=True)
         atomic_write_text(metrics_path, metrics_text)
     else:
-        run_dir.mkdir(parents=True, exist_ok=True)
         stored = {
             "task": task.to_dict(),
             "algo": config.algo,
