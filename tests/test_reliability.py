@@ -127,12 +127,11 @@ def wait_for(predicate, process: subprocess.Popen, what: str, timeout: float = T
 
 
 # -- a real SIGKILL --------------------------------------------------------------------------
-def test_sigkill_during_training_then_resume_continues_exactly(tmp_path):
-    total = 480
-    out = tmp_path / "run"
+def _train_until_killed(args: list[str], out: Path, past: int) -> None:
+    """Run `mh-mujoco train ARGS`, SIGKILL it once metrics.csv holds rows past a checkpoint
+    of at least `past` episodes."""
     process = subprocess.Popen(
-        [sys.executable, "-m", "mh_mujoco.cli"]
-        + train_args("spread_low", out, total, "--checkpoint-every", "32"),
+        [sys.executable, "-m", "mh_mujoco.cli", *args],
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,
         env=cli_env(),
@@ -141,13 +140,11 @@ def test_sigkill_during_training_then_resume_continues_exactly(tmp_path):
 
         def rows_past_a_checkpoint() -> bool:
             done = checkpoint_episodes(out) if (out / "checkpoints").is_dir() else []
-            if not done or done[-1] < 64:
+            if not done or done[-1] < past:
                 return False
-            text = (out / "metrics.csv").read_text()
-            return text.count("\n") - 1 > done[-1]
+            return (out / "metrics.csv").read_text().count("\n") - 1 > done[-1]
 
         wait_for(rows_past_a_checkpoint, process, "rows past a checkpoint")
-        config_before = (out / "config.json").read_bytes()
         process.send_signal(signal.SIGKILL)
         assert process.wait(timeout=60) == -signal.SIGKILL
     finally:
@@ -156,12 +153,22 @@ def test_sigkill_during_training_then_resume_continues_exactly(tmp_path):
             process.wait()
         process.stderr.close()
 
+
+def test_sigkill_during_training_then_resume_continues_exactly(tmp_path):
+    total = 480
+    out = tmp_path / "run"
+    args = train_args("spread_low", out, total, "--checkpoint-every", "32")
+    _train_until_killed(args, out, past=64)
+    config_before = (out / "config.json").read_bytes()
     kept = checkpoint_episodes(out)
     assert kept and kept[-1] < total  # killed before the end
     rows_before = metric_rows(out)[: kept[-1]]
     assert [int(r["episode"]) for r in rows_before] == list(range(1, kept[-1] + 1))
 
-    run_cli(*train_args("spread_low", out, total, "--checkpoint-every", "32", "--resume"))
+    # the resumed run is killed in turn, past a later checkpoint, and resumed again
+    _train_until_killed([*args, "--resume"], out, past=kept[-1] + 64)
+    assert checkpoint_episodes(out)[-1] < total
+    run_cli(*args, "--resume")
     assert (out / "config.json").read_bytes() == config_before
     assert_complete_run(out, total)
     rows = metric_rows(out)

@@ -118,6 +118,15 @@ def test_binds_127_0_0_1_by_default(tree):
         app.close()
 
 
+def test_a_non_loopback_host_is_warned_about():
+    from mh_mujoco.viewer.app import exposure_warning
+
+    for host in ("127.0.0.1", "127.0.0.2", "localhost", "::1"):
+        assert exposure_warning(host) is None, host
+    for host in ("0.0.0.0", "::", "192.168.1.5", "myhost.example"):
+        assert "anyone who can reach this machine" in exposure_warning(host), host
+
+
 def _listening_addresses(port: int) -> set[str]:
     """The local addresses of the sockets listening on `port` (from /proc/net/tcp, tcp6)."""
     found = set()

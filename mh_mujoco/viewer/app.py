@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import contextlib
 import io
+import sys
 import threading
 import time
 from pathlib import Path
@@ -231,9 +232,29 @@ class ViewerApp:
             self.server.stop()
 
 
+def exposure_warning(host: str) -> str | None:
+    """A warning line when `host` is reachable from other machines (not a loopback address)."""
+    import ipaddress
+
+    if host == "localhost":
+        return None
+    try:
+        if ipaddress.ip_address(host).is_loopback:
+            return None
+    except ValueError:  # a host name
+        pass
+    return (
+        f"warning: serving on {host}: anyone who can reach this machine can view these "
+        "rollouts (the default, 127.0.0.1, serves this machine only)"
+    )
+
+
 def serve(path: str | Path, host: str = "127.0.0.1", port: int = 8080) -> None:
     """Run the viewer until Ctrl-C."""
     app = ViewerApp(path, host=host, port=port, verbose=False)
+    warning = exposure_warning(host)
+    if warning:
+        print(warning, file=sys.stderr, flush=True)
     shown = "localhost" if host in ("127.0.0.1", "localhost") else host
     print(
         f"viewing {len(app.files)} rollout(s) from {app.root} at http://{shown}:{app.port} "
