@@ -406,10 +406,24 @@ def test_evaluating_a_damaged_run_is_refused_and_changes_nothing(case, trained, 
     assert not (run_dir / "eval.json").exists()
 
 
+def test_eval_bad_flags_are_refused_and_change_nothing(trained, tmp_path, capsys):
+    run_dir = tmp_path / "run"
+    shutil.copytree(trained["run"], run_dir)
+    for flags, message in (
+        (["--seed", "-1"], "--seed must be a non-negative integer"),
+        (["--episodes", "0"], "--episodes"),
+        (["--episodes", "x"], "--episodes"),
+        (["--policy", "random"], "--policy applies to a TASK"),
+    ):
+        assert_refused(["eval", str(run_dir), *flags], capsys, tmp_path, message)
+    assert not (run_dir / "eval.json").exists()
+
+
 BAD_FLAGS = {
     "--episodes 0": (["--episodes", "0"], "--episodes"),
     "--episodes -3": (["--episodes", "-3"], "--episodes"),
     "--episodes abc": (["--episodes", "abc"], "--episodes"),
+    "--seed -1": (["--seed", "-1"], "--seed must be a non-negative integer"),
     "--num-envs -1": (["--num-envs", "-1"], "--num-envs"),
     "--num-envs 0": (["--num-envs", "0"], "--num-envs"),
     "--algo ppo": (["--algo", "ppo"], "unknown algorithm 'ppo'; valid: ddpg, maddpg, mhddpg"),

@@ -72,6 +72,8 @@ def evaluate(run_dir: Path, episodes: int, seed: int) -> dict:
     run_dir = Path(run_dir)
     if not (isinstance(episodes, int) and episodes >= 1):
         raise UserError(f"--episodes must be a positive integer, got {episodes!r}")
+    if not (isinstance(seed, int) and seed >= 0):
+        raise UserError(f"--seed must be a non-negative integer, got {seed!r}")
     try:
         loaded = load_run_policy(run_dir, num_envs=min(64, episodes), seed=seed)
     except UserError as exc:  # torch's load_state_dict messages span several lines

@@ -230,6 +230,8 @@ def _validate(config: TrainConfig) -> None:
         raise UserError(f"unknown profile {config.profile!r}; valid: {', '.join(PROFILES)}")
     if not (isinstance(config.episodes, int) and config.episodes >= 1):
         raise UserError(f"--episodes must be a positive integer, got {config.episodes!r}")
+    if not (isinstance(config.seed, int) and config.seed >= 0):
+        raise UserError(f"--seed must be a non-negative integer, got {config.seed!r}")
     if config.num_envs is not None and not (
         isinstance(config.num_envs, int) and config.num_envs >= 1
     ):
