@@ -100,6 +100,9 @@ def test_viewer_reads_nothing_outside_its_root(tree, monkeypatch):
         good.symlink_to(outside / "secret.rollout.npz")
         app.rollout_menu.value = "inner/good.rollout.npz"
         assert "no longer resolves inside" in app.message.content
+        (root / "a..b.rollout.npz").rename(root / "moved")  # and one that is gone
+        app.rollout_menu.value = "a..b.rollout.npz"
+        assert "is gone" in app.message.content
         assert all(p.resolve().is_relative_to(root.resolve()) for p in read), read
         assert app.rollout.path.name == "a..b.rollout.npz"
     finally:

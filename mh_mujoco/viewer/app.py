@@ -149,7 +149,7 @@ class ViewerApp:
             return
         if inside(self.root, path) != path:  # since replaced by a link leading elsewhere
             self.message.content = (
-                f"**cannot open** {name}: it no longer resolves inside {self.root}"
+                f"**cannot open** {name}: it is gone or no longer resolves inside {self.root}"
             )
             return
         try:
