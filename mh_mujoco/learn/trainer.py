@@ -10,6 +10,14 @@ episode, T = prod(H_k) (DDPG and MADDPG run the flat task, T real steps against 
 With `--episodes` not a multiple of B the last round's surplus episodes are played (and learned
 from) but not recorded; resuming is bit-identical to training straight through when each
 chunk's total is a multiple of B.
+
+Surviving a kill (SIGKILL included): metrics rows are appended one write() per round and
+fsynced before each checkpoint; `--resume` loads the newest checkpoint, keeps exactly the rows
+of its episodes (dropping later rows and a torn last line), deletes temp files a killed writer
+left, and replays the lost rounds, so at most one checkpoint interval (`checkpoint_every`
+episodes or `checkpoint_seconds`) is lost. Every check (config, checkpoint, metrics) runs before
+anything in the run dir changes. A trainer holds an flock on the run dir for its lifetime, so a
+second trainer on the same dir is refused; the kernel releases it when the process dies.
 """
 
 from __future__ import annotations
