@@ -12,6 +12,7 @@ import sys
 from pathlib import Path
 
 from mh_mujoco.cli_args import positive_int as _positive_int
+from mh_mujoco.cli_args import seed as _seed
 from mh_mujoco.errors import UserError
 
 EXIT_USAGE = 2
@@ -157,7 +158,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--episodes", type=_positive_int, default=50, help="episodes to run (default 50)"
     )
-    p.add_argument("--seed", type=int, default=0, help="seed of the evaluation episodes")
+    p.add_argument("--seed", type=_seed, default=0, help="seed of the evaluation episodes")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_eval)
 
@@ -191,7 +192,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return int(args.func(args) or 0)
     except UserError as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        print(f"error: {' '.join(str(exc).split())}", file=sys.stderr)  # always one line
         return EXIT_USAGE
     except BrokenPipeError:  # `mh-mujoco ... | head`
         return 0

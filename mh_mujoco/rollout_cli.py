@@ -16,6 +16,7 @@ import time
 from pathlib import Path
 
 from mh_mujoco.cli_args import positive_int as _positive_int
+from mh_mujoco.cli_args import seed as seed_arg
 from mh_mujoco.errors import UserError
 
 POLICIES = ("random", "heuristic")
@@ -278,7 +279,7 @@ def register(subparsers) -> None:
     p.add_argument(
         "--episodes", type=_positive_int, default=4, help="episodes to record (default 4)"
     )
-    p.add_argument("--seed", type=int, default=0, help="seed of the episodes")
+    p.add_argument("--seed", type=seed_arg, default=0, help="seed of the episodes (>= 0)")
     p.add_argument("--out", required=True, help="the rollout file to write (NAME.rollout.npz)")
     p.add_argument("--video", help="also render a video as it goes (.mp4 or .gif)")
     _add_render_flags(p, video_only=True)

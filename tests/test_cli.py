@@ -119,3 +119,14 @@ def test_task_file_runs_headless_as_a_script(tmp_path):
     assert config["algo"] == "mhddpg" and config["task"]["name"] == "spread_low"
     rows = (out / "metrics.csv").read_text().strip().splitlines()
     assert len(rows) == 1 + 8  # header + one row per episode
+
+
+@pytest.mark.parametrize(
+    "command",
+    [
+        ["eval", "spread_low", "--policy", "random"],
+        ["rollout", "spread_low", "--policy", "random", "--out", "x.rollout.npz"],
+    ],
+)
+def test_negative_seed_is_refused(command):
+    assert_one_line_error(mh(*command, "--seed", "-1", check=False), "seed")
