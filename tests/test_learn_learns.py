@@ -1,8 +1,13 @@
 """Each algorithm learns an easy task: one robot, one goal, the open low arena.
 
-The trained deterministic policy's return must beat the random policy's (uniform actions, the
-same evaluation episodes) by a wide margin after about 6 s of training (1280 episodes, B = 64;
-measured: random -130, DDPG and MADDPG -49 with 78 % success, MH-DDPG -77).
+With the `paper` profile the trained deterministic policy must beat the random policy's return
+(uniform actions, the same evaluation episodes) by a wide margin and reach the goal (within the
+0.1 m success radius at the last real step) in a good share of the episodes, where the random
+policy never does. Measured (64 eval episodes, seeds 0 / 1): DDPG and MADDPG after 1280
+episodes (~8 s) -46 return, 98-100 % success; MH-DDPG after 2560 episodes (~25 s) -49 return,
+91 / 78 % success; random -130, 0 %. Before the `paper` profile's update schedule was tuned
+(one update round per 512 transitions, actor loss on a Gumbel sample, polar inputs only)
+MH-DDPG reached 0 %.
 """
 
 from __future__ import annotations
@@ -19,33 +24,36 @@ from mh_mujoco.task import TaskSpec
 
 EASY = TaskSpec(name="easy_one_robot", arena="low", num_robots=1, num_goals=1)
 EVAL_EPISODES, EVAL_SEED = 64, 123
+# MH-DDPG's top level gets 5 transitions per episode (level 0: 40), so it gets more episodes
+EPISODES = {"ddpg": 1280, "maddpg": 1280, "mhddpg": 2560}
+MIN_SUCCESS = {"ddpg": 0.6, "maddpg": 0.6, "mhddpg": 0.3}
 
 
 @pytest.fixture(scope="module")
-def random_return() -> float:
+def random_result() -> dict:
     env = mh_mujoco.make_env(EASY, num_envs=EVAL_EPISODES, seed=EVAL_SEED, flat=True)
     policy = RandomPolicy(np.random.default_rng(EVAL_SEED))
-    return summarise(run_episodes(env, policy, EVAL_EPISODES, EVAL_SEED))["return_mean"]
+    return summarise(run_episodes(env, policy, EVAL_EPISODES, EVAL_SEED))
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("algo", ["ddpg", "maddpg", "mhddpg"])
-def test_algorithm_beats_random_policy_on_easy_task(tmp_path, algo, random_return):
+def test_algorithm_reaches_the_goal_on_easy_task(tmp_path, algo, random_result):
     config = TrainConfig(
         task=EASY,
         algo=algo,
-        episodes=1280,
+        episodes=EPISODES[algo],
         num_envs=64,
         seed=0,
         out=tmp_path / algo,
-        update_every=64,
         progress=False,
     )
     result = evaluate(train(config), EVAL_EPISODES, EVAL_SEED)
+    random_return = random_result["return_mean"]
+    assert random_result["success_rate"] == 0.0, random_result
     # returns are negative distances: "well above" = at least 25% closer on average
     assert result["return_mean"] > random_return + 0.25 * abs(random_return), (
         result,
         random_return,
     )
-    if algo != "mhddpg":  # the flat learners also reach the goal (random: 0 %; measured 78 %)
-        assert result["success_rate"] > 0.3, result
+    assert result["success_rate"] > MIN_SUCCESS[algo], result

@@ -10,8 +10,9 @@ update. A group is the N agents of one level; their actors and critics are batch
   code's `local_q_func` option.
 - MH-DDPG (`mhddpg.py`): one centralised group per level.
 
-Exploration and the actor's reparameterisation are Gumbel-softmax as in the MADDPG reference
-code (see `nets`). The critic target is `y_i = r_i + gamma * Q'_i(x', a'_1..a'_N)` with
+Exploration is Gumbel-softmax as in the MADDPG reference code (see `nets`); the actor loss
+evaluates the critic at a Gumbel-softmax sample (the reference, `maddpg-reference`) or at the
+deterministic action softmax(logits) (Algorithm 1 line 23, the `paper` profile). The critic target is `y_i = r_i + gamma * Q'_i(x', a'_1..a'_N)` with
 `a'_j = pi'_j(o'_j)`; bootstrapping never stops at the time limit (done = False throughout).
 
 Two implementations of the same update: `update_group` through autograd (the readable
@@ -77,10 +78,12 @@ class Profile:
     actor_logit_reg: float = 1e-3
     """Weight of mean(logits^2) in the actor loss (MADDPG reference)."""
     cartesian_inputs: bool = False
-    """The networks also see every (distance, angle) pair of the observation as the Cartesian
-    offset (d cos a, d sin a) (appended; the observation and the buffers stay as they are). A
-    one-layer ReLU net needs many updates to learn the products d cos a from polar inputs, and
-    the abstract level's large, one-shot moves need exactly that offset."""
+    """The learner's networks also see every (distance, angle) pair of an env observation as the
+    Cartesian offset (d cos a, d sin a), appended (`nets.cartesian_features`, applied by
+    `mhddpg.HierarchicalLearner`; the observation and the buffers stay as they are; a group
+    built directly sees its inputs as given). A one-layer ReLU net needs many updates to learn
+    the products d cos a from polar inputs, and the abstract level's large one-shot moves need
+    exactly that offset."""
     actor_on_sample: bool = True
     """The actor loss evaluates Q at a Gumbel-softmax sample of the policy (MADDPG reference)
     instead of at the deterministic action softmax(logits) (the DDPG policy gradient, paper
@@ -91,14 +94,31 @@ class Profile:
 
 
 PROFILES: dict[str, Profile] = {
+    # Table I: 1 hidden layer of 64, lr 1e-2, gamma 0.97, minibatch 1024, tau 0.01. The rest is
+    # not in Table I and was chosen by measurement with tools/tune_learn.py on the one-robot
+    # easy task of tests/test_learn_learns.py (eval success, 64 episodes):
+    # - update_every=64: one update round per batched step of B = 64 envs, i.e. Algorithm 1's
+    #   one update per step of a level (per env: 1/64 of it). The former 512 (one round per 8
+    #   real steps) left MH-DDPG at 0 % success; 64 costs ~8 ms per round of 3 agents.
+    # - update_every_upper=2: the top level of the paper tasks gets 8x fewer transitions than
+    #   level 0 (5 vs 40 per episode); with one round per 2 of its transitions it gets 4x the
+    #   rounds of level 0. Its one-shot 1.2 m moves must end within 0.1 m of the goal, which
+    #   needs that many updates (easy-task MH-DDPG success, 2560 episodes, seeds 0/1: 64 -> 0 %,
+    #   8 -> 3/37 %, 4 -> 77/58 %, 2 -> 91/78 %).
+    # - actor_on_sample=False: Algorithm 1 line 23 evaluates the critic at a_i = pi_i(o_i), the
+    #   deterministic action the evaluation also uses (MH-DDPG easy success 11/9 % -> 44/47 %
+    #   with it, at update_every=32, update_every_upper=4).
+    # - cartesian_inputs=True: the networks also see the polar pairs as (dx, dy) (MADDPG easy
+    #   success 81/66 % -> 98/100 % in 1280 episodes, seeds 0/1).
     "paper": Profile(
         name="paper",
         hidden_layers=1,
         gamma=0.97,
-        # Not given in the paper: one update round per 512 transitions of a level, i.e. every 8
-        # real steps with B = 64 (the MADDPG reference does 1 per 100 transitions).
-        update_every=512,
+        update_every=64,
+        update_every_upper=2,
         learning_starts=1024,
+        actor_on_sample=False,
+        cartesian_inputs=True,
     ),
     "maddpg-reference": Profile(
         name="maddpg-reference",
@@ -137,14 +157,10 @@ class ActorCriticGroup(nn.Module):
         self.obs_dim = obs_dim
         self.profile = profile
         self.centralised = centralised
-        self.input_dim = obs_dim
-        """Network input per agent: obs_dim, plus the Cartesian offsets with cartesian_inputs."""
-        if profile.cartesian_inputs:
-            self.input_dim = obs_dim + (obs_dim - 4)
-        per_agent = self.input_dim + ACTION_DIM
+        per_agent = obs_dim + ACTION_DIM
         critic_in = num_agents * per_agent if centralised else per_agent
         shape = dict(hidden_units=profile.hidden_units, hidden_layers=profile.hidden_layers)
-        self.actor = BatchedMLP(num_agents, self.input_dim, ACTION_DIM, generator=generator, **shape)
+        self.actor = BatchedMLP(num_agents, obs_dim, ACTION_DIM, generator=generator, **shape)
         self.critic = BatchedMLP(num_agents, critic_in, 1, generator=generator, **shape)
         self.target_actor = copy.deepcopy(self.actor).requires_grad_(False)
         self.target_critic = copy.deepcopy(self.critic).requires_grad_(False)
@@ -164,23 +180,11 @@ class ActorCriticGroup(nn.Module):
         """Actions of all agents. obs `(B, N, D)` -> `(B, N, 5)` in [0, 1].
 
         explore=True: Gumbel-softmax sample; False: softmax(logits) (deterministic)."""
-        logits = self.logits(feature_major(self.features(obs)))
+        logits = self.logits(feature_major(obs))
         action = (
             gumbel_softmax(logits, generator, dim=1) if explore else torch.softmax(logits, dim=1)
         )
         return action.permute(2, 0, 1)
-
-    def features(self, obs: torch.Tensor) -> torch.Tensor:
-        """Network inputs from observations `(..., N, D)` -> `(..., N, input_dim)` (row-major).
-
-        Identity unless `profile.cartesian_inputs`: then the observation
-        `[x, y, vx, vy, (d, a) pairs]` gets `(d cos a, d sin a)` of every pair appended."""
-        if not self.profile.cartesian_inputs:
-            return obs
-        pairs = obs[..., 4:].unflatten(-1, (-1, 2))
-        distance, angle = pairs[..., 0], pairs[..., 1]
-        offsets = torch.stack((distance * torch.cos(angle), distance * torch.sin(angle)), -1)
-        return torch.cat((obs, offsets.flatten(-2)), dim=-1)
 
     def critic_input(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
         """Critic input for a joint action, feature-major.
@@ -230,7 +234,7 @@ def critic_targets(
 
     `batch` is `update_group`'s (row-major, as sampled)."""
     with torch.no_grad():
-        next_obs = feature_major(group.features(batch["next_obs"]))
+        next_obs = feature_major(batch["next_obs"])
         next_logits = group.logits(next_obs, target=True)
         if group.profile.sample_target_actions:
             next_action = gumbel_softmax(next_logits, generator, dim=1)
@@ -275,7 +279,7 @@ def _own_action_parts(
     """First critic layer on the stored joint action `(N, h, S)` (no grad) and each critic's
     weight columns of its own agent's action `(N, h, 5)`."""
     weight, bias = group.critic.weights[0], group.critic.biases[0]
-    n, d = group.num_agents, group.input_dim
+    n, d = group.num_agents, group.obs_dim
     with torch.no_grad():
         if stored.dim() == 2:
             members, hidden, fan_in = weight.shape
@@ -319,7 +323,7 @@ def update_group(
     """
     profile = group.profile
     target = critic_targets(group, batch, generator)
-    obs, action = feature_major(group.features(batch["obs"])), feature_major(batch["action"])
+    obs, action = feature_major(batch["obs"]), feature_major(batch["action"])
     stored = group.critic_input(obs, action)
     q = group.critic(stored)  # (N, 1, S)
     # Sum over agents of each agent's mean loss: agent i's gradient is its own loss's gradient.
@@ -361,7 +365,7 @@ def update_group_fast(
     (a test checks equal parameters) in fewer, larger ops. The trainer uses this one."""
     profile = group.profile
     target = critic_targets(group, batch, generator)
-    obs, action = feature_major(group.features(batch["obs"])), feature_major(batch["action"])
+    obs, action = feature_major(batch["obs"]), feature_major(batch["action"])
     samples = obs.shape[-1]
     stored = group.critic_input(obs, action)
     q, critic_cache = group.critic.forward_cached(stored)  # (N, 1, S)

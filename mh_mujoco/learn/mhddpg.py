@@ -25,6 +25,7 @@ from torch import nn
 from mh_mujoco.learn.buffer import ReplayBuffer
 from mh_mujoco.learn.ddpg import make_ddpg
 from mh_mujoco.learn.maddpg import ActorCriticGroup, Profile, make_maddpg, update_group_fast
+from mh_mujoco.learn.nets import cartesian_dim, cartesian_features
 
 ALGORITHMS = ("ddpg", "maddpg", "mhddpg")
 
@@ -40,6 +41,9 @@ class HierarchicalLearner(nn.Module):
     def __init__(self, algo: str, groups: Sequence[ActorCriticGroup]) -> None:
         super().__init__()
         self.algo = algo
+        self.cartesian = bool(groups) and groups[0].profile.cartesian_inputs
+        """Networks see `nets.cartesian_features` of the env observations (the profile's
+        cartesian_inputs); the groups were built with those widths."""
         self.levels = nn.ModuleList(groups)  # registers the parameters
         self.groups: list[ActorCriticGroup] = list(groups)
 
@@ -52,8 +56,12 @@ class HierarchicalLearner(nn.Module):
         self, level: int, obs: np.ndarray, explore: bool, generator: torch.Generator | None
     ) -> np.ndarray:
         """Actions of level `level`'s agents. obs `(B, N, D_k)` -> float32 `(B, N, 5)` in [0, 1]."""
-        obs_t = torch.from_numpy(np.ascontiguousarray(obs, dtype=np.float32))
+        obs_t = self.inputs(torch.from_numpy(np.ascontiguousarray(obs, dtype=np.float32)))
         return self.groups[level].act(obs_t, explore, generator).numpy()
+
+    def inputs(self, obs: torch.Tensor) -> torch.Tensor:
+        """Network inputs of env observations `(..., N, D)` (identity without cartesian_inputs)."""
+        return cartesian_features(obs) if self.cartesian else obs
 
     def training_state(self) -> dict:
         """Weights (incl. targets) and optimiser states, tensors and primitives only."""
@@ -86,7 +94,8 @@ def make_learner(
     Args:
         algo: "ddpg" | "maddpg" (obs_dims of length 1, the flat task) | "mhddpg" (any K >= 1).
         num_agents: N.
-        obs_dims: D_k per level, level 0 first.
+        obs_dims: D_k per level, level 0 first (the env's; with `profile.cartesian_inputs` the
+            networks get `nets.cartesian_dim(D_k)` inputs).
         profile: hyper-parameters.
         generator: torch generator for the initial weights.
     """
@@ -96,7 +105,12 @@ def make_learner(
         raise ValueError(f"{algo} runs on the flat task (one level), got {len(obs_dims)} levels")
     build = {"ddpg": make_ddpg, "maddpg": make_maddpg, "mhddpg": make_maddpg}[algo]
     groups = [
-        build(num_agents=num_agents, obs_dim=d, profile=profile, generator=generator)
+        build(
+            num_agents=num_agents,
+            obs_dim=cartesian_dim(d) if profile.cartesian_inputs else d,
+            profile=profile,
+            generator=generator,
+        )
         for d in obs_dims
     ]
     return HierarchicalLearner(algo, groups)
@@ -226,6 +240,9 @@ def _maybe_update(
     while learning.pending[level] >= every:
         learning.pending[level] -= every
         batch = buffer.sample(group.profile.batch_size, sample_rng)
+        if learner.cartesian:
+            batch["obs"] = learner.inputs(batch["obs"])
+            batch["next_obs"] = learner.inputs(batch["next_obs"])
         stats = update_group_fast(group, batch, generator)
         learning.updates[level] += 1
         learning.last_stats.update({f"level{level}/{k}": v for k, v in stats.items()})
