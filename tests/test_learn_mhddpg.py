@@ -130,3 +130,56 @@ def test_next_abstract_state_of_level_k_is_the_subgoal_of_level_k_minus_1():
             np.testing.assert_allclose(subgoal_seen(child.obs), goal, atol=1e-4)
         checked += 1
     assert checked == 2 + 2 * 3
+
+
+def test_upper_levels_follow_their_own_update_schedule():
+    """update_every_upper: level k > 0 runs one update round per that many of its transitions."""
+    env = mh_mujoco.make_env(TWO_LEVELS, num_envs=4, seed=0)
+    obs_dims = [env.obs_dim(k) for k in range(env.num_levels)]
+    profile = dataclasses.replace(
+        PROFILES["paper"], batch_size=8, learning_starts=8, update_every=8, update_every_upper=2
+    )
+    learner = make_learner(
+        "mhddpg",
+        num_agents=env.num_robots,
+        obs_dims=obs_dims,
+        profile=profile,
+        generator=torch.Generator().manual_seed(0),
+    )
+    learning = make_learning_state(
+        capacity=1000,
+        num_agents=env.num_robots,
+        obs_dims=obs_dims,
+        update_every=profile.update_every,
+        learning_starts=profile.learning_starts,
+    )
+    generator, rng = torch.Generator().manual_seed(1), np.random.default_rng(1)
+    for episode in range(3):
+        run_episode(
+            env,
+            learner,
+            seed=episode,
+            explore=True,
+            generator=generator,
+            learning=learning,
+            sample_rng=rng,
+        )
+    # level 0: 3 episodes x 4 envs x 12 steps = 144 transitions; updates start at its 2nd
+    # batched step (8 rows), the 4 of the 1st stay pending (4 % 8): 144 / 8 rounds. Level 1: 36
+    # transitions, the 1st step's 4 are dropped (4 % 2 = 0): (36 - 4) / 2 rounds.
+    assert learning.updates == [144 // 8, (36 - 4) // 2]
+
+
+def test_cartesian_features_append_the_offsets_of_every_polar_pair():
+    from mh_mujoco.learn.nets import cartesian_dim, cartesian_features
+
+    env = mh_mujoco.make_env(TWO_LEVELS, num_envs=2, seed=0)
+    env.reset(seed=0)
+    obs = torch.from_numpy(env.observe(1))  # (B, N, D) top level: goals, then other robots
+    features = cartesian_features(obs)
+    assert features.shape[-1] == cartesian_dim(obs.shape[-1])
+    torch.testing.assert_close(features[..., : obs.shape[-1]], obs)
+    offsets = features[..., obs.shape[-1] :].unflatten(-1, (-1, 2)).numpy()
+    positions = env.level_state(1)[0]
+    goal_offsets = env.goals[:, None] - positions[:, :, None]  # (B, N, M, 2)
+    np.testing.assert_allclose(offsets[:, :, : env.num_goals], goal_offsets, atol=1e-5)
