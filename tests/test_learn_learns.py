@@ -4,7 +4,7 @@ With the `paper` profile the trained deterministic policy must beat the random p
 (uniform actions, the same evaluation episodes) by a wide margin and reach the goal (within the
 0.1 m success radius at the last real step) in a good share of the episodes, where the random
 policy never does. Measured (64 eval episodes, seeds 0 / 1): DDPG and MADDPG after 1280
-episodes (~8 s) -46 return, 98-100 % success; MH-DDPG after 2560 episodes (~25 s) -49 return,
+episodes (~6 s) -47 return, 97 / 100 % success; MH-DDPG after 2560 episodes (~25 s) -49 return,
 91 / 78 % success; random -130, 0 %. Before the `paper` profile's update schedule was tuned
 (one update round per 512 transitions, actor loss on a Gumbel sample, polar inputs only)
 MH-DDPG reached 0 %.

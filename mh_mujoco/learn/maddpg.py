@@ -103,13 +103,17 @@ PROFILES: dict[str, Profile] = {
     # - update_every_upper=2: the top level of the paper tasks gets 8x fewer transitions than
     #   level 0 (5 vs 40 per episode); with one round per 2 of its transitions it gets 4x the
     #   rounds of level 0. Its one-shot 1.2 m moves must end within 0.1 m of the goal, which
-    #   needs that many updates (easy-task MH-DDPG success, 2560 episodes, seeds 0/1: 64 -> 0 %,
-    #   8 -> 3/37 %, 4 -> 77/58 %, 2 -> 91/78 %).
+    #   needs that many updates (easy-task MH-DDPG success, 2560 episodes, seeds 0/1, with the
+    #   two options below: 8 -> 3/37 %, 4 -> 77/58 %, 2 -> 91/78 %; None, i.e. 64 like level 0,
+    #   without them: 0 % in 1280 episodes). Cost: per episode MH-DDPG then runs 2.5 top + 0.625
+    #   level-0 rounds, 5x MADDPG's 0.625 (~8 ms per round of 3 agents).
     # - actor_on_sample=False: Algorithm 1 line 23 evaluates the critic at a_i = pi_i(o_i), the
     #   deterministic action the evaluation also uses (MH-DDPG easy success 11/9 % -> 44/47 %
     #   with it, at update_every=32, update_every_upper=4).
     # - cartesian_inputs=True: the networks also see the polar pairs as (dx, dy) (MADDPG easy
     #   success 81/66 % -> 98/100 % in 1280 episodes, seeds 0/1).
+    # On spread_low (3 robots, all 3 goals within 0.1 m) no algorithm reaches success within
+    # 15,000 episodes yet, with these or any schedule tried (coverage 5-16 %).
     "paper": Profile(
         name="paper",
         hidden_layers=1,
