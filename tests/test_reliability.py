@@ -410,7 +410,7 @@ def test_eval_bad_flags_are_refused_and_change_nothing(trained, tmp_path, capsys
     run_dir = tmp_path / "run"
     shutil.copytree(trained["run"], run_dir)
     for flags, message in (
-        (["--seed", "-1"], "--seed must be a non-negative integer"),
+        (["--seed", "-1"], "argument --seed: expected a seed (an integer >= 0)"),
         (["--episodes", "0"], "--episodes"),
         (["--episodes", "x"], "--episodes"),
         (["--policy", "random"], "--policy applies to a TASK"),
