@@ -10,13 +10,8 @@ import torch
 
 from mh_mujoco.errors import UserError
 from mh_mujoco.learn.commands import evaluate
-from mh_mujoco.learn.trainer import (
-    METRIC_COLUMNS,
-    TrainConfig,
-    latest_checkpoint,
-    load_checkpoint,
-    train,
-)
+from mh_mujoco.learn.rundir import latest_checkpoint, load_checkpoint
+from mh_mujoco.learn.trainer import METRIC_COLUMNS, TrainConfig, train
 from mh_mujoco.task import LevelSpec, TaskSpec
 
 TINY = TaskSpec(

@@ -67,7 +67,7 @@ def evaluate(run_dir: Path, episodes: int, seed: int) -> dict:
     """
     from mh_mujoco.evaluate import run_episodes, summarise
     from mh_mujoco.learn.policy import load_run_policy
-    from mh_mujoco.learn.trainer import atomic_write_text
+    from mh_mujoco.learn.rundir import atomic_write_text
 
     run_dir = Path(run_dir)
     if not (isinstance(episodes, int) and episodes >= 1):

@@ -57,7 +57,7 @@ def load_run_policy(run_dir: Path, num_envs: int, seed: int) -> RunPolicy:
     import mh_mujoco
     from mh_mujoco.learn.maddpg import Profile
     from mh_mujoco.learn.mhddpg import make_learner
-    from mh_mujoco.learn.trainer import latest_checkpoint, load_checkpoint
+    from mh_mujoco.learn.rundir import latest_checkpoint, load_checkpoint
     from mh_mujoco.task import TaskSpec
 
     run_dir = Path(run_dir)

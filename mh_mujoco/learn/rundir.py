@@ -1,0 +1,137 @@
+"""Run-dir files that survive a kill: atomic writes (tmp file, fsync, os.replace), checkpoints
+loaded with `torch.load(weights_only=True)`, and the metrics.csv checks `--resume` relies on."""
+
+from __future__ import annotations
+
+import csv
+import os
+from pathlib import Path
+
+import torch
+
+from mh_mujoco.errors import UserError
+
+CHECKPOINT_FORMAT = 1
+CHECKPOINTS_KEPT = 2
+
+
+# -- files ------------------------------------------------------------------------------------
+def _fsync_dir(path: Path) -> None:
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+TMP_MARK = ".tmp"
+
+
+def _tmp_path(path: Path) -> Path:
+    return path.with_name(f".{path.name}{TMP_MARK}{os.getpid()}")
+
+
+def stray_temp_files(run_dir: Path) -> list[Path]:
+    """Temp files a killed writer left in a run dir (or its checkpoints/)."""
+    found: list[Path] = []
+    for directory in (run_dir, run_dir / "checkpoints"):
+        if directory.is_dir():
+            found += [p for p in directory.glob(f".*{TMP_MARK}*") if p.is_file()]
+    return sorted(found)
+
+
+def _atomic_write(path: Path, write) -> None:
+    """Write via `write(file)` to a tmp file beside `path`, fsync, then os.replace.
+
+    Raises UserError when the disk refuses (full, read-only, gone); `path` is then untouched.
+    """
+    tmp = _tmp_path(path)
+    try:
+        with tmp.open("wb") as handle:
+            write(handle)
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(tmp, path)
+    except OSError as exc:
+        raise UserError(f"cannot write {path}: {exc.strerror or exc}; {path} is unchanged") from exc
+    except RuntimeError as exc:  # torch.save reports a failed write as a RuntimeError
+        raise UserError(f"cannot write {path}: {one_line(exc)}; {path} is unchanged") from exc
+    finally:
+        tmp.unlink(missing_ok=True)
+    _fsync_dir(path.parent)
+
+
+def atomic_write_text(path: Path, text: str) -> None:
+    """Replace `path` by `text` atomically (a kill leaves the old or the new file)."""
+    _atomic_write(path, lambda handle: handle.write(text.encode()))
+
+
+def save_checkpoint(directory: Path, episodes: int, state: dict) -> Path:
+    """Write `ckpt_<episodes>.pt` atomically; keep the newest CHECKPOINTS_KEPT."""
+    path = directory / f"ckpt_{episodes:09d}.pt"
+    _atomic_write(path, lambda handle: torch.save(state, handle))
+    for old in sorted(directory.glob("ckpt_*.pt"))[:-CHECKPOINTS_KEPT]:
+        old.unlink()
+    return path
+
+
+def latest_checkpoint(directory: Path) -> Path | None:
+    """The newest checkpoint in `directory`, or None."""
+    found = sorted(directory.glob("ckpt_*.pt")) if directory.is_dir() else []
+    return found[-1] if found else None
+
+
+def one_line(exc: BaseException, limit: int = 300) -> str:
+    """`Type: message` on one line (torch's messages span several), at most `limit` chars."""
+    text = " ".join(f"{type(exc).__name__}: {exc}".split())
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def load_checkpoint(path: Path) -> dict:
+    """Load a checkpoint (weights_only); UserError when it is corrupt, truncated or foreign."""
+    try:
+        state = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # zip, pickle, EOF and unpickler errors alike
+        raise UserError(
+            f"checkpoint {path} is corrupt or truncated, or not a checkpoint "
+            f"({one_line(exc)}); delete it to fall back to an earlier checkpoint"
+        ) from exc
+    if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT:
+        raise UserError(f"{path} is not an mh_mujoco checkpoint of format {CHECKPOINT_FORMAT}")
+    return state
+
+
+def checked_metrics(path: Path, episodes: int, columns: tuple[str, ...]) -> str:
+    """The text of `path` cut to its header and the rows of episodes 1..episodes, each once.
+
+    Rows past `episodes` (written after the last checkpoint by a run that was killed) and a
+    torn last line are dropped. Raises UserError, before anything is written, when a row of
+    1..episodes is missing.
+    """
+    rows: dict[int, list[str]] = {}
+    if path.is_file():
+        try:
+            with path.open(newline="") as handle:
+                body = list(csv.reader(handle))[1:]
+        except (OSError, UnicodeDecodeError, csv.Error) as exc:
+            raise UserError(f"cannot resume: {path} is unreadable ({exc})") from exc
+        for row in body:
+            if len(row) == len(columns) and row[0].isdigit() and 1 <= int(row[0]) <= episodes:
+                rows.setdefault(int(row[0]), row)
+    missing = episodes - len(rows)
+    if missing:
+        first = min(set(range(1, episodes + 1)) - set(rows))
+        raise UserError(
+            f"cannot resume: {path} lacks {missing} of the {episodes} episodes the latest "
+            f"checkpoint holds (the first: {first}); restore it or start a new run"
+        )
+    lines = [",".join(columns)] + [",".join(rows[e]) for e in range(1, episodes + 1)]
+    return "\n".join(lines) + "\n"
+
+
+def truncate_metrics(path: Path, episodes: int, columns: tuple[str, ...]) -> None:
+    """Keep the header and the rows of episodes 1..episodes, atomically (after a resume)."""
+    atomic_write_text(path, checked_metrics(path, episodes, columns))
