@@ -67,13 +67,24 @@ def bench_real_env(num_envs: int, steps: int, repeats: int, nthread: int) -> tup
     return env_rate * num_envs, raw_rate * num_envs
 
 
+def mpe2_spread_module():
+    """mpe2's simple_spread module (v4 since mpe2 1.2, v3 before), or None without mpe2."""
+    import importlib
+
+    for name in ("mpe2.simple_spread_v4", "mpe2.simple_spread_v3"):
+        try:
+            return importlib.import_module(name)
+        except ImportError:
+            continue
+    return None
+
+
 def bench_mpe2(steps: int, repeats: int) -> float | None:
     """Env steps per second of mpe2's simple_spread (3 agents, continuous actions), or None."""
-    try:
-        from mpe2 import simple_spread_v3
-    except ImportError:
+    module = mpe2_spread_module()
+    if module is None:
         return None
-    env = simple_spread_v3.parallel_env(N=3, max_cycles=25, continuous_actions=True)
+    env = module.parallel_env(N=3, max_cycles=25, continuous_actions=True)
     rng = np.random.default_rng(0)
     space = env.action_space(env.possible_agents[0])
     actions = rng.uniform(0, 1, size=(64, len(env.possible_agents)) + space.shape).astype(
@@ -107,6 +118,7 @@ def run_bench(quick: bool = False, num_envs: int = 64, nthread: int = 0) -> dict
         "raw_physics_env_steps_per_s": raw,
         "real_over_raw": real / raw,
         "mpe2_env_steps_per_s": mpe,
+        "mpe2_env": getattr(mpe2_spread_module(), "__name__", None),
         "real_over_mpe2": None if mpe is None else real / mpe,
     }
     try:
