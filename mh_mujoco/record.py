@@ -14,7 +14,6 @@ from __future__ import annotations
 import io
 import json
 import os
-import tempfile
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -23,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from mh_mujoco.errors import UserError
+from mh_mujoco.files import atomic_write
 
 FORMAT = "mh_mujoco.rollout"
 VERSION = 1
@@ -171,12 +171,9 @@ def write_rollout(path: str | Path, rollout: Rollout) -> Path:
     parent = path.resolve().parent
     if not parent.is_dir() or not os.access(parent, os.W_OK):
         raise UserError(f"{path}: cannot write there (missing or read-only directory)")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=parent)
-    try:
-        with (
-            os.fdopen(fd, "wb") as stream,
-            zipfile.ZipFile(stream, "w", zipfile.ZIP_DEFLATED) as zf,
-        ):
+
+    def write(stream) -> None:
+        with zipfile.ZipFile(stream, "w", zipfile.ZIP_DEFLATED) as zf:
             zf.writestr(HEADER_MEMBER, json.dumps(header, indent=1))
             zf.writestr(SCENE_MEMBER, rollout.scene_xml)
             for name, data in sorted(rollout.assets.items()):
@@ -189,13 +186,8 @@ def write_rollout(path: str | Path, rollout: Rollout) -> Path:
                     allow_pickle=False,
                 )
                 zf.writestr(ARRAY_PREFIX + name + ".npy", buffer.getvalue())
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+
+    atomic_write(path, write)
     return path
 
 

@@ -311,6 +311,18 @@ def _policy_action(
     return torch.softmax(logits, dim=1)
 
 
+def _finish_update(group, profile, critic_loss, actor_loss, q) -> dict[str, float]:
+    """Soft-update the targets and report the update's scalars (per agent)."""
+    soft_update(group.target_actor, group.actor, profile.tau)
+    soft_update(group.target_critic, group.critic, profile.tau)
+    n = group.num_agents
+    return {
+        "loss/critic": critic_loss.item() / n,
+        "loss/actor": actor_loss.item() / n,
+        "q/mean": q.mean().item(),
+    }
+
+
 def update_group(
     group: ActorCriticGroup, batch: dict[str, torch.Tensor], generator: torch.Generator | None
 ) -> dict[str, float]:
@@ -351,14 +363,7 @@ def update_group(
         clip_grad_per_member(actor_params, profile.grad_clip)
     group.actor_optimizer.step()
 
-    soft_update(group.target_actor, group.actor, profile.tau)
-    soft_update(group.target_critic, group.critic, profile.tau)
-    n = group.num_agents
-    return {
-        "loss/critic": critic_loss.item() / n,
-        "loss/actor": actor_loss.item() / n,
-        "q/mean": q.mean().item(),
-    }
+    return _finish_update(group, profile, critic_loss, actor_loss, q)
 
 
 @torch.no_grad()
@@ -402,14 +407,7 @@ def update_group_fast(
         clip_grad_per_member(list(group.actor.parameters()), profile.grad_clip)
     group.actor_optimizer.step()
 
-    soft_update(group.target_actor, group.actor, profile.tau)
-    soft_update(group.target_critic, group.critic, profile.tau)
-    n = group.num_agents
-    return {
-        "loss/critic": critic_loss.item() / n,
-        "loss/actor": actor_loss.item() / n,
-        "q/mean": q.mean().item(),
-    }
+    return _finish_update(group, profile, critic_loss, actor_loss, q)
 
 
 def make_maddpg(

@@ -4,36 +4,23 @@ loaded with `torch.load(weights_only=True)`, and the metrics.csv checks `--resum
 from __future__ import annotations
 
 import csv
-import os
 from pathlib import Path
 
 import torch
 
 from mh_mujoco.errors import UserError
+from mh_mujoco.files import (  # noqa: F401 (atomic_write_text, one_line: re-exported)
+    TMP_MARK,
+    atomic_write,
+    atomic_write_text,
+    one_line,
+)
 
 CHECKPOINT_FORMAT = 1
 CHECKPOINTS_KEPT = 2
 
 
 # -- files ------------------------------------------------------------------------------------
-def _fsync_dir(path: Path) -> None:
-    try:
-        fd = os.open(path, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
-
-
-TMP_MARK = ".tmp"
-
-
-def _tmp_path(path: Path) -> Path:
-    return path.with_name(f".{path.name}{TMP_MARK}{os.getpid()}")
-
-
 def stray_temp_files(run_dir: Path) -> list[Path]:
     """Temp files a killed writer left in a run dir (or its checkpoints/)."""
     found: list[Path] = []
@@ -43,36 +30,10 @@ def stray_temp_files(run_dir: Path) -> list[Path]:
     return sorted(found)
 
 
-def _atomic_write(path: Path, write) -> None:
-    """Write via `write(file)` to a tmp file beside `path`, fsync, then os.replace.
-
-    Raises UserError when the disk refuses (full, read-only, gone); `path` is then untouched.
-    """
-    tmp = _tmp_path(path)
-    try:
-        with tmp.open("wb") as handle:
-            write(handle)
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(tmp, path)
-    except OSError as exc:
-        raise UserError(f"cannot write {path}: {exc.strerror or exc}; {path} is unchanged") from exc
-    except RuntimeError as exc:  # torch.save reports a failed write as a RuntimeError
-        raise UserError(f"cannot write {path}: {one_line(exc)}; {path} is unchanged") from exc
-    finally:
-        tmp.unlink(missing_ok=True)
-    _fsync_dir(path.parent)
-
-
-def atomic_write_text(path: Path, text: str) -> None:
-    """Replace `path` by `text` atomically (a kill leaves the old or the new file)."""
-    _atomic_write(path, lambda handle: handle.write(text.encode()))
-
-
 def save_checkpoint(directory: Path, episodes: int, state: dict) -> Path:
     """Write `ckpt_<episodes>.pt` atomically; keep the newest CHECKPOINTS_KEPT."""
     path = directory / f"ckpt_{episodes:09d}.pt"
-    _atomic_write(path, lambda handle: torch.save(state, handle))
+    atomic_write(path, lambda handle: torch.save(state, handle))
     for old in sorted(directory.glob("ckpt_*.pt"))[:-CHECKPOINTS_KEPT]:
         old.unlink()
     return path
@@ -82,12 +43,6 @@ def latest_checkpoint(directory: Path) -> Path | None:
     """The newest checkpoint in `directory`, or None."""
     found = sorted(directory.glob("ckpt_*.pt")) if directory.is_dir() else []
     return found[-1] if found else None
-
-
-def one_line(exc: BaseException, limit: int = 300) -> str:
-    """`Type: message` on one line (torch's messages span several), at most `limit` chars."""
-    text = " ".join(f"{type(exc).__name__}: {exc}".split())
-    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 def load_checkpoint(path: Path) -> dict:

@@ -9,10 +9,9 @@ speed and looping.
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 
+from mh_mujoco.files import atomic_write_text
 from mh_mujoco.record import Rollout
 from mh_mujoco.viewer.app import camera_pose, quiet
 from mh_mujoco.viewer.scene import RolloutScene
@@ -40,15 +39,5 @@ def export_html(rollout: Rollout, out: str | Path, episode: int = 0) -> Path:
     finally:
         with quiet(True):
             server.stop()
-    fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.resolve().parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as stream:
-            stream.write(html)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, out)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    atomic_write_text(out, html)
     return out
