@@ -168,7 +168,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--num-envs", type=_positive_int, default=64, help="B (default 64)")
     p.set_defaults(func=cmd_bench)
 
-    for module in ("mh_mujoco.learn.commands", "mh_mujoco.rollout_cli"):
+    for module in (
+        "mh_mujoco.learn.commands",
+        "mh_mujoco.learn.export",
+        "mh_mujoco.rollout_cli",
+        "mh_mujoco.demo",
+    ):
         _register_optional(module, sub)
     return parser
 

@@ -305,7 +305,8 @@ class HierarchyEnv:
         return reward.astype(np.float32), {"reward/goal": float(goal_term.mean())}, actions
 
     def _finish(self) -> dict[str, np.ndarray]:
-        covered = rewards.covered_goals(self.real.positions(), self.goals, self.task.success_radius)
+        positions = self.real.positions()
+        covered = rewards.covered_goals(positions, self.goals, self.task.success_radius)
         self._needs_reset = True
         return {
             "return": self._totals["return"].copy(),
@@ -314,6 +315,10 @@ class HierarchyEnv:
             "collisions": self._totals["collisions"].copy(),
             "obstacle_hits": self._totals["obstacle_hits"].copy(),
             "faults": self._totals["faults"].copy(),
+            # max_j min_i d(robot_i, goal_j): success at any radius r is this <= r
+            "worst_goal_distance": rewards.goal_distances(positions, self.goals)
+            .min(axis=1)
+            .max(axis=1),
         }
 
 

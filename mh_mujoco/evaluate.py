@@ -8,7 +8,17 @@ import numpy as np
 
 from mh_mujoco.env import HierarchyEnv
 
-EPISODE_KEYS = ("return", "success", "coverage", "collisions", "obstacle_hits")
+EPISODE_KEYS = (
+    "return",
+    "success",
+    "coverage",
+    "collisions",
+    "obstacle_hits",
+    "worst_goal_distance",
+)
+REPORT_RADII = (0.1, 0.2, 0.3)
+"""Radii (m) at which `summarise` also reports success: 0.1 is DESIGN's default; 0.2 is MPE's
+0.1 occupancy radius scaled from its 2 m world to our 4 m arenas."""
 
 
 def run_episodes(
@@ -47,4 +57,11 @@ def summarise(results: dict[str, np.ndarray]) -> dict[str, float]:
         "collisions_mean": float(results["collisions"].mean()),
         "obstacle_hits_mean": float(results["obstacle_hits"].mean()),
         "episodes": int(len(results["success"])),
+        "worst_goal_distance_median_m": float(np.median(results["worst_goal_distance"])),
+        **{
+            f"success_rate_at_{radius:.1f}m": float(
+                (results["worst_goal_distance"] <= radius).mean()
+            )
+            for radius in REPORT_RADII
+        },
     }

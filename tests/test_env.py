@@ -51,8 +51,12 @@ def test_task_builds_resets_and_steps(name):
         "collisions",
         "obstacle_hits",
         "faults",
+        "worst_goal_distance",
     }
     assert (episode["faults"] == 0).all()
+    np.testing.assert_array_equal(
+        episode["success"], episode["worst_goal_distance"] <= task.success_radius
+    )
     assert all(v.shape == (3,) and np.isfinite(v).all() for v in episode.values())
     assert np.isfinite(trace).all()
     # robots stay inside the playable bounds

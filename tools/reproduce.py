@@ -52,6 +52,16 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--num-envs", type=int, default=64, help="B, parallel envs while training")
     parser.add_argument("--profile", default="paper", help="learner hyper-parameter profile")
     parser.add_argument("--jobs", type=int, default=2, help="cells run side by side")
+    parser.add_argument(
+        "--ablation",
+        action="append",
+        default=[],
+        metavar="TASK:ALGO",
+        help="an extra cell (repeatable), reported under 'ablations' (e.g. spread_mid_anchor:mhddpg)",
+    )
+    parser.add_argument(
+        "--ablation-seeds", default="0,1", help="comma-separated training seeds of the ablations"
+    )
     parser.add_argument("--out", default="runs/reproduce", help="where the run dirs go")
     parser.add_argument("--results", default="docs/results.json", help="the results file")
     parser.add_argument("--plots", default="docs", help="folder for curves_<task>.png")
@@ -65,10 +75,23 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     for algo in args.algos:
         if algo not in ALGORITHMS:
             fail(f"unknown algorithm {algo!r}; valid: {', '.join(ALGORITHMS)}")
-    try:
-        args.seeds = [int(s) for s in args.seeds.split(",") if s]
-    except ValueError:
-        fail(f"--seeds must be comma-separated integers, got {args.seeds!r}")
+    ablations = []
+    for item in args.ablation:
+        task, _, algo = item.partition(":")
+        if task not in known:
+            fail(f"unknown ablation task {task!r}; known tasks: {', '.join(known)}")
+        if algo not in ALGORITHMS:
+            fail(
+                f"unknown ablation algorithm in {item!r}; use TASK:ALGO, ALGO one of {', '.join(ALGORITHMS)}"
+            )
+        ablations.append((task, algo))
+    args.ablation = ablations
+    for flag in ("seeds", "ablation_seeds"):
+        text = getattr(args, flag)
+        try:
+            setattr(args, flag, [int(s) for s in text.split(",") if s])
+        except ValueError:
+            fail(f"--{flag.replace('_', '-')} must be comma-separated integers, got {text!r}")
     for flag in ("episodes", "eval_episodes", "num_envs", "jobs"):
         if getattr(args, flag) < 1:
             fail(
@@ -151,7 +174,39 @@ def learning_success(run_dir: Path, fraction: float = 0.1) -> float:
     return float(np.mean([float(row["success"]) for row in tail]))
 
 
-def summarise(args: argparse.Namespace, cells: dict) -> dict:
+def cell_summary(args: argparse.Namespace, run_dirs: list[Path]) -> dict:
+    """The results.json entry of one (task, algo) cell over its seeds."""
+    evals = [json.loads((d / "eval.json").read_text()) for d in run_dirs]
+    walls = []
+    for d in run_dirs:
+        with (d / "metrics.csv").open() as f:
+            rows = list(csv.DictReader(f))
+        walls.append(float(rows[-1]["wall_s"]))
+    success = np.array([e["success_rate"] for e in evals])
+
+    def mean(key: str) -> float:
+        return float(np.mean([e[key] for e in evals]))
+
+    return {
+        "success_mean": float(success.mean()),
+        "success_std": float(success.std()),
+        "seeds": len(evals),
+        "episodes": args.episodes,
+        "success_per_seed": success.tolist(),
+        **{f"{key}_mean": mean(key) for key in evals[0] if key.startswith("success_rate_at_")},
+        "worst_goal_distance_median_m_mean": mean("worst_goal_distance_median_m"),
+        "learning_success_last10pct_mean": float(np.mean([learning_success(d) for d in run_dirs])),
+        "coverage_mean": mean("coverage"),
+        "coverage_per_seed": [e["coverage"] for e in evals],
+        "return_mean": mean("return_mean"),
+        "return_per_seed": [e["return_mean"] for e in evals],
+        "collisions_mean": mean("collisions_mean"),
+        "obstacle_hits_mean": mean("obstacle_hits_mean"),
+        "train_wall_s_mean": float(np.mean(walls)),
+    }
+
+
+def summarise(args: argparse.Namespace, cells: dict, ablations: dict) -> dict:
     results: dict = {
         "protocol": {
             "episodes": args.episodes,
@@ -160,52 +215,49 @@ def summarise(args: argparse.Namespace, cells: dict) -> dict:
             "seeds": args.seeds,
             "num_envs": args.num_envs,
             "profile": args.profile,
+            "ablation_seeds": args.ablation_seeds,
             "command": "python tools/reproduce.py " + " ".join(sys.argv[1:]),
         }
     }
     for (task, algo), run_dirs in cells.items():
-        evals = [json.loads((d / "eval.json").read_text()) for d in run_dirs]
-        walls = []
-        for d in run_dirs:
-            with (d / "metrics.csv").open() as f:
-                rows = list(csv.DictReader(f))
-            walls.append(float(rows[-1]["wall_s"]))
-        success = np.array([e["success_rate"] for e in evals])
-        results.setdefault(task, {})[algo] = {
-            "success_mean": float(success.mean()),
-            "success_std": float(success.std()),
-            "seeds": len(evals),
-            "episodes": args.episodes,
-            "success_per_seed": success.tolist(),
-            "learning_success_last10pct_mean": float(
-                np.mean([learning_success(d) for d in run_dirs])
-            ),
-            "coverage_mean": float(np.mean([e["coverage"] for e in evals])),
-            "return_mean": float(np.mean([e["return_mean"] for e in evals])),
-            "collisions_mean": float(np.mean([e["collisions_mean"] for e in evals])),
-            "obstacle_hits_mean": float(np.mean([e["obstacle_hits_mean"] for e in evals])),
-            "train_wall_s_mean": float(np.mean(walls)),
-        }
+        results.setdefault(task, {})[algo] = cell_summary(args, run_dirs)
+    for (task, algo), run_dirs in ablations.items():
+        results.setdefault("ablations", {}).setdefault(task, {})[algo] = cell_summary(
+            args, run_dirs
+        )
     return results
+
+
+COST = {"mhddpg": 3.0, "maddpg": 1.1, "ddpg": 1.0}
+"""Relative run time of a cell, to start the longest first (fewer idle cores at the end)."""
 
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
-    jobs = [(task, algo, seed) for task in args.tasks for algo in args.algos for seed in args.seeds]
-    cells: dict = {}
+    main_jobs = [(t, a, s) for t in args.tasks for a in args.algos for s in args.seeds]
+    extra_jobs = [(t, a, s) for t, a in args.ablation for s in args.ablation_seeds]
+    jobs = sorted(
+        set(main_jobs + extra_jobs),
+        key=lambda j: (-COST[j[1]] * (1.5 if "diffdrive" in j[0] else 1.0), j),
+    )
     with ThreadPoolExecutor(max_workers=args.jobs) as pool:
-        for (task, algo, _seed), run_dir in zip(
-            jobs, pool.map(lambda j: run_cell(args, *j), jobs), strict=True
-        ):
-            cells.setdefault((task, algo), []).append(run_dir)
-    results = summarise(args, cells)
+        done = dict(zip(jobs, pool.map(lambda j: run_cell(args, *j), jobs), strict=True))
+    cells: dict = {}
+    for job in main_jobs:
+        cells.setdefault(job[:2], []).append(done[job])
+    ablations: dict = {}
+    for job in extra_jobs:
+        ablations.setdefault(job[:2], []).append(done[job])
+    results = summarise(args, cells, ablations)
     Path(args.results).parent.mkdir(parents=True, exist_ok=True)
     Path(args.results).write_text(json.dumps(results, indent=2) + "\n")
-    for task in args.tasks:
-        dirs = [str(d) for (t, _a), ds in cells.items() if t == task for d in ds]
+    groups: dict = {}
+    for (task, _algo), run_dirs in list(cells.items()) + list(ablations.items()):
+        groups.setdefault(task, []).extend(str(d) for d in run_dirs)
+    for task, dirs in groups.items():
         mh(
             "plot",
-            *dirs,
+            *dict.fromkeys(dirs),
             "--out",
             str(Path(args.plots) / f"curves_{task}.png"),
             log=Path(args.out) / "logs" / "plot.log",

@@ -62,7 +62,7 @@ def evaluate(run_dir: Path, episodes: int, seed: int) -> dict:
 
     Episodes run in rounds of B = min(64, episodes) envs reset with seeds seed, seed + 1, ...
     (`mh_mujoco.evaluate.run_episodes`, the same episodes as the scripted policies' eval).
-    Writes and returns `eval.json`: success_rate, coverage, return_mean, return_std,
+    Writes (not for an exported, weights-only run dir) and returns `eval.json`: success_rate, coverage, return_mean, return_std,
     collisions_mean, obstacle_hits_mean, episodes, seed, task, algo, checkpoint, trained_episodes.
     """
     from mh_mujoco.evaluate import run_episodes, summarise
@@ -88,7 +88,8 @@ def evaluate(run_dir: Path, episodes: int, seed: int) -> dict:
             "trained_episodes": loaded.trained_episodes,
         }
     )
-    atomic_write_text(run_dir / "eval.json", json.dumps(result, indent=2) + "\n")
+    if not loaded.exported:  # a bundled policy keeps the eval.json it was shipped with
+        atomic_write_text(run_dir / "eval.json", json.dumps(result, indent=2) + "\n")
     return result
 
 

@@ -45,6 +45,8 @@ class RunPolicy:
     algo: str
     checkpoint: Path
     trained_episodes: int
+    exported: bool = False
+    """A weights-only copy (`learn.export`), e.g. a bundled policy."""
 
 
 def load_run_policy(run_dir: Path, num_envs: int, seed: int) -> RunPolicy:
@@ -93,4 +95,5 @@ def load_run_policy(run_dir: Path, num_envs: int, seed: int) -> RunPolicy:
         algo=algo,
         checkpoint=latest,
         trained_episodes=int(state["episodes"]),
+        exported=bool(state.get("exported", False)),
     )

@@ -355,6 +355,11 @@ def _train_locked(config: TrainConfig, task: TaskSpec, run_dir: Path, stored: di
                 "before its first one); delete the run dir to start it again"
             )
         checkpoint_state = load_checkpoint(latest)  # UserError when corrupt
+        if checkpoint_state.get("exported", False):
+            raise UserError(
+                f"cannot resume: {run_dir} is an exported policy (weights only, no replay "
+                "buffers or optimiser state); train a new run with another --out"
+            )
         task = TaskSpec.from_dict(stored["task"])
         profile = Profile(**stored["profile"])
         num_envs = int(stored["num_envs"])

@@ -1,0 +1,111 @@
+"""`mh-mujoco demo`: the front door. A bundled MH-DDPG policy, evaluated, rolled out, filmed.
+
+    mh-mujoco demo [--policy NAME] [--out DIR] [--episodes N]
+
+1. loads `assets/checkpoints/NAME/` (a weights-only run dir, `learn.export`) and prints the
+   figures it was shipped with (its eval.json, from tools/reproduce.py);
+2. re-evaluates it on other seeds, beside the scripted heuristic on the same episodes;
+3. writes a rollout file and an mp4 of it, and the heuristic's for comparison;
+4. prints how to open them in the viewer.
+
+Nothing is overwritten: each demo writes a new `runs/demo/<time>/` unless --out names a new or
+empty directory.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+from mh_mujoco.cli_args import positive_int
+from mh_mujoco.errors import UserError
+from mh_mujoco.task import ASSETS_DIR
+
+CHECKPOINTS_DIR = ASSETS_DIR / "checkpoints"
+DEFAULT_POLICY = "spread_mid_mhddpg"
+DEMO_SEED = 7  # not the bundled eval's seed (100000): the re-evaluation sees other episodes
+
+
+def bundled_policies() -> list[str]:
+    """Names of the policies under assets/checkpoints/."""
+    if not CHECKPOINTS_DIR.is_dir():
+        return []
+    return sorted(p.name for p in CHECKPOINTS_DIR.iterdir() if (p / "config.json").is_file())
+
+
+def _output_dir(out: str | None) -> Path:
+    if out is None:
+        path = Path("runs") / "demo" / time.strftime("%Y%m%d-%H%M%S")
+        suffix = 1
+        while path.exists():  # two demos in one second
+            path = path.with_name(f"{path.name.split('.')[0]}.{suffix}")
+            suffix += 1
+    else:
+        path = Path(out)
+        if path.exists() and (not path.is_dir() or any(path.iterdir())):
+            raise UserError(f"--out {path} exists and is not an empty directory; name a new one")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UserError(f"cannot create {path}: {exc.strerror}") from exc
+    return path
+
+
+def _figures(result: dict) -> str:
+    return (
+        f"success {result['success_rate']:.2f}  coverage {result['coverage']:.2f}  "
+        f"return {result['return_mean']:.1f}  worst-goal distance (median) "
+        f"{result['worst_goal_distance_median_m']:.2f} m"
+    )
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    from mh_mujoco.cli import build_parser, evaluate_scripted
+    from mh_mujoco.learn.commands import evaluate
+
+    names = bundled_policies()
+    if args.policy not in names:
+        raise UserError(
+            f"no bundled policy {args.policy!r}; bundled: {', '.join(names) or '(none)'}"
+        )
+    policy_dir = CHECKPOINTS_DIR / args.policy
+    out = _output_dir(args.out)
+    shipped = json.loads((policy_dir / "eval.json").read_text())
+    print(
+        f"policy {args.policy}: {shipped['algo']} on {shipped['task']}, "
+        f"{shipped['trained_episodes']} training episodes"
+    )
+    print(f"  shipped eval ({shipped['episodes']} episodes, seed {shipped['seed']}): ", end="")
+    print(_figures(shipped))
+    result = evaluate(policy_dir, args.episodes, DEMO_SEED)
+    print(f"  re-evaluated ({args.episodes} episodes, seed {DEMO_SEED}):     {_figures(result)}")
+    heuristic = evaluate_scripted(shipped["task"], "heuristic", args.episodes, DEMO_SEED)
+    print(f"  scripted heuristic, same episodes:        {_figures(heuristic)}")
+    parser = build_parser()
+    for label, target in (("policy", str(policy_dir)), ("heuristic", shipped["task"])):
+        argv = ["rollout", target, "--episodes", "4", "--seed", str(DEMO_SEED)]
+        argv += ["--out", str(out / f"{label}.rollout.npz"), "--video", str(out / f"{label}.mp4")]
+        if label == "heuristic":
+            argv += ["--policy", "heuristic"]
+        rollout_args = parser.parse_args(argv)
+        rollout_args.func(rollout_args)
+    print(f"open the rollouts in the viewer:  mh-mujoco view {out}   (then http://127.0.0.1:8080)")
+    print(f"or play the videos:               {out / 'policy.mp4'}  {out / 'heuristic.mp4'}")
+    return 0
+
+
+def register(subparsers) -> None:
+    """Add `demo` to an argparse subparsers object."""
+    p = subparsers.add_parser("demo", help="evaluate, roll out and film a bundled MH-DDPG policy")
+    p.add_argument(
+        "--policy",
+        default=DEFAULT_POLICY,
+        help=f"a policy in assets/checkpoints/ (default {DEFAULT_POLICY})",
+    )
+    p.add_argument("--out", default=None, help="a new directory (default runs/demo/<time>/)")
+    p.add_argument(
+        "--episodes", type=positive_int, default=200, help="evaluation episodes (default 200)"
+    )
+    p.set_defaults(func=cmd_demo)
