@@ -24,7 +24,7 @@ from mh_mujoco.errors import UserError
 from mh_mujoco.task import ASSETS_DIR
 
 CHECKPOINTS_DIR = ASSETS_DIR / "checkpoints"
-DEFAULT_POLICY = "spread_mid_mhddpg"
+DEFAULT_POLICY = "spread_low_mhddpg"
 DEMO_SEED = 7  # not the bundled eval's seed (100000): the re-evaluation sees other episodes
 
 

@@ -232,3 +232,21 @@ def test_fused_adam_equals_torch_adam():
     restored = FusedAdam([torch.nn.Parameter(p.detach().clone()) for p in a], lr=1e-2)
     restored.load_state_dict(mine.state_dict())
     torch.testing.assert_close(restored.exp_avg_sq[0], mine.exp_avg_sq[0])
+
+
+def test_gaussian_exploration_is_noise_around_the_deterministic_action():
+    group = small_group(True, exploration="gaussian", exploration_std=0.05)
+    obs = torch.randn(4096, 2, 3, generator=torch.Generator().manual_seed(1))
+    greedy = group.act(obs, explore=False, generator=None)
+    sampled = group.act(obs, explore=True, generator=torch.Generator().manual_seed(2))
+    assert sampled.shape == greedy.shape and ((sampled >= 0) & (sampled <= 1)).all()
+    gap = sampled - greedy
+    assert 0.03 < gap.std().item() < 0.06  # N(0, 0.05), a little less where clipped
+    assert abs(gap.mean().item()) < 0.01
+    gumbel = small_group(True).act(obs, explore=True, generator=torch.Generator().manual_seed(2))
+    assert (gumbel - greedy).std().item() > 0.1  # the reference noise is much wider
+
+
+def test_unknown_exploration_is_refused():
+    with pytest.raises(ValueError, match="exploration must be one of gumbel, gaussian"):
+        dataclasses.replace(PROFILES["paper"], exploration="ou")

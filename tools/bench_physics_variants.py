@@ -29,6 +29,7 @@ def main() -> None:
             for g in range(model.ngeom):
                 if model.geom_bodyid[g] == model.body(body).id:
                     model.geom_contype[g] = model.geom_conaffinity[g] = 0
+
         return edit
 
     def no_floor(model):

@@ -165,6 +165,25 @@ def run_cell(args: argparse.Namespace, task: str, algo: str, seed: int) -> Path:
     return run_dir
 
 
+def scripted_reference(args: argparse.Namespace, task: str, policy: str) -> dict:
+    """`eval TASK --policy POLICY` on the protocol's evaluation episodes (cached in --out)."""
+    path = Path(args.out) / "references" / f"{task}_{policy}_{args.eval_episodes}.json"
+    if not path.is_file():
+        path.parent.mkdir(parents=True, exist_ok=True)
+        env = dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
+        argv = ["eval", task, "--policy", policy, "--episodes", str(args.eval_episodes)]
+        result = subprocess.run(
+            [sys.executable, "-m", "mh_mujoco.cli", *argv, "--seed", str(EVAL_SEED), "--json"],
+            capture_output=True,
+            text=True,
+            env=env,
+            cwd=ROOT,
+            check=True,
+        )
+        path.write_text(result.stdout)
+    return json.loads(path.read_text())
+
+
 def learning_success(run_dir: Path, fraction: float = 0.1) -> float:
     """Mean success of the last `fraction` of training episodes (the paper's Fig. 8 reads
     success during learning)."""
@@ -221,6 +240,12 @@ def summarise(args: argparse.Namespace, cells: dict, ablations: dict) -> dict:
     }
     for (task, algo), run_dirs in cells.items():
         results.setdefault(task, {})[algo] = cell_summary(args, run_dirs)
+    for task in dict.fromkeys([t for t, _ in cells] + [t for t, _ in ablations]):
+        for policy in ("heuristic", "random"):
+            ref = scripted_reference(args, task, policy)
+            results.setdefault("references", {}).setdefault(task, {})[policy] = {
+                key: ref[key] for key in ref if key not in ("task", "policy", "seed", "return_std")
+            }
     for (task, algo), run_dirs in ablations.items():
         results.setdefault("ablations", {}).setdefault(task, {})[algo] = cell_summary(
             args, run_dirs

@@ -103,6 +103,8 @@ def main() -> None:
                 "eval_success": result["success_rate"],
                 "eval_coverage": round(result["coverage"], 3),
                 "eval_return": round(result["return_mean"], 1),
+                "eval_success_0.3": result["success_rate_at_0.3m"],
+                "eval_worst_goal_m": round(result["worst_goal_distance_median_m"], 3),
             }
         )
     )

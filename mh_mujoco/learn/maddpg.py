@@ -41,6 +41,7 @@ from mh_mujoco.learn.nets import (
 )
 
 ACTION_DIM = 5
+EXPLORATIONS = ("gumbel", "gaussian")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -91,6 +92,20 @@ class Profile:
     sample_target_actions: bool = False
     """Gumbel-sample the target policy's actions in the critic target (MADDPG reference)
     instead of the deterministic softmax(logits') (paper eq. 20)."""
+    exploration: str = "gumbel"
+    """Exploring actions while training: "gumbel" (a Gumbel-softmax sample of the logits, the
+    MADDPG reference) or "gaussian" (softmax(logits) plus N(0, exploration_std) per output,
+    clipped to [0, 1]: the DDPG paper's additive noise around the deterministic action)."""
+    exploration_std: float = 0.1
+    """Standard deviation of the "gaussian" exploration noise."""
+
+    def __post_init__(self) -> None:
+        if self.exploration not in EXPLORATIONS:
+            raise ValueError(
+                f"exploration must be one of {', '.join(EXPLORATIONS)}, got {self.exploration!r}"
+            )
+        if not self.exploration_std > 0:
+            raise ValueError(f"exploration_std must be > 0, got {self.exploration_std!r}")
 
 
 PROFILES: dict[str, Profile] = {
@@ -185,9 +200,15 @@ class ActorCriticGroup(nn.Module):
 
         explore=True: Gumbel-softmax sample; False: softmax(logits) (deterministic)."""
         logits = self.logits(feature_major(obs))
-        action = (
-            gumbel_softmax(logits, generator, dim=1) if explore else torch.softmax(logits, dim=1)
-        )
+        if not explore:
+            action = torch.softmax(logits, dim=1)
+        elif self.profile.exploration == "gaussian":
+            noise = torch.randn(logits.shape, generator=generator, dtype=logits.dtype)
+            action = (torch.softmax(logits, dim=1) + self.profile.exploration_std * noise).clamp(
+                0.0, 1.0
+            )
+        else:
+            action = gumbel_softmax(logits, generator, dim=1)
         return action.permute(2, 0, 1)
 
     def critic_input(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:

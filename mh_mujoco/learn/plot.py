@@ -1,4 +1,4 @@
-"""Learning curves of run dirs: return and success against episodes, one line per algorithm.
+"""Learning curves of run dirs: return, coverage and success against episodes, one line per algorithm.
 
 Runs are grouped by (task, algorithm) from their `config.json`; each group's line is the mean
 over its seeds of the smoothed per-episode curve, with a min-max band over seeds. Curves are
@@ -31,7 +31,8 @@ def _read_run(run_dir: Path) -> tuple[str, str, dict[str, np.ndarray]]:
         with metrics_path.open(newline="") as handle:
             rows = [r for r in csv.DictReader(handle) if r.get("wall_s")]
         curves = {
-            key: np.array([float(r[key]) for r in rows]) for key in ("episode", "return", "success")
+            key: np.array([float(r[key]) for r in rows])
+            for key in ("episode", "return", "coverage", "success")
         }
     except (ValueError, KeyError, TypeError) as exc:
         raise UserError(f"{run_dir} has an unreadable config.json or metrics.csv ({exc})") from exc
@@ -66,13 +67,13 @@ def plot_runs(run_dirs: list[Path], out_png: Path) -> Path:
     for run_dir in run_dirs:
         task, algo, curves = _read_run(Path(run_dir))
         groups[(task, algo)].append(curves)
-    figure, axes = plt.subplots(1, 2, figsize=(11, 4), constrained_layout=True)
+    figure, axes = plt.subplots(1, 3, figsize=(15, 4), constrained_layout=True)
     for (task, algo), runs in sorted(groups.items()):
         length = min(len(r["episode"]) for r in runs)
         window = max(1, int(round(SMOOTH_FRACTION * length)))
         episodes = runs[0]["episode"][:length]
         label = f"{algo} ({task}, {len(runs)} seed{'s' if len(runs) > 1 else ''})"
-        for axis, key in zip(axes, ("return", "success"), strict=True):
+        for axis, key in zip(axes, ("return", "coverage", "success"), strict=True):
             stacked = np.stack([smooth(r[key][:length], window) for r in runs])
             (line,) = axis.plot(episodes, stacked.mean(axis=0), label=label)
             if len(runs) > 1:
@@ -83,11 +84,13 @@ def plot_runs(run_dirs: list[Path], out_png: Path) -> Path:
                     color=line.get_color(),
                     alpha=0.2,
                 )
-    for axis, title in zip(axes, ("episode return", "success rate"), strict=True):
+    titles = ("episode return", "coverage", "success rate")
+    for axis, title in zip(axes, titles, strict=True):
         axis.set_xlabel("episode")
         axis.set_title(f"{title} (smoothed, min-max over seeds)")
         axis.grid(alpha=0.3)
-    axes[1].set_ylim(-0.02, 1.02)
+    for axis in axes[1:]:
+        axis.set_ylim(-0.02, 1.02)
     axes[0].legend(fontsize=8)
     out_png = Path(out_png)
     out_png.parent.mkdir(parents=True, exist_ok=True)

@@ -1,0 +1,72 @@
+"""Where an MH-DDPG policy loses its goals: the top level's plan, or level 0's tracking of it.
+
+    python tools/diagnose_hierarchy.py RUN_DIR [--episodes 200] [--seed 100000]
+
+At the last real step of each evaluation episode (deterministic policy) it measures
+- plan: max_j min_i d(abstract robot i, goal j), the worst goal the top level's own robots leave;
+- tracking: mean_i d(real robot i, its subgoal), level 0's error against the last subgoal;
+- real: max_j min_i d(real robot i, goal j), the figure success is judged on;
+- and the fraction of episodes whose abstract robots cover all goals within the success radius.
+Prints one JSON object. For a flat run dir (DDPG, MADDPG) only `real` is printed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+import mh_mujoco  # noqa: E402,F401  (sets MUJOCO_GL)
+from mh_mujoco.learn.policy import load_run_policy  # noqa: E402
+from mh_mujoco.rewards import goal_distances  # noqa: E402
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("run_dir", type=Path)
+    parser.add_argument("--episodes", type=int, default=200)
+    parser.add_argument("--seed", type=int, default=100_000)
+    args = parser.parse_args()
+    loaded = load_run_policy(args.run_dir, num_envs=min(64, args.episodes), seed=args.seed)
+    env, policy = loaded.env, loaded.policy
+    radius = env.task.success_radius
+    plan, tracking, real = [], [], []
+    rounds = -(-args.episodes // env.num_envs)
+    for r in range(rounds):
+        env.reset(seed=args.seed + r)
+        policy.reset(env)
+        while True:
+            before_end = None
+            if env.acting_level == 0 and env.num_levels > 1:
+                before_end = (env.abstract[0].positions.copy(), env.subgoals[0].copy())
+            step = env.step(policy.act(env))
+            if step.episode_end:
+                break
+        positions = env.real.positions()
+        real.append(goal_distances(positions, env.goals).min(axis=1).max(axis=1))
+        if before_end is not None:
+            abstract, subgoal = before_end
+            plan.append(goal_distances(abstract, env.goals).min(axis=1).max(axis=1))
+            tracking.append(np.linalg.norm(positions - subgoal, axis=-1).mean(axis=1))
+    result: dict = {"run_dir": str(args.run_dir), "task": loaded.task, "algo": loaded.algo}
+
+    def describe(values: list[np.ndarray]) -> dict:
+        v = np.concatenate(values)[: args.episodes]
+        return {"median_m": float(np.median(v)), "within_radius": float((v <= radius).mean())}
+
+    result["real_worst_goal"] = describe(real)
+    if plan:
+        result["plan_worst_goal"] = describe(plan)
+        result["tracking_mean"] = describe(tracking)
+    print(json.dumps(result))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
