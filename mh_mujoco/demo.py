@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 from pathlib import Path
 
@@ -77,12 +78,14 @@ def cmd_demo(args: argparse.Namespace) -> int:
         f"policy {args.policy}: {shipped['algo']} on {shipped['task']}, "
         f"{shipped['trained_episodes']} training episodes"
     )
-    print(f"  shipped eval ({shipped['episodes']} episodes, seed {shipped['seed']}): ", end="")
-    print(_figures(shipped))
+    rows = [(f"shipped eval ({shipped['episodes']} episodes, seed {shipped['seed']})", shipped)]
     result = evaluate(policy_dir, args.episodes, DEMO_SEED)
-    print(f"  re-evaluated ({args.episodes} episodes, seed {DEMO_SEED}):     {_figures(result)}")
+    rows.append((f"re-evaluated ({args.episodes} episodes, seed {DEMO_SEED})", result))
     heuristic = evaluate_scripted(shipped["task"], "heuristic", args.episodes, DEMO_SEED)
-    print(f"  scripted heuristic, same episodes:        {_figures(heuristic)}")
+    rows.append(("scripted heuristic, the same episodes", heuristic))
+    width = max(len(label) for label, _ in rows)
+    for label, figures in rows:
+        print(f"  {label:<{width}}  {_figures(figures)}")
     parser = build_parser()
     for label, target in (("policy", str(policy_dir)), ("heuristic", shipped["task"])):
         argv = ["rollout", target, "--episodes", "4", "--seed", str(DEMO_SEED)]
@@ -91,7 +94,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
             argv += ["--policy", "heuristic"]
         rollout_args = parser.parse_args(argv)
         rollout_args.func(rollout_args)
-    print(f"open the rollouts in the viewer:  mh-mujoco view {out}   (then http://127.0.0.1:8080)")
+    exe = sys.argv[0] if Path(sys.argv[0]).name == "mh-mujoco" else "mh-mujoco"
+    print(f"open the rollouts in the viewer:  {exe} view {out}   (then http://127.0.0.1:8080)")
     print(f"or play the videos:               {out / 'policy.mp4'}  {out / 'heuristic.mp4'}")
     return 0
 

@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
-import fcntl
 import json
 import os
 import platform
@@ -45,6 +44,7 @@ from mh_mujoco.learn.mhddpg import (
     make_learning_state,
     run_episode,
 )
+from mh_mujoco.learn.run_checks import exclusive, prepare_run_dir
 from mh_mujoco.learn.rundir import (
     CHECKPOINT_FORMAT,
     atomic_write_text,
@@ -164,10 +164,6 @@ def _versions() -> dict[str, str]:
     }
 
 
-def _default_run_dir(task: TaskSpec, algo: str, seed: int) -> Path:
-    return Path("runs") / f"{task.name}_{algo}_s{seed}"
-
-
 class Run:
     """Everything live in a training run: env, learner, buffers, random states."""
 
@@ -253,70 +249,16 @@ class Run:
         self.wall_s = float(state["wall_s"])
 
 
-def _prepare_run_dir(config: TrainConfig, task: TaskSpec) -> tuple[Path, dict | None]:
-    """Check the run dir against --resume; returns (run_dir, stored config or None)."""
-    run_dir = (
-        Path(config.out)
-        if config.out is not None
-        else _default_run_dir(task, config.algo, config.seed)
-    )
-    if not config.resume:
-        if run_dir.exists() and (not run_dir.is_dir() or any(run_dir.iterdir())):
-            raise UserError(
-                f"run dir {run_dir} already exists; pass --resume to continue it or choose another --out"
-            )
-        return run_dir, None
-    config_path = run_dir / "config.json"
-    if not config_path.is_file():
-        raise UserError(f"cannot resume: {run_dir} is not a run dir (no config.json)")
-    try:
-        stored = json.loads(config_path.read_text())
-        trained = {
-            "algo": stored["algo"],
-            "profile": stored["profile"]["name"],
-            "seed": stored["seed"],
-        }
-        stored_task = TaskSpec.from_dict(stored["task"])
-        Profile(**stored["profile"])
-        int(stored["num_envs"])
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise UserError(f"cannot resume: {config_path} is not valid JSON ({exc})") from exc
-    except (KeyError, TypeError, ValueError) as exc:
-        raise UserError(
-            f"cannot resume: {config_path} is not a run config ({type(exc).__name__}: {exc})"
-        ) from exc
-    for key, value in (("algo", config.algo), ("profile", config.profile), ("seed", config.seed)):
-        if trained[key] != value:
-            raise UserError(
-                f"cannot resume: {run_dir} was trained with --{key} {trained[key]}, not {value}"
-            )
-    if stored_task.name != task.name:
-        raise UserError(
-            f"cannot resume: {run_dir} was trained on task {stored_task.name!r}, not {task.name!r}"
-        )
-    for name in ("update_every", "learning_starts", "buffer_capacity", "batch_size"):
-        value = getattr(config, name)
-        if value is not None and value != stored["profile"].get(name):
-            raise UserError(
-                f"cannot resume: {run_dir} was trained with {name}={stored['profile'].get(name)}, not {value}"
-            )
-    if config.num_envs is not None and config.num_envs != stored["num_envs"]:
-        raise UserError(
-            f"cannot resume: {run_dir} was trained with --num-envs {stored['num_envs']}, not {config.num_envs}"
-        )
-    return run_dir, stored
-
-
 def train(config: TrainConfig) -> Path:
     """Train (or resume) a run; returns its run dir. Raises UserError for a user's mistake."""
     _validate(config)
     task = load_task(config.task)
-    run_dir, stored = _prepare_run_dir(config, task)
+    run_dir, stored = prepare_run_dir(config, task)
     created = stored is None and not run_dir.exists()
     if stored is None:  # nothing in it yet (checked); the lock needs the directory
         run_dir.mkdir(parents=True, exist_ok=True)
     try:
-        with _exclusive(run_dir):
+        with exclusive(run_dir):
             if stored is None and (run_dir / "config.json").exists():
                 raise UserError(f"run dir {run_dir} was started meanwhile by another process")
             return _train_locked(config, task, run_dir, stored)
@@ -325,24 +267,6 @@ def train(config: TrainConfig) -> Path:
             with contextlib.suppress(OSError):
                 run_dir.rmdir()
         raise
-
-
-@contextlib.contextmanager
-def _exclusive(run_dir: Path):
-    """Hold an flock on the run dir itself (no lock file; the kernel drops it when the
-    process dies, even by SIGKILL); UserError when another trainer holds it."""
-    fd = os.open(run_dir, os.O_RDONLY)
-    try:
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            raise UserError(
-                f"run dir {run_dir} is being trained by another process; wait for it to end or "
-                "stop it, then --resume"
-            ) from None
-        yield
-    finally:
-        os.close(fd)
 
 
 def _train_locked(config: TrainConfig, task: TaskSpec, run_dir: Path, stored: dict | None) -> Path:
