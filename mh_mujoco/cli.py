@@ -110,8 +110,9 @@ def cmd_eval(args: argparse.Namespace) -> int:
     if args.json:
         _print_json(summary)
     else:
+        width = max(len(key) for key in summary)
         for key, value in summary.items():
-            print(f"{key:>20}: {value}")
+            print(f"{key:>{width}}: {value}")
     return 0
 
 

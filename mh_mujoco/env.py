@@ -254,15 +254,13 @@ class HierarchyEnv:
         self._real_velocities = result.velocities
         spec = self.task.reward
         penalty = rewards.contact_penalty(result.robot_contacts, result.obstacle_contacts, spec)
+        task_term = rewards.task_goal_term(result.positions, self.goals, spec)
         if self.num_levels == 1:
-            goal_term = rewards.coverage_term(result.positions, self.goals)
+            goal_term = task_term
         else:
             goal_term = rewards.subgoal_term(result.positions, self.subgoals[0])
         reward = spec.goal_weight * goal_term[:, None] + penalty
-        task_reward = (
-            spec.goal_weight * rewards.coverage_term(result.positions, self.goals)[:, None]
-            + penalty
-        )
+        task_reward = spec.goal_weight * task_term[:, None] + penalty
         self._totals["return"] += task_reward.mean(axis=1)
         self._totals["collisions"] += result.robot_contacts.sum(axis=1) / 2  # pairs
         self._totals["obstacle_hits"] += result.obstacle_contacts.sum(axis=1)
@@ -296,7 +294,7 @@ class HierarchyEnv:
         actions = check_actions(actions, self.num_envs, self.num_robots)
         positions = self.abstract[level - 1].step(actions)
         if level == self.num_levels - 1:
-            goal_term = rewards.coverage_term(positions, self.goals)
+            goal_term = rewards.task_goal_term(positions, self.goals, self.task.reward)
         else:
             goal_term = rewards.subgoal_term(positions, self.subgoals[level])
         reward = self.task.reward.goal_weight * np.repeat(

@@ -20,6 +20,18 @@ def coverage_term(positions: np.ndarray, goals: np.ndarray) -> np.ndarray:
     return -goal_distances(positions, goals).min(axis=1).sum(axis=1)
 
 
+def assigned_term(positions: np.ndarray, goals: np.ndarray) -> np.ndarray:
+    """(B,) -sum_i d(robot_i, goal_i): the "assigned" variant's term (robot i owns goal i)."""
+    return -np.linalg.norm(positions - goals, axis=-1).sum(axis=1)
+
+
+def task_goal_term(positions: np.ndarray, goals: np.ndarray, spec: RewardSpec) -> np.ndarray:
+    """(B,) the task's goal term of RewardSpec.goal_term ("coverage" or "assigned")."""
+    if spec.goal_term == "assigned":
+        return assigned_term(positions, goals)
+    return coverage_term(positions, goals)
+
+
 def subgoal_term(positions: np.ndarray, subgoals: np.ndarray) -> np.ndarray:
     """(B,) -sum_i d(robot_i, subgoal_i): the shared term of a lower level."""
     return -np.linalg.norm(positions - subgoals, axis=-1).sum(axis=1)

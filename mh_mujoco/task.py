@@ -51,6 +51,9 @@ PAPER_LEVELS = (LevelSpec(sensitivity=5.0, horizon=8), LevelSpec(sensitivity=30.
 steps give the paper's 40-step episode."""
 
 
+GOAL_TERMS = ("coverage", "assigned")
+
+
 @dataclass(frozen=True, kw_only=True)
 class RewardSpec:
     """Reward terms (paper eqs. 21-25)."""
@@ -61,6 +64,11 @@ class RewardSpec:
     """Added to a robot's level-0 reward in a step where it touches an obstacle."""
     goal_weight: float = 1.0
     """Scale of the distance term (coverage at the top level, subgoal distance below)."""
+    goal_term: str = "coverage"
+    """The task's goal term: "coverage", -sum_j min_i d(robot_i, goal_j) (the paper's task:
+    the robots choose who covers which goal), or "assigned", -sum_i d(robot_i, goal_i) (robot i
+    owns goal i; needs N == M). "assigned" is a diagnostic variant: it removes the
+    coordination problem and leaves the navigation."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -107,6 +115,15 @@ class TaskSpec:
                     f"level {k} sensitivity {self.levels[k].sensitivity} is below level {k - 1}'s "
                     f"{self.levels[k - 1].sensitivity}; sensitivities must not decrease upwards"
                 )
+        if self.reward.goal_term not in GOAL_TERMS:
+            raise TaskError(
+                f"unknown reward goal_term {self.reward.goal_term!r}; valid: {', '.join(GOAL_TERMS)}"
+            )
+        if self.reward.goal_term == "assigned" and self.num_robots != self.num_goals:
+            raise TaskError(
+                f"goal_term 'assigned' needs num_robots == num_goals, got {self.num_robots} "
+                f"and {self.num_goals}"
+            )
         if not (self.success_radius > 0 and math.isfinite(self.success_radius)):
             raise TaskError(f"success_radius must be > 0, got {self.success_radius}")
         if not (self.control_dt > 0 and math.isfinite(self.control_dt)):

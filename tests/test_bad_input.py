@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 import mh_mujoco
-from mh_mujoco.task import LevelSpec, TaskError, TaskSpec, load_task
+from mh_mujoco.task import LevelSpec, RewardSpec, TaskError, TaskSpec, load_task
 
 BASE = load_task("spread_low")
 
@@ -57,6 +57,11 @@ def test_non_numeric_actions_are_refused(env):
         ({"success_radius": 0.0}, "success_radius"),
         ({"control_dt": -0.1}, "control_dt"),
         ({"physics_substeps": 0}, "physics_substeps"),
+        ({"reward": RewardSpec(goal_term="nearest")}, "valid: coverage, assigned"),
+        (
+            {"reward": RewardSpec(goal_term="assigned"), "num_robots": 2, "num_goals": 3},
+            "needs num_robots == num_goals",
+        ),
         (
             {
                 "levels": (
