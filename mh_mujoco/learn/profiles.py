@@ -1,0 +1,115 @@
+"""Learner hyper-parameter profiles: `Profile` (one per run, the same for every level and
+algorithm) and the named `PROFILES` (`--profile`)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+EXPLORATIONS = ("gumbel", "gaussian")
+
+
+@dataclass(frozen=True, kw_only=True)
+class Profile:
+    """Learner hyper-parameters, identical for every level and algorithm of a run."""
+
+    name: str
+    """Profile name (a key of PROFILES)."""
+    hidden_layers: int
+    """Hidden ReLU layers of every actor and critic."""
+    hidden_units: int = 64
+    """Units per hidden layer."""
+    lr: float = 1e-2
+    """Adam learning rate of actors and critics."""
+    gamma: float = 0.97
+    """Discount factor of every level."""
+    tau: float = 0.01
+    """Polyak rate of the target networks."""
+    batch_size: int = 1024
+    """Minibatch rows per update (shared by the N agents of a level)."""
+    buffer_capacity: int = 1_000_000
+    """Replay rows per level."""
+    grad_clip: float | None = None
+    """Clip each gradient variable's norm per agent to this (None: no clipping)."""
+    update_every: int = 512
+    """Transitions added to a level's buffer between two update rounds of that level (with
+    B parallel envs, one batched step adds B)."""
+    update_every_upper: int | None = None
+    """`update_every` of the abstract levels k > 0 of MH-DDPG (None: the same as level 0). A
+    level k > 0 gets prod(H_0..H_{k-1}) times fewer transitions than level 0 (8x in the paper
+    tasks), so with one `update_every` for all levels it also gets that many times fewer
+    update rounds."""
+    learning_starts: int = 1024
+    """Rows a level's buffer must hold before that level is updated."""
+    actor_logit_reg: float = 1e-3
+    """Weight of mean(logits^2) in the actor loss (MADDPG reference)."""
+    cartesian_inputs: bool = False
+    """The learner's networks also see every (distance, angle) pair of an env observation as the
+    Cartesian offset (d cos a, d sin a), appended (`nets.cartesian_features`, applied by
+    `mhddpg.HierarchicalLearner`; the observation and the buffers stay as they are; a group
+    built directly sees its inputs as given). A one-layer ReLU net needs many updates to learn
+    the products d cos a from polar inputs, and the abstract level's large one-shot moves need
+    exactly that offset."""
+    actor_on_sample: bool = True
+    """The actor loss evaluates Q at a Gumbel-softmax sample of the policy (MADDPG reference)
+    instead of at the deterministic action softmax(logits) (the DDPG policy gradient, paper
+    eq. for the actor update). Evaluation acts with softmax(logits)."""
+    sample_target_actions: bool = False
+    """Gumbel-sample the target policy's actions in the critic target (MADDPG reference)
+    instead of the deterministic softmax(logits') (paper eq. 20)."""
+    exploration: str = "gumbel"
+    """Exploring actions while training: "gumbel" (a Gumbel-softmax sample of the logits, the
+    MADDPG reference) or "gaussian" (softmax(logits) plus N(0, exploration_std) per output,
+    clipped to [0, 1]: the DDPG paper's additive noise around the deterministic action)."""
+    exploration_std: float = 0.1
+    """Standard deviation of the "gaussian" exploration noise."""
+
+    def __post_init__(self) -> None:
+        if self.exploration not in EXPLORATIONS:
+            raise ValueError(
+                f"exploration must be one of {', '.join(EXPLORATIONS)}, got {self.exploration!r}"
+            )
+        if not self.exploration_std > 0:
+            raise ValueError(f"exploration_std must be > 0, got {self.exploration_std!r}")
+
+
+PROFILES: dict[str, Profile] = {
+    # Table I: 1 hidden layer of 64, lr 1e-2, gamma 0.97, minibatch 1024, tau 0.01. The rest is
+    # not in Table I and was chosen by measurement with tools/tune_learn.py on the one-robot
+    # easy task of tests/test_learn_learns.py (eval success, 64 episodes):
+    # - update_every=64: one update round per batched step of B = 64 envs, i.e. Algorithm 1's
+    #   one update per step of a level (per env: 1/64 of it). The former 512 (one round per 8
+    #   real steps) left MH-DDPG at 0 % success; 64 costs ~8 ms per round of 3 agents.
+    # - update_every_upper=2: the top level of the paper tasks gets 8x fewer transitions than
+    #   level 0 (5 vs 40 per episode); with one round per 2 of its transitions it gets 4x the
+    #   rounds of level 0. Its one-shot 1.2 m moves must end within 0.1 m of the goal, which
+    #   needs that many updates (easy-task MH-DDPG success, 2560 episodes, seeds 0/1, with the
+    #   two options below: 8 -> 3/37 %, 4 -> 77/58 %, 2 -> 91/78 %; None, i.e. 64 like level 0,
+    #   without them: 0 % in 1280 episodes). Cost: per episode MH-DDPG then runs 2.5 top + 0.625
+    #   level-0 rounds, 5x MADDPG's 0.625 (~8 ms per round of 3 agents).
+    # - actor_on_sample=False: Algorithm 1 line 23 evaluates the critic at a_i = pi_i(o_i), the
+    #   deterministic action the evaluation also uses (MH-DDPG easy success 11/9 % -> 44/47 %
+    #   with it, at update_every=32, update_every_upper=4).
+    # - cartesian_inputs=True: the networks also see the polar pairs as (dx, dy) (MADDPG easy
+    #   success 81/66 % -> 98/100 % in 1280 episodes, seeds 0/1).
+    # On spread_low (3 robots, all 3 goals within 0.1 m) no algorithm reaches success within
+    # 15,000 episodes yet, with these or any schedule tried (coverage 5-16 %).
+    "paper": Profile(
+        name="paper",
+        hidden_layers=1,
+        gamma=0.97,
+        update_every=64,
+        update_every_upper=2,
+        learning_starts=1024,
+        actor_on_sample=False,
+        cartesian_inputs=True,
+    ),
+    "maddpg-reference": Profile(
+        name="maddpg-reference",
+        hidden_layers=2,
+        gamma=0.95,
+        grad_clip=0.5,
+        update_every=100,
+        learning_starts=1024 * 25,
+        sample_target_actions=True,
+    ),
+}
