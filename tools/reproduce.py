@@ -28,6 +28,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from mh_mujoco.files import atomic_write_text  # noqa: E402
 from mh_mujoco.task import task_names  # noqa: E402
 
 ALGORITHMS = ("ddpg", "maddpg", "mhddpg")
@@ -102,19 +103,24 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     return args
 
 
-def mh(*args: str, log: Path) -> None:
-    """Run one `mh-mujoco` command, its output appended to `log`; raise on failure."""
+def mh(*args: str, log: Path) -> str:
+    """Run one `mh-mujoco` command, its output appended to `log`; returns its stdout; raises on
+    failure."""
     env = dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
+    result = subprocess.run(
+        [sys.executable, "-m", "mh_mujoco.cli", *args],
+        capture_output=True,
+        text=True,
+        env=env,
+        cwd=ROOT,
+    )
     with log.open("a") as out:
-        code = subprocess.call(
-            [sys.executable, "-m", "mh_mujoco.cli", *args],
-            stdout=out,
-            stderr=subprocess.STDOUT,
-            env=env,
-            cwd=ROOT,
+        out.write(result.stdout + result.stderr)
+    if result.returncode != 0:
+        raise RuntimeError(
+            f"`mh-mujoco {' '.join(args)}` failed (exit {result.returncode}); see {log}"
         )
-    if code != 0:
-        raise RuntimeError(f"`mh-mujoco {' '.join(args)}` failed (exit {code}); see {log}")
+    return result.stdout
 
 
 def run_cell(args: argparse.Namespace, task: str, algo: str, seed: int) -> Path:
@@ -170,17 +176,9 @@ def scripted_reference(args: argparse.Namespace, task: str, policy: str) -> dict
     path = Path(args.out) / "references" / f"{task}_{policy}_{args.eval_episodes}.json"
     if not path.is_file():
         path.parent.mkdir(parents=True, exist_ok=True)
-        env = dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
         argv = ["eval", task, "--policy", policy, "--episodes", str(args.eval_episodes)]
-        result = subprocess.run(
-            [sys.executable, "-m", "mh_mujoco.cli", *argv, "--seed", str(EVAL_SEED), "--json"],
-            capture_output=True,
-            text=True,
-            env=env,
-            cwd=ROOT,
-            check=True,
-        )
-        path.write_text(result.stdout)
+        output = mh(*argv, "--seed", str(EVAL_SEED), "--json", log=path.with_suffix(".log"))
+        atomic_write_text(path, output)
     return json.loads(path.read_text())
 
 
