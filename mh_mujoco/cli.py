@@ -1,4 +1,4 @@
-"""The `mh-mujoco` command (DESIGN.md's command-line contract).
+"""The `mh-mujoco` command (its contract is the README's command-line section).
 
 A user's mistake (unknown task, non-conforming arena, bad flag, corrupt file) prints one
 `error: ...` line on stderr and exits with status 2; it never shows a traceback.

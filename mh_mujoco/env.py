@@ -1,4 +1,4 @@
-"""HierarchyEnv: the batched K-level environment of DESIGN.md.
+"""HierarchyEnv: the batched K-level environment of docs/MODEL.md.
 
 Level 0 is the real MuJoCo level, levels 1..K-1 are kinematic abstract levels. Levels act in
 the order of the paper's Algorithm 1: the top level acts, its next abstract positions become the

@@ -17,7 +17,7 @@ EPISODE_KEYS = (
     "worst_goal_distance",
 )
 REPORT_RADII = (0.1, 0.2, 0.3)
-"""Radii (m) at which `summarise` also reports success: 0.1 is DESIGN's default; 0.2 is MPE's
+"""Radii (m) at which `summarise` also reports success: 0.1 is the success radius of docs/MODEL.md; 0.2 is MPE's
 0.1 occupancy radius scaled from its 2 m world to our 4 m arenas."""
 
 

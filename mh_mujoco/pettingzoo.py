@@ -14,7 +14,7 @@ from mh_mujoco.task import TaskSpec
 
 
 class RealLevelParallelEnv(ParallelEnv):
-    """Agents `robot_0` .. `robot_{N-1}`; each acts with 5 values in [0, 1] (DESIGN.md)."""
+    """Agents `robot_0` .. `robot_{N-1}`; each acts with 5 values in [0, 1] (docs/MODEL.md)."""
 
     metadata = {"name": "mh_mujoco_real_level_v0", "render_modes": []}
 

@@ -1,4 +1,4 @@
-"""Reward, coverage and success terms (paper eqs. 21-25, read as DESIGN.md says). Pure numpy.
+"""Reward, coverage and success terms (paper eqs. 21-25, as docs/MODEL.md defines them). Pure numpy.
 
 Shapes: B environments, N robots, M goals; positions are planar (m).
 """

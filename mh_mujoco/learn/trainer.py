@@ -1,4 +1,4 @@
-"""Training runs: the run dir contract of DESIGN.md (evaluation: `commands.evaluate`).
+"""Training runs: the run dir contract of docs/FORMATS.md (evaluation: `commands.evaluate`).
 
 A run dir holds `config.json` (resolved task, algorithm, profile, seed, versions), `metrics.csv`
 (one row per finished episode), `checkpoints/ckpt_<episodes>.pt` (written atomically: tmp file,
