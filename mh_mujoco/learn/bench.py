@@ -7,8 +7,9 @@
   the trainer uses);
 - `autograd_learner_updates_per_s`: the same batched update through autograd
   (`maddpg.update_group`, the readable reference);
-- `naive_learner_updates_per_s`: the same networks, batch and maths with one `nn.Module` (and
-  one pair of Adam optimisers) per agent, updated in a Python loop;
+- `naive_learner_updates_per_s`: the same networks, batch and maths (`naive_update`: the
+  profile's actor loss, critic target and clipping, the same random numbers) with one
+  `nn.Module` (and one pair of Adam optimisers) per agent, updated in a Python loop;
 - `learner_speedup`: their ratio;
 - `train_env_steps_per_s`: real env steps per second (summed over B = 64 envs) of MH-DDPG
   training on spread_mid, collection and updates together (`paper` profile), after a warm-up
@@ -23,13 +24,14 @@ import numpy as np
 import torch
 
 from mh_mujoco.learn.maddpg import (
+    ACTION_DIM,
     PROFILES,
     ActorCriticGroup,
     Profile,
     update_group,
     update_group_fast,
 )
-from mh_mujoco.learn.nets import gumbel_softmax
+from mh_mujoco.learn.nets import GUMBEL_EPS
 
 NUM_AGENTS = 3
 OBS_DIM = 14  # 3 robots, 3 goals: 4 + 2 * 3 + 2 * 2
@@ -40,6 +42,8 @@ class NaiveAgent:
     """One agent's actor, critic, targets and optimisers as separate nn.Modules."""
 
     def __init__(self, group: ActorCriticGroup, index: int) -> None:
+        self.index = index
+        self.centralised = group.centralised
         self.actor = group.actor.member_modules()[index]
         self.critic = group.critic.member_modules()[index]
         self.target_actor = group.target_actor.member_modules()[index].requires_grad_(False)
@@ -48,42 +52,79 @@ class NaiveAgent:
         self.actor_optimizer = torch.optim.Adam(self.actor.parameters(), lr=lr)
         self.critic_optimizer = torch.optim.Adam(self.critic.parameters(), lr=lr)
 
+    def critic_input(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        """This agent's critic input `(S, in)` for a joint action: all observations and actions
+        (centralised, MADDPG) or its own (local, DDPG). obs `(S, N, D)`, action `(S, N, 5)`."""
+        if self.centralised:
+            return torch.cat((obs.flatten(1), action.flatten(1)), 1)
+        return torch.cat((obs[:, self.index], action[:, self.index]), 1)
+
+
+def _gumbel_softmax(logits: torch.Tensor, uniform: torch.Tensor) -> torch.Tensor:
+    """`nets.gumbel_softmax` of logits `(S, 5)` with its uniform draws given, `(S, 5)`."""
+    noise = -torch.log(-torch.log(uniform + GUMBEL_EPS) + GUMBEL_EPS)
+    return torch.softmax(logits + noise, -1)
+
+
+def _uniform_draws(
+    generator: torch.Generator | None, num_agents: int, samples: int
+) -> torch.Tensor:
+    """The Gumbel noise's uniform draws of one sampled action of all agents, in the batched
+    update's order (`(N, 5, S)`, one `torch.rand`), as `(N, S, 5)`: the same random numbers."""
+    return torch.rand((num_agents, ACTION_DIM, samples), generator=generator).transpose(1, 2)
+
 
 def naive_update(
     agents: list[NaiveAgent],
     profile: Profile,
     batch: dict[str, torch.Tensor],
-    generator: torch.Generator,
+    generator: torch.Generator | None,
 ) -> None:
-    """The MADDPG update of `update_group`, one agent at a time (centralised critics)."""
+    """The update of `maddpg.update_group`, one agent at a time: the same maths for every
+    profile (critic target at the target policy's deterministic action or a Gumbel sample,
+    `sample_target_actions`; actor loss at softmax(logits) or a Gumbel sample,
+    `actor_on_sample`; per-agent, per-variable gradient clipping, `grad_clip`) and the same
+    random numbers drawn from `generator` in the same order."""
     obs, action, reward, next_obs = (
         batch["obs"],
         batch["action"],
         batch["reward"],
         batch["next_obs"],
     )
-    obs_flat, next_flat = obs.flatten(1), next_obs.flatten(1)
+    n, samples = len(agents), obs.shape[0]
+    with torch.no_grad():
+        next_logits = [a.target_actor(next_obs[:, j]) for j, a in enumerate(agents)]
+        if profile.sample_target_actions:
+            uniform = _uniform_draws(generator, n, samples)
+            next_action = [_gumbel_softmax(lg, uniform[j]) for j, lg in enumerate(next_logits)]
+        else:
+            next_action = [torch.softmax(lg, -1) for lg in next_logits]
+        next_joint = torch.stack(next_action, 1)  # (S, N, 5)
+    actor_uniform = _uniform_draws(generator, n, samples) if profile.actor_on_sample else None
     for i, agent in enumerate(agents):
         with torch.no_grad():
-            next_action = torch.cat(
-                [torch.softmax(a.target_actor(next_obs[:, j]), -1) for j, a in enumerate(agents)], 1
-            )
             target = reward[:, i : i + 1] + profile.gamma * agent.target_critic(
-                torch.cat((next_flat, next_action), 1)
+                agent.critic_input(next_obs, next_joint)
             )
-        q = agent.critic(torch.cat((obs_flat, action.flatten(1)), 1))
+        q = agent.critic(agent.critic_input(obs, action))
         critic_loss = (q - target).pow(2).mean()
         agent.critic_optimizer.zero_grad(set_to_none=True)
         critic_loss.backward()
+        _clip_each(agent.critic, profile.grad_clip)
         agent.critic_optimizer.step()
 
         logits = agent.actor(obs[:, i])
+        if actor_uniform is not None:
+            own = _gumbel_softmax(logits, actor_uniform[i])
+        else:
+            own = torch.softmax(logits, -1)
         joint = action.clone()
-        joint[:, i] = gumbel_softmax(logits, generator)
-        q_pi = agent.critic(torch.cat((obs_flat, joint.flatten(1)), 1))
+        joint[:, i] = own
+        q_pi = agent.critic(agent.critic_input(obs, joint))
         actor_loss = -q_pi.mean() + profile.actor_logit_reg * logits.pow(2).mean()
         agent.actor_optimizer.zero_grad(set_to_none=True)
         actor_loss.backward(inputs=list(agent.actor.parameters()))
+        _clip_each(agent.actor, profile.grad_clip)
         agent.actor_optimizer.step()
     with torch.no_grad():
         for agent in agents:
@@ -93,6 +134,16 @@ def naive_update(
             ):
                 for tp, p in zip(target_net.parameters(), net.parameters(), strict=True):
                     tp.lerp_(p, profile.tau)
+
+
+def _clip_each(module: torch.nn.Module, max_norm: float | None) -> None:
+    """Clip each parameter's gradient norm to `max_norm` separately (`nets.clip_grad_per_member`
+    for one agent; the MADDPG reference's per-variable `clip_by_norm`)."""
+    if max_norm is None:
+        return
+    for param in module.parameters():
+        if param.grad is not None:
+            torch.nn.utils.clip_grad_norm_([param], max_norm)
 
 
 def _random_batch(generator: torch.Generator) -> dict[str, torch.Tensor]:
