@@ -59,9 +59,11 @@ class RewardSpec:
     """Reward terms (paper eqs. 21-25)."""
 
     robot_collision: float = -1.0
-    """Added to a robot's level-0 reward for each other robot it touches in a step."""
+    """Added to a robot's level-0 reward for each other robot it touches in a step: in any of
+    the step's physics substeps, so a graze that is over by the step's end counts."""
     obstacle_hit: float = -10.0
-    """Added to a robot's level-0 reward in a step where it touches an obstacle."""
+    """Added to a robot's level-0 reward in a step where it touches an obstacle in any of the
+    step's physics substeps (once per step, however many substeps or obstacles)."""
     goal_weight: float = 1.0
     """Scale of the distance term (coverage at the top level, subgoal distance below)."""
     goal_term: str = "coverage"

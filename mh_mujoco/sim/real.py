@@ -1,8 +1,15 @@
 """RealLevel: B environments of one scene stepped together by `mujoco.batch.Batch`.
 
 All arrays have leading dims (B, N, ...): B environments, N robots. The hot path (`step`) is
-numpy gathers and scatters over bound batch fields plus one batched C call; there is no Python
-loop over environments or robots.
+numpy gathers and scatters over bound batch fields plus one batched C call
+(`Batch.rollout`, which records the contact sensors of every substep); there is no Python loop
+over environments or robots.
+
+Contacts are counted in any substep of a real step: a robot that touches an obstacle or another
+robot in substep 1, 2, 3, 4 or 5 and is clear of it at the end of the step is still counted.
+Substep k's contacts are those MuJoCo detects at the state the substep starts from (as in
+`mj_step`), so the state at the end of a real step is counted in the next one, never twice
+(and an episode's final state, followed by a reset, in none).
 """
 
 from __future__ import annotations
@@ -25,16 +32,10 @@ from mh_mujoco.sim.scene import HIDDEN_Z, Scene
 
 SPAWN_MARGIN = 0.04  # m of free space kept around a spawned robot, beyond its radius
 DIVERGED_SPEED = 100.0  # m/s (or rad/s): far beyond any robot's top speed
-DIVERGENCE_WARNINGS = np.array(
-    [
-        int(w)
-        for w in (
-            mujoco.mjtWarning.mjWARN_BADQACC,
-            mujoco.mjtWarning.mjWARN_BADQVEL,
-            mujoco.mjtWarning.mjWARN_BADQPOS,
-        )
-    ]
-)
+NUM_WARNINGS = int(mujoco.mjtWarning.mjNWARNING)
+# Any warning is a fault: a diverging state (BADQPOS, BADQVEL, BADQACC), which MuJoCo resets,
+# or a full contact or constraint buffer; `Batch.rollout` also stops stepping a simulation
+# whose warning counters rise, so that env ran fewer than its substeps.
 
 
 @dataclass(frozen=True)
@@ -44,8 +45,9 @@ class RealStep:
     Attributes:
         positions: (B, N, 2) planar positions (m).
         velocities: (B, N, 2) planar velocities (m/s).
-        robot_contacts: (B, N) int, how many other robots robot i touches.
-        obstacle_contacts: (B, N) bool, robot i touches an obstacle.
+        robot_contacts: (B, N) int, how many other robots robot i touches in any substep of
+            the step.
+        obstacle_contacts: (B, N) bool, robot i touches an obstacle in any substep.
         faults: (B,) bool, the env's physics diverged in this step (MuJoCo raised or warned of
             an unstable state, or the state is non-finite or far out of the arena); its robots
             must be re-spawned before the next step (HierarchyEnv does it).
@@ -121,7 +123,13 @@ class RealLevel:
         self.sensordata = self.batch.bind("sensordata")
         self.xpos = self.batch.bind("xpos")
         self.xquat = self.batch.bind("xquat")
-        self._warning_counts = self.batch.warning[:, DIVERGENCE_WARNINGS, 1].copy()
+        self._warning_counts = self.batch.warning[:, :NUM_WARNINGS, 1].copy()
+        # the contact sensors of every substep, (B, substeps, nsensordata), recorded in place
+        self._records = {
+            "sensordata": np.zeros((num_envs, substeps, scene.model.nsensordata)),
+        }
+        self._robot_contacts = np.zeros((num_envs, num_robots), dtype=np.int64)
+        self._obstacle_contacts = np.zeros((num_envs, num_robots), dtype=bool)
         radius = scene.robot.radius
         self.grid: FreeSpaceGrid = free_space_grid(arena, clearance=radius + SPAWN_MARGIN)
         free = self.grid.free
@@ -187,8 +195,10 @@ class RealLevel:
         mocap[:, scene.goal_mocap, 2] = 0.06
         self.mocap_pos[env_ids] = mocap
         self.batch.forward(env_ids)
-        counts = self.batch.warning[:, DIVERGENCE_WARNINGS, 1]
+        counts = self.batch.warning[:, :NUM_WARNINGS, 1]
         self._warning_counts[env_ids] = counts[env_ids]
+        self._robot_contacts[env_ids] = 0
+        self._obstacle_contacts[env_ids] = False
 
     # -- step ----------------------------------------------------------------------------------
     def headings(self) -> np.ndarray:
@@ -208,17 +218,17 @@ class RealLevel:
         return self.qvel[:, self.scene.qvel_xy]
 
     def contacts(self) -> tuple[np.ndarray, np.ndarray]:
-        """(B, N) robot-contact counts and (B, N) obstacle-contact flags of the last substep."""
+        """(B, N) robot-contact counts and (B, N) obstacle-contact flags of the last real step,
+        each contact counted when it occurs in any of the step's substeps (zero after a reset)."""
+        return self._robot_contacts.copy(), self._obstacle_contacts.copy()
+
+    def _count_contacts(self, sensordata: np.ndarray) -> None:
+        """Contacts of the last step from (B, substeps, nsensordata) per-substep sensors."""
         if self._pair_valid.any():
-            found = self.sensordata[:, self._pair_adr] > 0  # (B, N, N)
-            robot = (found & self._pair_valid).sum(axis=2)
-        else:  # a single robot
-            robot = np.zeros((self.num_envs, self.num_robots), dtype=np.int64)
+            found = (sensordata[:, :, self._pair_adr] > 0).any(axis=1)  # (B, N, N)
+            self._robot_contacts = (found & self._pair_valid).sum(axis=2)
         if self._has_obstacles:
-            obstacle = self.sensordata[:, self._obstacle_adr] > 0
-        else:
-            obstacle = np.zeros((self.num_envs, self.num_robots), dtype=bool)
-        return robot, obstacle
+            self._obstacle_contacts = (sensordata[:, :, self._obstacle_adr] > 0).any(axis=1)
 
     def step(self, actions: np.ndarray) -> RealStep:
         """Apply (B, N, 5) actions for one control period (`substeps` MuJoCo steps)."""
@@ -230,18 +240,23 @@ class RealLevel:
             controls = point_mass_controls(u, self.mu0)
         self.ctrl[:, self.scene.ctrl] = controls
         faults = np.zeros(self.num_envs, dtype=bool)
+        sensordata = self._records["sensordata"]
         try:
-            self.batch.step(nstep=self.substeps)
+            # one batched call, as `step(nstep=substeps)` (the same states), that also records
+            # the sensors of every substep, so a contact in any substep is seen
+            self.batch.rollout(self.substeps, record=("sensordata",), out=self._records)
         except mujoco.batch.SimulationError as error:  # those envs kept their previous state
             faults[error.ids] = True
+            sensordata[error.ids] = 0.0  # their records were not written
         faults |= self.diverged()
+        self._count_contacts(sensordata)
         robot, obstacle = self.contacts()
         return RealStep(self.positions(), self.velocities(), robot, obstacle, faults)
 
     def diverged(self) -> np.ndarray:
-        """(B,) bool: a divergence warning since the last check, or a non-finite, too fast or
+        """(B,) bool: a MuJoCo warning since the last check, or a non-finite, too fast or
         out-of-arena state. (MuJoCo resets a diverging simulation itself and warns.)"""
-        counts = self.batch.warning[:, DIVERGENCE_WARNINGS, 1].copy()
+        counts = self.batch.warning[:, :NUM_WARNINGS, 1].copy()
         warned = (counts > self._warning_counts).any(axis=1)
         self._warning_counts = counts
         positions = self.positions()
