@@ -1,14 +1,17 @@
 """Markdown tables of docs/results.json (written by tools/reproduce.py), for docs/RESULTS.md.
 
     python tools/results_tables.py [docs/results.json]
+    python tools/results_tables.py docs/results.json --assigned docs/results_assigned.json
 
-Prints the paper comparison, the detail table, the scripted references and the ablations.
+Prints the paper comparison, the detail table, the scripted references and the ablations; with
+--assigned, only the assigned-goal table instead (each `<task>_assigned` cell of that file
+beside the coverage-reward cell of its base task in the first file) and its per-seed line.
 """
 
 from __future__ import annotations
 
+import argparse
 import json
-import sys
 from pathlib import Path
 
 PAPER_SUCCESS = {  # Fig. 8, average success during learning (%), 150,000 episodes
@@ -31,9 +34,68 @@ def row(*cells: str) -> str:
     return "| " + " | ".join(cells) + " |"
 
 
+def per_seed(values: list[float], scale: float, digits: int) -> str:
+    return " / ".join(f"{scale * v:.{digits}f}" for v in values)
+
+
+def assigned_table(results: dict, assigned: dict) -> None:
+    """The assigned-goal table of docs/RESULTS.md: each assigned cell under its base task's."""
+    header = (
+        "task",
+        "algorithm",
+        "success 0.1 m (%)",
+        "0.2 m",
+        "0.3 m",
+        "coverage (%)",
+        "worst-goal (m)",
+        "return (its own reward)",
+    )
+    print(row(*header))
+    print(row(*["---"] * len(header)))
+
+    def cells(cell: dict, bold: bool) -> list[str]:
+        figures = [
+            pm(cell, "success"),
+            pct(cell["success_rate_at_0.2m_mean"]),
+            pct(cell["success_rate_at_0.3m_mean"]),
+            pct(cell["coverage_mean"]),
+            f"{cell['worst_goal_distance_median_m_mean']:.2f}",
+        ]
+        if bold:
+            figures = [f"**{f}**" for f in figures]
+        return figures + [f"{cell['return_mean']:.1f}"]
+
+    notes = []
+    for task in (t for t in assigned if t.endswith("_assigned")):
+        base = task.removesuffix("_assigned")
+        for algo in ("maddpg", "mhddpg", "ddpg"):
+            if algo not in assigned[task]:
+                continue
+            cell = assigned[task][algo]
+            reference = results.get(base, {}).get(algo)
+            if reference is not None:
+                print(row(f"{base} (coverage reward)", ALGO_NAMES[algo], *cells(reference, False)))
+            # bold: the assigned cell succeeds at 0.1 m by more than 5 points above its base
+            better = reference is not None and (
+                cell["success_mean"] > reference["success_mean"] + 0.05
+            )
+            print(row(task, ALGO_NAMES[algo], *cells(cell, better)))
+            notes.append(
+                f"{ALGO_NAMES[algo]}'s success is {per_seed(cell['success_per_seed'], 100, 1)} % "
+                f"and its coverage {per_seed(cell['coverage_per_seed'], 100, 1)} %"
+            )
+    print(f"\n(Per seed, {'; '.join(notes)}.)")
+
+
 def main() -> int:
-    path = Path(sys.argv[1] if len(sys.argv) > 1 else "docs/results.json")
-    results = json.loads(path.read_text())
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("results", nargs="?", default="docs/results.json")
+    parser.add_argument("--assigned", help="results of the assigned-goal tasks (their table only)")
+    args = parser.parse_args()
+    results = json.loads(Path(args.results).read_text())
+    if args.assigned:
+        assigned_table(results, json.loads(Path(args.assigned).read_text()))
+        return 0
     protocol = results["protocol"]
     tasks = [t for t in results if t.startswith("spread_") and t in PAPER_SUCCESS]
     print(
