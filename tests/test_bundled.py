@@ -181,7 +181,13 @@ def test_bundled_policy_reproduces_its_eval_on_the_shipped_episodes(name):
     n, seed = shipped["episodes"], shipped["seed"]
     loaded = load_run_policy(CHECKPOINTS_DIR / name, num_envs=min(64, n), seed=seed)
     episodes = run_episodes(loaded.env, loaded.policy, n, seed)
-    assert band_misses(shipped, episodes, config["task"]["num_goals"], same_episodes=True) == []
+    misses = band_misses(shipped, episodes, config["task"]["num_goals"], same_episodes=True)
+    policy_dir = CHECKPOINTS_DIR.relative_to(CHECKPOINTS_DIR.parents[1]) / name
+    assert not misses, (
+        f"{name}'s eval.json is not what this code gives on its episodes: {misses}. If the "
+        "weights are right and the task's dynamics or rewards changed on purpose, re-make it: "
+        f"mh-mujoco eval {policy_dir} --episodes {n} --seed {seed} --json > {policy_dir}/eval.json"
+    )
 
 
 @pytest.mark.parametrize("name", BUNDLED)
