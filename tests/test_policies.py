@@ -21,9 +21,17 @@ def test_heuristic_solves_each_paper_arena(task):
 
 
 def test_heuristic_on_own_arena_beats_random():
+    """On the same 20 warehouse episodes the heuristic succeeds where random actions do not,
+    and does better in every episode: a higher return and a nearer worst goal."""
     env = mh_mujoco.make_env("warehouse", num_envs=20, seed=0, flat=True)
-    summary = summarise(run_episodes(env, HeuristicPolicy(env), episodes=20, seed=0))
+    heuristic = run_episodes(env, HeuristicPolicy(env), episodes=20, seed=0)
+    random = run_episodes(env, RandomPolicy(np.random.default_rng(0)), episodes=20, seed=0)
+    summary, baseline = summarise(heuristic), summarise(random)
     assert summary["success_rate"] >= 0.6, summary
+    assert summary["success_rate"] >= baseline["success_rate"] + 0.5, (summary, baseline)
+    assert summary["coverage"] >= baseline["coverage"] + 0.5, (summary, baseline)
+    assert (heuristic["return"] > random["return"]).all(), (heuristic["return"], random["return"])
+    assert (heuristic["worst_goal_distance"] < random["worst_goal_distance"]).all()
 
 
 def test_geodesic_field_goes_round_a_wall():
