@@ -1,25 +1,35 @@
 #!/usr/bin/env bash
-# Install Debian's headless-capable chromium when it is missing (for tests/test_browser.py).
-# Idempotent and quiet: does nothing when /usr/bin/chromium exists; prints one line otherwise.
-set -euo pipefail
+# Make sure Debian's headless-capable chromium is at /usr/bin/chromium (tests/test_browser.py).
+# Does nothing when it is there. Otherwise installs it with apt-get, as root or through
+# passwordless sudo (never a password prompt), and prints one line. When it cannot (no apt-get,
+# no root, the install fails), it prints one line saying what to install and exits 1, so that
+# `make test` stops there instead of the browser test skipping silently.
+set -uo pipefail
 
-if [ -x /usr/bin/chromium ]; then
+CHROMIUM=/usr/bin/chromium
+PACKAGES="chromium fonts-dejavu-core"
+
+cannot() {
+    echo "ensure_chromium: $1; install Debian's chromium (sudo apt-get install $PACKAGES)" \
+        "so that $CHROMIUM exists, then rerun" >&2
+    exit 1
+}
+
+if [ -x "$CHROMIUM" ]; then
     exit 0
 fi
-if ! command -v apt-get >/dev/null 2>&1; then
-    echo "ensure_chromium: apt-get not found; install chromium by hand (tests/test_browser.py skips)" >&2
-    exit 0
-fi
-SUDO=""
+command -v apt-get >/dev/null 2>&1 || cannot "no apt-get here"
+APT="env DEBIAN_FRONTEND=noninteractive apt-get"
 if [ "$(id -u)" -ne 0 ]; then
-    if command -v sudo >/dev/null 2>&1; then
-        SUDO="sudo -n"
-    else
-        echo "ensure_chromium: not root and no sudo; install chromium by hand" >&2
-        exit 0
-    fi
+    sudo -n true 2>/dev/null || cannot "not root, and no passwordless sudo"
+    APT="sudo -n $APT"
 fi
-export DEBIAN_FRONTEND=noninteractive
-$SUDO apt-get update -qq >/dev/null
-$SUDO apt-get install -y -qq --no-install-recommends chromium fonts-dejavu-core >/dev/null
-echo "ensure_chromium: installed $(/usr/bin/chromium --version 2>/dev/null || echo chromium)"
+log=$(mktemp)
+trap 'rm -f "$log"' EXIT
+# timeout: a stuck mirror or dpkg lock fails the install rather than hanging `make test`
+if ! { timeout 600 $APT update -qq &&
+    timeout 600 $APT install -y -qq --no-install-recommends $PACKAGES; } >"$log" 2>&1 ||
+    [ ! -x "$CHROMIUM" ]; then
+    cannot "apt-get could not install it ($(grep -v '^debconf' "$log" | tail -n 1))"
+fi
+echo "ensure_chromium: installed $("$CHROMIUM" --version 2>/dev/null || echo chromium)"
