@@ -154,6 +154,11 @@ class HierarchyEnv:
         targets = self.targets(level)
         if level < self.num_levels - 1:
             targets = targets[:, self._own_first]  # (B, N, N, 2), own subgoal first
+        elif self.task.goal_order == "matched":
+            owner_goal = rewards.matching(positions, targets)[:, self._own_first]  # (B, N, N)
+            targets = np.take_along_axis(
+                targets[:, None], owner_goal[..., None], axis=2
+            )  # (B, N, N, 2): robot i's matched goal first, then those of i+1, ..., i-1
         else:
             targets = np.broadcast_to(
                 targets[:, None], (self.num_envs, self.num_robots) + targets.shape[1:]
@@ -248,6 +253,7 @@ class HierarchyEnv:
 
     def _step_real(self, actions: np.ndarray) -> tuple[np.ndarray, dict[str, float], np.ndarray]:
         actions = check_actions(actions, self.num_envs, self.num_robots)
+        match = self._step_matching(0)
         result = self.real.step(actions)
         if result.faults.any():
             result = self._recover(result)
@@ -255,11 +261,8 @@ class HierarchyEnv:
         spec = self.task.reward
         penalty = rewards.contact_penalty(result.robot_contacts, result.obstacle_contacts, spec)
         task_term = rewards.task_goal_term(result.positions, self.goals, spec)
-        if self.num_levels == 1:
-            goal_term = task_term
-        else:
-            goal_term = rewards.subgoal_term(result.positions, self.subgoals[0])
-        reward = spec.goal_weight * goal_term[:, None] + penalty
+        goal_term = self._goal_reward(0, result.positions, match)
+        reward = goal_term + penalty
         task_reward = spec.goal_weight * task_term[:, None] + penalty
         self._totals["return"] += task_reward.mean(axis=1)
         self._totals["collisions"] += result.robot_contacts.sum(axis=1) / 2  # pairs
@@ -292,15 +295,40 @@ class HierarchyEnv:
         self, level: int, actions: np.ndarray
     ) -> tuple[np.ndarray, dict[str, float], np.ndarray]:
         actions = check_actions(actions, self.num_envs, self.num_robots)
+        match = self._step_matching(level)
         positions = self.abstract[level - 1].step(actions)
+        reward = self._goal_reward(level, positions, match)
+        return reward.astype(np.float32), {"reward/goal": float(reward.mean())}, actions
+
+    def _step_matching(self, level: int) -> np.ndarray | None:
+        """(B, N) the top level's matching of robots to goals at the start of a step, which the
+        "matched" goal term rewards the step's end by (the assignment the robots observed; the
+        matching of the end positions would switch under exploration noise), else None."""
+        if level != self.num_levels - 1 or self.task.reward.goal_term != "matched":
+            return None
+        return rewards.matching(self.level_state(level)[0], self.goals)
+
+    def _goal_reward(
+        self, level: int, positions: np.ndarray, match: np.ndarray | None = None
+    ) -> np.ndarray:
+        """(B, N) what level k's robots at `positions` learn from, contacts aside: the goal term
+        of RewardSpec.goal_term / .credit, weighted, plus the target bonus (docs/MODEL.md).
+        `match`: the step's matching (`_step_matching`)."""
+        spec = self.task.reward
         if level == self.num_levels - 1:
-            goal_term = rewards.task_goal_term(positions, self.goals, self.task.reward)
+            reward = rewards.top_goal_reward(positions, self.goals, spec, match)
         else:
-            goal_term = rewards.subgoal_term(positions, self.subgoals[level])
-        reward = self.task.reward.goal_weight * np.repeat(
-            goal_term[:, None], self.num_robots, axis=1
-        )
-        return reward.astype(np.float32), {"reward/goal": float(goal_term.mean())}, actions
+            reward = rewards.lower_goal_reward(positions, self.subgoals[level], spec)
+        reward = spec.goal_weight * reward
+        if spec.target_bonus:
+            if level < self.num_levels - 1:
+                own = np.linalg.norm(positions - self.subgoals[level], axis=-1)
+            elif spec.goal_term == "coverage":
+                own = rewards.goal_distances(positions, self.goals).min(axis=2)
+            else:
+                own = rewards.own_goal_distances(positions, self.goals, spec, match)
+            reward = reward + rewards.target_bonus(own, self.task.success_radius, spec)
+        return reward
 
     def _finish(self) -> dict[str, np.ndarray]:
         positions = self.real.positions()

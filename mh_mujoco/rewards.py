@@ -5,6 +5,8 @@ Shapes: B environments, N robots, M goals; positions are planar (m).
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 
 from mh_mujoco.task import RewardSpec
@@ -25,11 +27,79 @@ def assigned_term(positions: np.ndarray, goals: np.ndarray) -> np.ndarray:
     return -np.linalg.norm(positions - goals, axis=-1).sum(axis=1)
 
 
+def matching(positions: np.ndarray, goals: np.ndarray) -> np.ndarray:
+    """(B, N) int: the goal of each robot under the assignment of robots to goals with the least
+    total distance (N == M; the minimum over all N! permutations, batched over B, so meant
+    for small N: 3 robots are 6 permutations)."""
+    num = positions.shape[1]
+    perms = _permutations(num)  # (P, N)
+    distances = goal_distances(positions, goals)  # (B, N, M)
+    costs = distances[:, np.arange(num)[None, :], perms].sum(axis=-1)  # (B, P)
+    return perms[costs.argmin(axis=1)]
+
+
+def _permutations(num: int) -> np.ndarray:
+    if num not in _PERMUTATIONS:
+        _PERMUTATIONS[num] = np.array(list(itertools.permutations(range(num))), dtype=np.int64)
+    return _PERMUTATIONS[num]
+
+
+_PERMUTATIONS: dict[int, np.ndarray] = {}
+
+
+def own_goal_distances(
+    positions: np.ndarray, goals: np.ndarray, spec: RewardSpec, match: np.ndarray | None = None
+) -> np.ndarray:
+    """(B, N) d(robot_i, its own goal): goal i ("assigned") or its matched goal ("matched":
+    `match` (B, N), by default the matching of `positions` themselves)."""
+    if spec.goal_term == "assigned":
+        own = goals
+    elif spec.goal_term == "matched":
+        if match is None:
+            match = matching(positions, goals)
+        own = np.take_along_axis(goals, match[..., None], axis=1)
+    else:
+        raise ValueError(f"goal_term {spec.goal_term!r} gives no robot an own goal")
+    return np.linalg.norm(positions - own, axis=-1)
+
+
 def task_goal_term(positions: np.ndarray, goals: np.ndarray, spec: RewardSpec) -> np.ndarray:
-    """(B,) the task's goal term of RewardSpec.goal_term ("coverage" or "assigned")."""
+    """(B,) the goal term of the task's reported return: "assigned" for that variant, else the
+    coverage term (the "matched" learning signal is scored like the paper's task)."""
     if spec.goal_term == "assigned":
         return assigned_term(positions, goals)
     return coverage_term(positions, goals)
+
+
+def top_goal_reward(
+    positions: np.ndarray, goals: np.ndarray, spec: RewardSpec, match: np.ndarray | None = None
+) -> np.ndarray:
+    """(B, N) the goal term each robot of the top level learns from (RewardSpec.goal_term and
+    .credit): shared, the level's sum (coverage, assigned or matched) for every robot;
+    per-robot, -d(robot_i, own goal) ("coverage" has no owner per goal and stays shared).
+    `match`: the matching that "matched" pairs robots with goals by (see `own_goal_distances`)."""
+    num = positions.shape[1]
+    if spec.credit == "per_robot" and spec.goal_term != "coverage":
+        return -own_goal_distances(positions, goals, spec, match)
+    if spec.goal_term == "coverage":
+        term = coverage_term(positions, goals)
+    else:
+        term = -own_goal_distances(positions, goals, spec, match).sum(axis=1)
+    return np.repeat(term[:, None], num, axis=1)
+
+
+def lower_goal_reward(positions: np.ndarray, subgoals: np.ndarray, spec: RewardSpec) -> np.ndarray:
+    """(B, N) the goal term each robot of a lower level learns from: shared, the level's
+    -sum_i d(robot_i, subgoal_i); per-robot, -d(robot_i, subgoal_i)."""
+    own = np.linalg.norm(positions - subgoals, axis=-1)
+    if spec.credit == "per_robot":
+        return -own
+    return np.repeat(-own.sum(axis=1, keepdims=True), own.shape[1], axis=1)
+
+
+def target_bonus(own_distances: np.ndarray, radius: float, spec: RewardSpec) -> np.ndarray:
+    """(B, N) spec.target_bonus for each robot within `radius` of its own target."""
+    return spec.target_bonus * (own_distances <= radius)
 
 
 def subgoal_term(positions: np.ndarray, subgoals: np.ndarray) -> np.ndarray:

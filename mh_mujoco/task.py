@@ -51,7 +51,11 @@ PAPER_LEVELS = (LevelSpec(sensitivity=5.0, horizon=8), LevelSpec(sensitivity=30.
 steps give the paper's 40-step episode."""
 
 
-GOAL_TERMS = ("coverage", "assigned")
+GOAL_TERMS = ("coverage", "assigned", "matched")
+CREDITS = ("shared", "per_robot")
+GOAL_ORDERS = ("fixed", "matched")
+MAX_MATCHED_ROBOTS = 8
+"""The matched options enumerate all N! assignments of robots to goals: 40,320 at N = 8."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -70,7 +74,20 @@ class RewardSpec:
     """The task's goal term: "coverage", -sum_j min_i d(robot_i, goal_j) (the paper's task:
     the robots choose who covers which goal), or "assigned", -sum_i d(robot_i, goal_i) (robot i
     owns goal i; needs N == M). "assigned" is a diagnostic variant: it removes the
-    coordination problem and leaves the navigation."""
+    coordination problem and leaves the navigation. "matched": -sum_i d(robot_i, m(i)) under
+    the assignment m of robots to goals with the least total distance at the start of
+    each step (the one a "matched" goal_order shows the robots; needs N == M <=
+    MAX_MATCHED_ROBOTS): the same task as "coverage" (return and success are scored as
+    coverage), a learning signal that pulls each robot to a goal of its own."""
+    credit: str = "shared"
+    """Who gets which goal term: "shared" (the paper: every robot of a level gets the level's
+    sum) or "per_robot": robot i gets its own part, -d(robot_i, subgoal_i) below the top and,
+    at the top level, -d(robot_i, own goal) with goal_term "assigned" or "matched" (the
+    coverage term has no owner per goal and stays shared)."""
+    target_bonus: float = 0.0
+    """Added to a robot's reward at every level in a step that ends with it within the task's
+    success radius of its own target (its subgoal below the top; at the top its assigned or
+    matched goal, or with "coverage" its nearest goal). 0: the paper's reward."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -102,6 +119,12 @@ class TaskSpec:
     level to the level below at every one of its steps (HAC-style)."""
     min_goal_separation: float = 0.3
     """Goals of one episode are at least this far apart (m)."""
+    goal_order: str = "fixed"
+    """Order of the goals in the top level's observation (and the flat task's): "fixed" (the
+    paper: the goals' own order, the same for every robot) or "matched": robot i sees first
+    the goal the least-total-distance assignment gives it, then those of robots i+1, ...,
+    i-1 (needs N == M <= MAX_MATCHED_ROBOTS). "matched" hands the robots the assignment
+    (the env solves the coordination); results that use it name it."""
 
     def __post_init__(self) -> None:
         if self.robot not in ROBOT_KINDS:
@@ -121,10 +144,35 @@ class TaskSpec:
             raise TaskError(
                 f"unknown reward goal_term {self.reward.goal_term!r}; valid: {', '.join(GOAL_TERMS)}"
             )
-        if self.reward.goal_term == "assigned" and self.num_robots != self.num_goals:
+        if self.reward.credit not in CREDITS:
             raise TaskError(
-                f"goal_term 'assigned' needs num_robots == num_goals, got {self.num_robots} "
+                f"unknown reward credit {self.reward.credit!r}; valid: {', '.join(CREDITS)}"
+            )
+        if self.goal_order not in GOAL_ORDERS:
+            raise TaskError(
+                f"unknown goal_order {self.goal_order!r}; valid: {', '.join(GOAL_ORDERS)}"
+            )
+        if not math.isfinite(self.reward.target_bonus):
+            raise TaskError(f"reward target_bonus must be finite, got {self.reward.target_bonus}")
+        paired = [
+            what
+            for what, used in (
+                ("goal_term 'assigned'", self.reward.goal_term == "assigned"),
+                ("goal_term 'matched'", self.reward.goal_term == "matched"),
+                ("goal_order 'matched'", self.goal_order == "matched"),
+            )
+            if used
+        ]
+        if paired and self.num_robots != self.num_goals:
+            raise TaskError(
+                f"{paired[0]} needs num_robots == num_goals, got {self.num_robots} "
                 f"and {self.num_goals}"
+            )
+        matched = self.reward.goal_term == "matched" or self.goal_order == "matched"
+        if matched and self.num_robots > MAX_MATCHED_ROBOTS:
+            raise TaskError(
+                f"the matched options need num_robots <= {MAX_MATCHED_ROBOTS}, "
+                f"got {self.num_robots}"
             )
         if not (self.success_radius > 0 and math.isfinite(self.success_radius)):
             raise TaskError(f"success_radius must be > 0, got {self.success_radius}")

@@ -15,7 +15,7 @@ group, one buffer, the real level runs the whole episode against the task goals.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -183,6 +183,7 @@ def run_episode(
     generator: torch.Generator | None,
     learning: LearningState | None = None,
     sample_rng: np.random.Generator | None = None,
+    fixed_levels: Mapping[int, Callable[[np.ndarray], np.ndarray]] | None = None,
 ) -> dict[str, np.ndarray]:
     """Run one synchronous episode in all B envs (Algorithm 1's `Train(K-1, S, G)`).
 
@@ -194,6 +195,9 @@ def run_episode(
         generator: torch generator for the action and update noise.
         learning: buffers and counters; None: do not store or learn (evaluation).
         sample_rng: numpy generator for the minibatch indices (needed when learning).
+        fixed_levels: levels that act by a given function of their observation `(B, N, D_k)
+            -> (B, N, 5)` instead of the learner's actors; their transitions are neither
+            stored nor learned from (`tools/parts.py` trains one level alone this way).
 
     Returns:
         The env's episode statistics: `(B,)` arrays `return`, `success`, `coverage`,
@@ -203,14 +207,18 @@ def run_episode(
         raise ValueError(f"env has {env.num_levels} levels, learner {learner.num_levels}")
     env.reset(seed=seed)
     num_envs = env.num_envs
+    fixed_levels = fixed_levels or {}
     while True:
         level = env.acting_level
-        action = learner.act(level, env.observe(level), explore, generator)
+        if level in fixed_levels:
+            action = fixed_levels[level](env.observe(level))
+        else:
+            action = learner.act(level, env.observe(level), explore, generator)
         step = env.step(action)
         if step.level == 0:
             if learning is not None:
                 learning.env_steps += num_envs
-        if learning is not None:
+        if learning is not None and step.level not in fixed_levels:
             learning.buffers[step.level].add(step.obs, step.action, step.reward, step.next_obs)
             _maybe_update(learner, learning, step.level, num_envs, generator, sample_rng)
         if step.episode_end:

@@ -1,0 +1,173 @@
+"""Train one level of MH-DDPG alone and measure it: the parts-up figures of docs/RESULTS.md.
+
+    python tools/parts.py top TASK [--profile P] [--set key=value ...] [--task-set key=value ...]
+        [--reward-set key=value ...] [--episodes 3200] [--seed 0] [--num-envs 64]
+        [--eval-episodes 200] [--eval-every 0]
+    python tools/parts.py level0 TASK [the same flags]
+
+- `top`: only the top level learns; the levels below act with zero actions. In paper mode
+  (`anchor=False`) the top level's MDP is kinematic and does not depend on them. Figure: *plan
+  success*, the fraction of evaluation episodes whose top-level abstract robots cover every
+  goal within the success radius after their H_{K-1} steps, and the plan's worst-goal distance.
+- `level0`: only level 0 learns; the levels above act with uniform random actions in [0, 1]^5
+  (subgoals drawn as an exploring top level draws them). Figure: *segment success*, the
+  fraction of level-0 segments (H_0 real steps) that end with the robot within the success
+  radius of its subgoal; the median tracking error there; obstacle contacts per episode.
+
+`--set` overrides Profile fields, `--task-set` TaskSpec fields and `--reward-set` RewardSpec
+fields (values parsed as int, float, None, True/False, else text). Evaluation is
+deterministic on the learned level, on episodes seeded from 100000 (the fixed levels' random
+actions come from a generator seeded the same way). Prints one JSON object: the options, the
+figures, the update rounds, the wall time and, with `--eval-every R`, a curve of the figure
+every R training rounds.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tools"))
+
+from tune_learn import parse_value  # noqa: E402
+
+import mh_mujoco  # noqa: E402,F401  (sets MUJOCO_GL)
+from mh_mujoco.learn.mhddpg import run_episode  # noqa: E402
+from mh_mujoco.learn.profiles import PROFILES  # noqa: E402
+from mh_mujoco.learn.trainer import Run, episode_seed  # noqa: E402
+from mh_mujoco.rewards import goal_distances  # noqa: E402
+from mh_mujoco.task import load_task  # noqa: E402
+
+EVAL_SEED = 100_000
+
+
+def overrides(pairs: list[str]) -> dict:
+    """`key=value` strings -> {key: parsed value}."""
+    out = {}
+    for pair in pairs:
+        key, _, value = pair.partition("=")
+        out[key] = parse_value(value)
+    return out
+
+
+def fixed_levels(part: str, num_levels: int, rng: np.random.Generator) -> dict:
+    """The levels that do not learn, each with its action function."""
+
+    def zeros(obs: np.ndarray) -> np.ndarray:
+        return np.zeros(obs.shape[:2] + (5,), np.float32)
+
+    def uniform(obs: np.ndarray) -> np.ndarray:
+        return rng.uniform(size=obs.shape[:2] + (5,)).astype(np.float32)
+
+    if part == "top":
+        return {k: zeros for k in range(num_levels - 1)}
+    return {k: uniform for k in range(1, num_levels)}
+
+
+def evaluate(run: Run, part: str, episodes: int) -> dict:
+    """The part's figure on `episodes` deterministic evaluation episodes."""
+    env, learner = run.env, run.learner
+    radius = env.task.success_radius
+    rounds = -(-episodes // env.num_envs)
+    plan, segment, contacts = [], [], []
+    for r in range(rounds):
+        rng = np.random.default_rng(EVAL_SEED + r)
+        fixed = fixed_levels(part, env.num_levels, rng)
+        env.reset(seed=EVAL_SEED + r)
+        while True:
+            level = env.acting_level
+            obs = env.observe(level)
+            action = fixed[level](obs) if level in fixed else learner.act(level, obs, False, None)
+            step = env.step(action)
+            if step.level == 0 and step.segment_end and part == "level0":
+                error = np.linalg.norm(env.real.positions() - env.subgoals[0], axis=-1)
+                segment.append(error.ravel())
+            if step.episode_end:
+                contacts.append(step.episode["obstacle_hits"])
+                if part == "top":
+                    top = env.abstract[-1].positions
+                    plan.append(goal_distances(top, env.goals).min(axis=1).max(axis=1))
+                break
+    if part == "top":
+        worst = np.concatenate(plan)[:episodes]
+        return {
+            "plan_success": float((worst <= radius).mean()),
+            "plan_worst_goal_median_m": float(np.median(worst)),
+        }
+    errors = np.concatenate(segment)
+    return {
+        "segment_success": float((errors <= radius).mean()),
+        "tracking_error_median_m": float(np.median(errors)),
+        "obstacle_hits_mean": float(np.concatenate(contacts)[:episodes].mean()),
+    }
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("part", choices=("top", "level0"))
+    parser.add_argument("task")
+    parser.add_argument("--profile", default="paper", choices=sorted(PROFILES))
+    parser.add_argument("--set", dest="profile_set", action="append", default=[])
+    parser.add_argument("--task-set", action="append", default=[])
+    parser.add_argument("--reward-set", action="append", default=[])
+    parser.add_argument("--episodes", type=int, default=3200)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--num-envs", type=int, default=64)
+    parser.add_argument("--eval-episodes", type=int, default=200)
+    parser.add_argument("--eval-every", type=int, default=0, help="training rounds (0: end only)")
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+
+    task = load_task(args.task)
+    reward = dataclasses.replace(task.reward, **overrides(args.reward_set))
+    task = dataclasses.replace(task, reward=reward, **overrides(args.task_set))
+    profile = dataclasses.replace(PROFILES[args.profile], **overrides(args.profile_set))
+    run = Run(task, "mhddpg", profile, args.seed, args.num_envs)
+    noise_rng = np.random.default_rng(args.seed)
+    fixed = fixed_levels(args.part, run.env.num_levels, noise_rng)
+    rounds = -(-args.episodes // args.num_envs)
+    curve = []
+    start = time.perf_counter()
+    for r in range(rounds):
+        run_episode(
+            run.env,
+            run.learner,
+            seed=episode_seed(args.seed, r),
+            explore=True,
+            generator=run.noise,
+            learning=run.learning,
+            sample_rng=run.sample_rng,
+            fixed_levels=fixed,
+        )
+        if args.eval_every and (r + 1) % args.eval_every == 0 and r + 1 < rounds:
+            curve.append({"episodes": (r + 1) * args.num_envs, **evaluate(run, args.part, 64)})
+            print(json.dumps(curve[-1]), file=sys.stderr, flush=True)
+    wall = time.perf_counter() - start
+    result = {
+        "part": args.part,
+        "task": task.name,
+        "profile": args.profile,
+        "profile_set": overrides(args.profile_set),
+        "task_set": overrides(args.task_set),
+        "reward_set": overrides(args.reward_set),
+        "seed": args.seed,
+        "episodes": rounds * args.num_envs,
+        "updates": list(run.learning.updates),
+        "train_wall_s": round(wall, 1),
+        **evaluate(run, args.part, args.eval_episodes),
+        "curve": curve,
+    }
+    print(json.dumps(result))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
