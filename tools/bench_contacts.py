@@ -4,22 +4,25 @@ only (one `Batch.step(nstep=5)`, the sampling before the fix), against raw physi
 (`Batch.step(nstep=5)` alone, as `mh-mujoco bench`), in interleaved rounds, best of each.
 
     python tools/bench_contacts.py [--task spread_mid] [--envs 64] [--steps 400] [--repeats 5]
+    python tools/bench_contacts.py --nthread 1 --cpu-time --steps 200 --repeats 10
 
 spread_mid, B = 64, random actions. Also prints how many obstacle and robot contacts each
-sampling counted over the same steps (the any-substep env from the same seeds sees more).
+sampling counted over the same steps (the same trajectories: the any-substep env sees more).
+`--cpu-time` times the process's CPU seconds instead of wall time, which other jobs on a
+shared machine disturb less (with `--nthread 1`, the one thread's work).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import time
 
 import mujoco
 import mujoco.batch
 import numpy as np
 
 import mh_mujoco
-from mh_mujoco.bench import _rate
 from mh_mujoco.sim.real import RealLevel, RealStep
 from mh_mujoco.sim.robots import check_actions, planar_command, point_mass_controls
 
@@ -47,8 +50,16 @@ def main() -> int:
     parser.add_argument("--envs", type=int, default=64)
     parser.add_argument("--steps", type=int, default=400)
     parser.add_argument("--repeats", type=int, default=5)
-    parser.add_argument("--nthread", type=int, default=0)
+    parser.add_argument("--nthread", type=int, default=0, help="batch threads (0: all CPUs)")
+    parser.add_argument("--cpu-time", action="store_true", help="time CPU, not wall, seconds")
     args = parser.parse_args()
+    clock = time.process_time if args.cpu_time else time.perf_counter
+
+    def rate(run, steps: int) -> float:
+        start = clock()
+        run(steps)
+        return steps / (clock() - start)
+
     b = args.envs
     envs = {}
     for name in ("any_substep", "last_substep"):
@@ -112,11 +123,13 @@ def main() -> int:
     best = dict.fromkeys(runs, 0.0)
     for _ in range(args.repeats):
         for name, run in runs.items():
-            best[name] = max(best[name], _rate(run, args.steps, 1) * b)
+            best[name] = max(best[name], rate(run, args.steps) * b)
     result = {
         "task": args.task,
         "num_envs": b,
         "steps": args.steps,
+        "nthread": args.nthread,
+        "clock": "cpu" if args.cpu_time else "wall",
         "env_steps_per_s": best,
         "any_over_raw": best["any_substep"] / best["raw_physics"],
         "last_over_raw": best["last_substep"] / best["raw_physics"],

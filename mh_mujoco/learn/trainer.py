@@ -107,7 +107,9 @@ class TrainConfig:
     """Show a tqdm bar on stderr."""
     num_threads: int = 1
     """torch.set_num_threads. 1: the minibatches are small, and OpenMP threads spinning
-    against MuJoCo's batch threads on a 2-core machine make updates over 10x slower."""
+    against MuJoCo's batch threads on a 2-core machine made MH-DDPG training 17-31x slower
+    with 2 threads, measured under load (`python tools/bench_torch_threads.py`;
+    docs/BENCHMARKS.md)."""
 
 
 def episode_seed(seed: int, round_index: int) -> int:
