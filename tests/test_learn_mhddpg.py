@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
 
@@ -10,7 +11,9 @@ import pytest
 import torch
 
 import mh_mujoco
-from mh_mujoco.learn.maddpg import PROFILES
+from mh_mujoco.learn import mhddpg
+from mh_mujoco.learn.buffer import FIELDS as BATCH_KEYS
+from mh_mujoco.learn.maddpg import PROFILES, critic_targets, feature_major, q_with_own_action
 from mh_mujoco.learn.mhddpg import make_learner, make_learning_state, run_episode
 from mh_mujoco.task import LevelSpec, TaskSpec
 
@@ -30,6 +33,14 @@ TWO_LEVELS = dataclasses.replace(
     name="two_levels",
     levels=(LevelSpec(sensitivity=5.0, horizon=4), LevelSpec(sensitivity=30.0, horizon=3)),
 )
+
+
+@pytest.fixture(autouse=True)
+def _one_torch_thread():
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # tiny networks: threads only add overhead on a shared machine
+    yield
+    torch.set_num_threads(threads)
 
 
 class RecordingEnv:
@@ -71,12 +82,9 @@ def setup(task, num_envs=4, seed=0):
     return env, learner, learning
 
 
-@pytest.mark.parametrize("task", [TWO_LEVELS, THREE_LEVELS], ids=["K2", "K3"])
-def test_each_level_buffer_gets_B_times_its_steps_per_episode_and_every_level_learns(task):
-    env, learner, learning = setup(task)
-    generator, rng = torch.Generator().manual_seed(1), np.random.default_rng(1)
-    horizons = env.horizons
-    for episode in range(1, 4):
+def train(env, learner, learning, episodes=3, seed=1):
+    generator, rng = torch.Generator().manual_seed(seed), np.random.default_rng(seed)
+    for episode in range(1, episodes + 1):
         run_episode(
             env,
             learner,
@@ -86,11 +94,18 @@ def test_each_level_buffer_gets_B_times_its_steps_per_episode_and_every_level_le
             learning=learning,
             sample_rng=rng,
         )
+        yield episode
+
+
+@pytest.mark.parametrize("task", [TWO_LEVELS, THREE_LEVELS], ids=["K2", "K3"])
+def test_each_level_buffer_gets_B_times_its_steps_per_episode_in_algorithm_1s_order(task):
+    env, learner, learning = setup(task)
+    horizons = env.horizons
+    for episode in train(env, learner, learning):
         for k, buffer in enumerate(learning.buffers):
             steps_per_episode = math.prod(horizons[k:])  # H_k * H_{k+1} * ... * H_{K-1}
             assert buffer.added == episode * env.num_envs * steps_per_episode
         assert learning.env_steps == episode * env.num_envs * task.episode_steps
-    assert all(u > 0 for u in learning.updates), learning.updates
     # the acting order is Algorithm 1's depth-first recursion
     levels = [s.level for s in env.steps[: len(env.steps) // 3]]
     expected: list[int] = []
@@ -103,6 +118,72 @@ def test_each_level_buffer_gets_B_times_its_steps_per_episode_and_every_level_le
 
     recurse(task.num_levels - 1)
     assert levels == expected
+
+
+def _td_error(group, targets_of, batch) -> torch.Tensor:
+    """Per agent: mean squared error of `group`'s critic against the TD targets of
+    `targets_of`'s target networks, `(N,)`."""
+    y = critic_targets(targets_of, batch, None)
+    obs, action = feature_major(batch["obs"]), feature_major(batch["action"])
+    return (group.critic(group.critic_input(obs, action)) - y).pow(2).mean(dim=(1, 2))
+
+
+def _actor_objective(critic_of, actor_of, batch) -> torch.Tensor:
+    """Per agent: the paper's actor objective, Q of `critic_of` at `actor_of`'s deterministic
+    action minus the logit regulariser (the negated actor loss), `(N,)`."""
+    obs, action = feature_major(batch["obs"]), feature_major(batch["action"])
+    logits = actor_of.logits(obs)
+    q = q_with_own_action(critic_of, obs, action, torch.softmax(logits, dim=1))
+    reg = critic_of.profile.actor_logit_reg * logits.pow(2).mean(dim=(1, 2))
+    return q.mean(dim=(1, 2)) - reg
+
+
+def _buffer_batch(learner, buffer) -> dict[str, torch.Tensor]:
+    """Every row of a level's buffer, as the networks see it."""
+    batch = {k: torch.from_numpy(getattr(buffer, k)[: len(buffer)].copy()) for k in BATCH_KEYS}
+    batch["obs"], batch["next_obs"] = (
+        learner.inputs(batch["obs"]),
+        learner.inputs(batch["next_obs"]),
+    )
+    return batch
+
+
+@pytest.mark.parametrize("task", [TWO_LEVELS, THREE_LEVELS], ids=["K2", "K3"])
+def test_every_level_learns(task, monkeypatch):
+    """Every level's actor, critic and targets move, and each level gets better at its own
+    job: its critic fits the TD targets of its own buffer far better than at the start, and in
+    most of its update rounds its actor step raises the actor objective on the round's batch
+    (a step the wrong way, or no step, raises it in none)."""
+    env, learner, learning = setup(task)
+    initial = copy.deepcopy(learner)
+    rounds: dict[int, list[torch.Tensor]] = {}
+    update = mhddpg.update_group_fast
+
+    def recording_update(group, batch, generator):
+        before = copy.deepcopy(group)
+        stats = update(group, batch, generator)
+        with torch.no_grad():
+            gain = _actor_objective(group, group, batch) - _actor_objective(group, before, batch)
+        rounds.setdefault(id(group), []).append(gain)
+        return stats
+
+    monkeypatch.setattr(mhddpg, "update_group_fast", recording_update)
+    for _ in train(env, learner, learning):
+        pass
+    for k, (start, group) in enumerate(zip(initial.groups, learner.groups, strict=True)):
+        assert learning.updates[k] > 0
+        for net in ("actor", "critic", "target_actor", "target_critic"):
+            for name, param in getattr(group, net).named_parameters():
+                unchanged = torch.equal(param, getattr(start, net).get_parameter(name))
+                assert not unchanged, f"level {k} {net}.{name} did not change"
+        with torch.no_grad():
+            batch = _buffer_batch(learner, learning.buffers[k])
+            before, after = _td_error(start, start, batch), _td_error(group, group, batch)
+        assert (after < 0.5 * before).all(), f"level {k} TD error {before} -> {after}"
+        gains = rounds.get(id(group), [])
+        assert len(gains) == learning.updates[k], f"level {k}: {len(gains)} rounds recorded"
+        improved = (torch.stack(gains) > 0).float().mean().item()
+        assert improved > 0.5, f"level {k}: the actor step improved {improved:.0%} of rounds"
 
 
 def subgoal_seen(obs: np.ndarray) -> np.ndarray:
