@@ -93,24 +93,63 @@ def test_spawns_are_valid(name):
     assert robot.sum() == 0 and obstacle.sum() == 0
 
 
+def _polar(origin: np.ndarray, target: np.ndarray) -> np.ndarray:
+    delta = target - origin
+    return np.stack((np.hypot(delta[:, 0], delta[:, 1]), np.arctan2(delta[:, 1], delta[:, 0])), -1)
+
+
+def _expected_observation(positions, velocities, targets_of) -> np.ndarray:
+    """The documented layout, robot by robot: [x, y, vx, vy, (distance, angle) to each of
+    `targets_of(i)` (B, G, 2), (distance, angle) to robots i+1, ..., i-1]."""
+    n = positions.shape[1]
+    rows = []
+    for i in range(n):
+        row = [positions[:, i], velocities[:, i]]
+        targets = targets_of(i)
+        row += [_polar(positions[:, i], targets[:, g]) for g in range(targets.shape[1])]
+        row += [_polar(positions[:, i], positions[:, (i + j) % n]) for j in range(1, n)]
+        rows.append(np.concatenate(row, axis=-1))
+    return np.stack(rows, axis=1)
+
+
+def _assert_observation(obs, expected):
+    assert obs.shape == expected.shape
+    np.testing.assert_allclose(obs[..., :4], expected[..., :4], atol=1e-5)
+    np.testing.assert_allclose(obs[..., 4::2], expected[..., 4::2], atol=1e-5)  # distances
+    turn = obs[..., 5::2] - expected[..., 5::2]  # angles, compared modulo 2 pi
+    np.testing.assert_allclose(np.angle(np.exp(1j * turn)), 0.0, atol=1e-4)
+
+
 def test_subgoal_passing_and_observation_layout():
+    """Every slot of both levels' observations (positions, velocities, targets in order, the
+    other robots in the order i+1, ..., i-1), with velocities whose x and y differ."""
     env = mh_mujoco.make_env("spread_low", num_envs=2, seed=0)
+    n = env.num_robots
     env.reset(seed=0)
-    actions = np.zeros((2, 3, 5))
-    actions[..., 2] = 1.0  # full right
+    rng = np.random.default_rng(0)
+    actions = rng.uniform(size=(2, n, 5))
+    actions[..., 2] = 1.0  # right, and up or down at random
     top = env.step(actions)
     assert top.level == 1 and env.acting_level == 0
     np.testing.assert_allclose(env.subgoals[0], env.abstract[0].positions)
-    obs = env.observe(0)
-    positions = env.real.positions()
-    delta = env.subgoals[0] - positions
-    np.testing.assert_allclose(obs[..., 0:2], positions, atol=1e-5)
-    np.testing.assert_allclose(
-        obs[..., 4], np.linalg.norm(delta, axis=-1), atol=1e-5
-    )  # own subgoal
-    np.testing.assert_allclose(obs[..., 5], np.arctan2(delta[..., 1], delta[..., 0]), atol=1e-5)
+    abstract = env.abstract[0]
+    assert (np.abs(abstract.velocities[..., 0] - abstract.velocities[..., 1]) > 1e-2).all()
+    _assert_observation(
+        env.observe(1),
+        _expected_observation(abstract.positions, abstract.velocities, lambda i: env.goals),
+    )
+    for _ in range(3):  # the real robots get under way
+        env.step(rng.uniform(size=(2, n, 5)))
+    positions, velocities = env.real.positions(), env.real.velocities()
+    assert (np.abs(velocities[..., 0] - velocities[..., 1]) > 1e-2).all()
+    subgoals = env.subgoals[0]
+    own_first = [[(i + j) % n for j in range(n)] for i in range(n)]  # own subgoal, i+1, ...
+    _assert_observation(
+        env.observe(0),
+        _expected_observation(positions, velocities, lambda i: subgoals[:, own_first[i]]),
+    )
     # level-0 reward: -sum_i d(robot_i, subgoal_i), shared
-    step = env.step(np.zeros((2, 3, 5)))
+    step = env.step(np.zeros((2, n, 5)))
     expected = -np.linalg.norm(env.real.positions() - env.subgoals[0], axis=-1).sum(-1)
     penalty_free = step.reward.max(axis=1)
     np.testing.assert_allclose(penalty_free, expected, atol=1e-4)
