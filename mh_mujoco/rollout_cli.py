@@ -1,9 +1,9 @@
 """The `rollout`, `render` and `view` subcommands (`register(subparsers)`, called by cli.py).
 
 mh-mujoco rollout (RUN_DIR | TASK --policy random|heuristic) [--episodes N] [--seed S]
-                  --out FILE.rollout.npz [--video FILE.mp4|.gif]
+                  --out FILE.rollout.npz [--video FILE.mp4|.gif] [--view oblique|top]
 mh-mujoco render ROLLOUT --out FILE.mp4|FILE.gif|FILE.png [--frames 0,10,40] [--episode E]
-                 [--width W] [--height H] [--fps F] [--trail S] [--shadows]
+                 [--width W] [--height H] [--fps F] [--trail S] [--view oblique|top] [--shadows]
 mh-mujoco view PATH [--host 127.0.0.1] [--port 8080] [--export FILE.html]
 """
 
@@ -21,6 +21,7 @@ from mh_mujoco.errors import UserError
 
 POLICIES = ("random", "heuristic")
 IMAGE_SUFFIXES = (".png",)
+VIEWS = ("oblique", "top")  # the keys of mh_mujoco.sim.render.VIEWS (not imported: no GL here)
 
 
 def _fps(text: str) -> float:
@@ -100,7 +101,7 @@ def scripted_env_policy(task_name: str, policy_name: str, num_envs: int, seed: i
 
 
 # -- rendering a rollout ------------------------------------------------------------------------
-def make_renderer(rollout, width: int, height: int, shadows: bool = False):
+def make_renderer(rollout, width: int, height: int, shadows: bool = False, view: str = "oblique"):
     """A SceneRenderer of a Rollout's embedded scene (compiled afresh from the file's MJCF)."""
     from mh_mujoco.sim.render import SceneRenderer
 
@@ -111,6 +112,7 @@ def make_renderer(rollout, width: int, height: int, shadows: bool = False):
         width=width,
         height=height,
         robot_radius=radius,
+        view=view,
         shadows=shadows,
     )
 
@@ -159,6 +161,7 @@ def cmd_rollout(args: argparse.Namespace) -> int:
                     width=args.width,
                     height=args.height,
                     robot_radius=scene.robot.radius,
+                    view=args.view,
                 )
             keep = min(env.num_envs, args.episodes - round_index * env.num_envs)
             render_episodes(part, range(keep), renderer, writer, args.trail)
@@ -207,7 +210,7 @@ def cmd_render(args: argparse.Namespace) -> int:
             f"--episode {args.episode} out of range: the rollout has episodes "
             f"0..{rollout.num_episodes - 1}"
         )
-    with make_renderer(rollout, args.width, args.height, args.shadows) as renderer:
+    with make_renderer(rollout, args.width, args.height, args.shadows, args.view) as renderer:
         if args.frames is not None:
             import imageio.v3 as iio
 
@@ -264,6 +267,12 @@ def _add_render_flags(p: argparse.ArgumentParser, video_only: bool = False) -> N
     )
     p.add_argument(
         "--trail", type=_steps, default=10, help="trail length in steps (0: none; default 10)"
+    )
+    p.add_argument(
+        "--view",
+        choices=VIEWS,
+        default="oblique",
+        help="camera: oblique (75 degrees down, the default) or top (straight down)",
     )
     if not video_only:
         p.add_argument("--shadows", action="store_true", help="render shadows (about 3x slower)")

@@ -22,26 +22,19 @@ import numpy as np  # noqa: E402
 
 from mh_mujoco.sim.arena import SPAWN_CLEARANCE, load_arena  # noqa: E402
 from mh_mujoco.sim.grid import free_space_grid  # noqa: E402
+from mh_mujoco.sim.render import SceneRenderer  # noqa: E402
 
 
 def render_top_down(path: Path, size: int = 640) -> np.ndarray:
-    """(size, size, 3) uint8 orthographic top-down image covering the arena's bounds."""
+    """(size, size, 3) uint8 image straight down on the arena, its playable bounds filling it.
+
+    The renderer's `top` view (as `mh-mujoco render --view top`), so the preview shows what
+    videos show, the uncoloured parts of a plain arena included.
+    """
     arena = load_arena(path)
     model = mujoco.MjModel.from_xml_path(str(path))
-    model.vis.global_.offwidth = max(model.vis.global_.offwidth, size)
-    model.vis.global_.offheight = max(model.vis.global_.offheight, size)
-    data = mujoco.MjData(model)
-    mujoco.mj_forward(model, data)
-    camera = mujoco.MjvCamera()
-    camera.lookat[:2] = arena.bounds.mean(axis=0)
-    camera.distance = 8.0
-    camera.elevation = -89.99
-    camera.azimuth = 90.0
-    camera.orthographic = 1  # then the model's fovy is the view's height in metres
-    model.vis.global_.fovy = float(np.ptp(arena.bounds, axis=0).max() + 0.3)
-    with mujoco.Renderer(model, size, size) as renderer:
-        renderer.update_scene(data, camera)
-        return renderer.render()
+    with SceneRenderer(model, arena.bounds, width=size, height=size, view="top") as renderer:
+        return renderer.render(model.qpos0, np.zeros((model.nmocap, 3)))
 
 
 def grid_image(path: Path, size: int = 640) -> np.ndarray:

@@ -8,6 +8,7 @@ The renderer takes qpos / mocap poses and overlay arrays, never a live env.
 
 from __future__ import annotations
 
+import copy
 import math
 import os
 from dataclasses import dataclass, field
@@ -45,38 +46,125 @@ class Overlay:
     trails: np.ndarray | None = None
 
 
+VIEWS = {"oblique": -75.0, "top": -90.0}
+"""Camera elevation (degrees) of each named view: `top` looks straight down (paper Fig. 7)."""
+FRAME_HEIGHT = 0.2  # m: what stands on the bounds (robots, goal markers) is kept in view too
+FRAME_MARGIN = 0.03  # fraction of the image kept free around the framed bounds
+DEFAULT_RGBA = (0.5, 0.5, 0.5, 1.0)  # MuJoCo's geom colour when the file gives none
+OBSTACLE_RGBA = (0.75, 0.45, 0.2, 1.0)  # an uncoloured obstacle: the shipped barriers
+WALL_RGBA = (0.25, 0.27, 0.3, 1.0)  # an uncoloured wall: the shipped arenas' wall
+HEADLIGHT = {"ambient": 0.4, "diffuse": 0.5, "specular": 0.1}  # for arenas with no lights
+
+
+def _camera_axes(elevation: float, azimuth: float) -> tuple[np.ndarray, ...]:
+    """(forward, right, up) unit vectors of a MuJoCo free camera (angles in degrees)."""
+    el, az = math.radians(elevation), math.radians(azimuth)
+    forward = np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)])
+    up = np.array([-math.sin(el) * math.cos(az), -math.sin(el) * math.sin(az), math.cos(el)])
+    return forward, np.cross(forward, up), up
+
+
+def _frame_points(bounds: np.ndarray) -> np.ndarray:
+    """(8, 3) corners of the playable rectangle on the floor and FRAME_HEIGHT above it."""
+    (xmin, ymin), (xmax, ymax) = bounds
+    corners = [(x, y) for x in (xmin, xmax) for y in (ymin, ymax)]
+    return np.array([(x, y, z) for z in (0.0, FRAME_HEIGHT) for x, y in corners])
+
+
 def arena_camera(
     bounds: np.ndarray,
     aspect: float,
     *,
     fovy_deg: float = 45.0,
-    elevation: float = -75.0,
+    elevation: float = VIEWS["oblique"],
     azimuth: float = 90.0,
+    margin: float = FRAME_MARGIN,
 ) -> mujoco.MjvCamera:
-    """A free camera that frames the whole playable rectangle.
+    """A free camera whose image the playable rectangle fills, `margin` of it left free.
+
+    The distance is the smallest at which every corner of the bounds (on the floor and
+    FRAME_HEIGHT above it) projects inside the image, and the look-at point is moved so
+    that they project centred: the floor beyond the bounds plays no part.
 
     Args:
         bounds: (2, 2) [[xmin, ymin], [xmax, ymax]].
         aspect: image width / height.
         fovy_deg: the model's vertical field of view.
-        elevation: degrees (-90: straight down).
+        elevation: degrees (-90: straight down; see VIEWS).
         azimuth: degrees (90: looking along +y, so x runs left to right).
+        margin: fraction of the image's half-width and half-height left around the bounds.
     """
     bounds = np.asarray(bounds, dtype=np.float64)
-    centre = bounds.mean(axis=0)
-    radius = 0.5 * float(np.linalg.norm(bounds[1] - bounds[0]))
-    half_v = math.radians(fovy_deg) / 2
-    half = min(half_v, math.atan(math.tan(half_v) * aspect))
+    points = _frame_points(bounds)
+    forward, right, up = _camera_axes(elevation, azimuth)
+    tan_v = math.tan(math.radians(fovy_deg) / 2) * (1 - margin)
+    tan_h = math.tan(math.radians(fovy_deg) / 2) * aspect * (1 - margin)
+    lookat = np.array([*bounds.mean(axis=0), 0.0])
+    for _ in range(12):  # fit the distance, then centre the projection; converges in a few
+        offset = points - lookat
+        across, along, depth0 = offset @ right, offset @ up, offset @ forward
+        # a point fits when |across| <= tan_h * depth and |along| <= tan_v * depth
+        distance = float(np.max(np.maximum(np.abs(across) / tan_h, np.abs(along) / tan_v) - depth0))
+        depth = depth0 + distance
+        u, v = across / depth, along / depth
+        shift_u, shift_v = (u.max() + u.min()) / 2, (v.max() + v.min()) / 2
+        if max(abs(shift_u), abs(shift_v)) < 1e-6:
+            break
+        lookat = lookat + distance * (shift_u * right + shift_v * up)
     camera = mujoco.MjvCamera()
     camera.type = mujoco.mjtCamera.mjCAMERA_FREE
-    camera.lookat[:] = (centre[0], centre[1], 0.0)
-    camera.distance = 1.04 * radius / math.sin(half)
+    camera.lookat[:] = lookat
+    camera.distance = distance
     camera.elevation, camera.azimuth = elevation, azimuth
     return camera
 
 
+def _subtree_geoms(model: mujoco.MjModel, body_name: str) -> np.ndarray:
+    """Geom ids in the subtree of the body `body_name` (empty when there is none)."""
+    try:
+        root = model.body(body_name).id
+    except KeyError:
+        return np.zeros(0, dtype=np.int64)
+    inside = np.zeros(model.nbody, dtype=bool)
+    inside[root] = True
+    for body in range(root + 1, model.nbody):  # a child's id is above its parent's
+        inside[body] = inside[model.body_parentid[body]]
+    return np.flatnonzero(inside[model.geom_bodyid])
+
+
+def apply_visual_defaults(model: mujoco.MjModel) -> mujoco.MjModel:
+    """Give an arena that sets no looks of its own some that read well; returns `model`.
+
+    In place, and only what the file leaves at MuJoCo's defaults: with no `<light>` and the
+    default headlight, a brighter headlight; obstacle and wall geoms with neither a material
+    nor an rgba get the shipped arenas' rock and wall colours (not the floor's grey). The
+    shipped arenas set all of these, so they look as they are.
+    """
+    headlight = model.vis.headlight
+    default_headlight = np.allclose(headlight.ambient, 0.1) and np.allclose(headlight.diffuse, 0.4)
+    if model.nlight == 0 and default_headlight:
+        for name, value in HEADLIGHT.items():
+            getattr(headlight, name)[:] = value
+    for body, rgba in (("obstacles", OBSTACLE_RGBA), ("walls", WALL_RGBA)):
+        geoms = _subtree_geoms(model, body)
+        plain = (model.geom_matid[geoms] < 0) & np.all(
+            np.isclose(model.geom_rgba[geoms], DEFAULT_RGBA), axis=1
+        )
+        model.geom_rgba[geoms[plain]] = rgba
+    return model
+
+
 class SceneRenderer:
-    """Renders frames of one compiled scene; call `close()` (or use `with`) when done."""
+    """Renders frames of one compiled scene; call `close()` (or use `with`) when done.
+
+    Args:
+        model: the compiled scene (copied; `apply_visual_defaults` is applied to the copy).
+        bounds: (2, 2) playable rectangle the camera frames.
+        width, height: image size in pixels (16..4096).
+        robot_radius: m, of the abstract robots' discs.
+        view: a key of VIEWS: `oblique` (75 degrees down) or `top` (straight down).
+        shadows: render shadows (about 3x slower).
+    """
 
     def __init__(
         self,
@@ -86,11 +174,14 @@ class SceneRenderer:
         width: int = 640,
         height: int = 480,
         robot_radius: float = 0.1,
-        elevation: float = -75.0,
+        view: str = "oblique",
         shadows: bool = False,
     ):
         if width < 16 or height < 16 or width > 4096 or height > 4096:
             raise ValueError(f"image size must be 16..4096 pixels, got {width}x{height}")
+        if view not in VIEWS:
+            raise ValueError(f"unknown view {view!r}; valid: {', '.join(VIEWS)}")
+        model = apply_visual_defaults(copy.copy(model))  # the caller's model stays as it is
         self.model, self.width, self.height = model, width, height
         self.robot_radius, self.shadows = robot_radius, shadows
         model.vis.global_.offwidth = max(model.vis.global_.offwidth, width)
@@ -98,7 +189,7 @@ class SceneRenderer:
         self.data = mujoco.MjData(model)
         self.renderer = mujoco.Renderer(model, height=height, width=width, max_geom=10000)
         self.camera = arena_camera(
-            bounds, width / height, fovy_deg=float(model.vis.global_.fovy), elevation=elevation
+            bounds, width / height, fovy_deg=float(model.vis.global_.fovy), elevation=VIEWS[view]
         )
         self.option = mujoco.MjvOption()
         self._identity = np.eye(3).reshape(-1)
