@@ -1,7 +1,9 @@
 """The `mh-mujoco` command (its contract is the README's command-line section).
 
 A user's mistake (unknown task, non-conforming arena, bad flag, corrupt file) prints one
-`error: ...` line on stderr and exits with status 2; it never shows a traceback.
+`error: ...` line on stderr and exits with status 2; it never shows a traceback. A `train`,
+`eval` or `rollout` whose task is too short for its arena prints one `warning: ...` line on
+stderr when it is done (after its output, so that a refused command still prints one line).
 """
 
 from __future__ import annotations
@@ -16,6 +18,8 @@ from mh_mujoco.cli_args import seed as _seed
 from mh_mujoco.errors import UserError
 
 EXIT_USAGE = 2
+TASK_ARGUMENTS = {"train": "task", "eval": "target", "rollout": "target"}
+"""The commands that load a task, and the argument naming it (a task, or a run dir)."""
 
 
 class _Parser(argparse.ArgumentParser):
@@ -192,11 +196,44 @@ def _register_optional(module_name: str, subparsers) -> None:
     module.register(subparsers)
 
 
+def _command_task(args: argparse.Namespace):
+    """The TaskSpec a command ran (its task, or its run dir's), or None."""
+    from mh_mujoco.task import TaskSpec, load_task
+
+    argument = TASK_ARGUMENTS.get(getattr(args, "command", ""))
+    if argument is None:
+        return None
+    target = Path(getattr(args, argument))
+    if not target.is_dir():
+        return load_task(str(target))
+    try:
+        return TaskSpec.from_dict(json.loads((target / "config.json").read_text())["task"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return None  # the command itself has read it; nothing to check
+
+
+def warn_task_length(args: argparse.Namespace) -> None:
+    """Print one `warning: ...` line on stderr when the command's episode is too short for its
+    arena (`mh_mujoco.sim.reach`)."""
+    from mh_mujoco.sim.reach import task_length_warning
+
+    try:
+        task = _command_task(args)
+        warning = None if task is None else task_length_warning(task)
+    except UserError:  # the command has loaded it already: only a file changed since fails
+        return
+    if warning is not None:
+        print(f"warning: {' '.join(warning.split())}", file=sys.stderr)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        return int(args.func(args) or 0)
+        code = int(args.func(args) or 0)
+        if code == 0:
+            warn_task_length(args)
+        return code
     except UserError as exc:
         print(f"error: {' '.join(str(exc).split())}", file=sys.stderr)  # always one line
         return EXIT_USAGE

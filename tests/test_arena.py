@@ -180,12 +180,47 @@ BROKEN_INLINE = {
         "goal_region_a",
         {"extra": '<site name="goal_region_a" type="box" size=".3 .3 .01" euler="0 0 45"/>'},
     ),
-    "spawn-blocked": (
+    "spawn-cramped": (  # a 0.1 m strip of the region is left free: room for 3 robots, not 4
         "spawn-room",
         "spawn_region",
         {
             "extra": '<site name="spawn_region" type="box" pos="0 -1.5 0" size=".4 .3 .01"/>',
+            "obstacles": '<geom name="block" type="box" pos=".2 -1.5 .1" size=".4 .4 .1"/>',
+        },
+    ),
+    "spawn-covered": (
+        "region-blocked",
+        "spawn_region",
+        {
+            "extra": '<site name="spawn_region" type="box" pos="0 -1.5 0" size=".4 .3 .01"/>',
             "obstacles": '<geom name="block" type="box" pos="0 -1.5 .1" size=".6 .5 .1"/>',
+        },
+    ),
+    "one-goal-region-covered": (  # the other region has room: only the covered one is reported
+        "region-blocked",
+        "goal_region_b",
+        {
+            "extra": '<site name="goal_region_a" type="box" pos="-1 1.5 0" size=".5 .3 .01"/>'
+            '<site name="goal_region_b" type="box" pos="1 1.5 0" size=".3 .3 .01"/>',
+            "obstacles": '<geom name="crate" type="box" pos="1.1 1.5 .1" size=".4 .4 .1"/>',
+        },
+    ),
+    "region-on-the-edge": (  # no obstacle, but every spot is within 0.12 m of the bounds
+        "region-blocked",
+        "spawn_region",
+        {"extra": '<site name="spawn_region" type="box" pos="0 -1.95 0" size="1 .05 .01"/>'},
+    ),
+    "obstacle-outside": (  # the issue's case: x = 3 in a 4 m x 4 m arena
+        "outside-bounds",
+        "far_rock",
+        {"obstacles": '<geom name="far_rock" type="box" pos="3 0 .1" size=".1 .1 .1"/>'},
+    ),
+    "wall-outside": (
+        "outside-bounds",
+        "far_wall",
+        {
+            "extra": '<body name="walls">'
+            '<geom name="far_wall" type="box" pos="2.3 0 .15" size=".05 2 .15"/></body>'
         },
     ),
     "goal-walled-off": (
@@ -205,18 +240,58 @@ BROKEN_INLINE = {
 }
 
 
+# what the message of the newer rules says to do (case: fragment)
+FIXES = {
+    "spawn-covered": "'block' covers 100% of it, leaving no spot with room for a robot",
+    "one-goal-region-covered": "move it out of it, or move or enlarge the region",
+    "region-on-the-edge": "move it away from the edges or enlarge it",
+    "obstacle-outside": "footprint spans x 2.90..3.10, y -0.10..0.10; the bounds are x "
+    "-2.00..2.00, y -2.00..2.00), so no robot can meet it: move it inside",
+    "wall-outside": "is 0.25 m outside the playable rectangle",
+}
+
+
 @pytest.mark.parametrize("case", sorted(BROKEN_INLINE))
 def test_broken_inline_arena(tmp_path: Path, case: str) -> None:
     rule, element, pieces = BROKEN_INLINE[case]
     path = small_arena(tmp_path, **pieces)
     issues = check_arena(path)
     assert {issue.rule for issue in issues} == {rule}, [str(i) for i in issues]
-    assert element in str(issues[0])
+    assert len(issues) == 1 or rule not in FIXES, [str(i) for i in issues]
+    assert element in str(issues[0]) and FIXES.get(case, "") in issues[0].message
     with pytest.raises(ArenaError) as raised:
         load_arena(path)
     assert raised.value.rule == rule and element in raised.value.element
     assert isinstance(raised.value, ValueError)
-    assert "\n" not in str(raised.value) and str(raised.value).startswith(f"rule '{rule}': ")
+    # one line, naming the file first (the CLI prints it after `error: `)
+    assert "\n" not in str(raised.value)
+    assert str(raised.value).startswith(f"{path}: rule '{rule}': ")
+
+
+def test_placement_tolerances(tmp_path: Path) -> None:
+    # an obstacle half outside the bounds and walls hugging them, 0 and 0.05 m off, are fine
+    obstacles = '<geom name="edge_rock" type="box" pos="2 0 .1" size=".2 .2 .1"/>'
+    walls = (
+        '<body name="walls"><geom type="box" pos="2.05 0 .15" size=".05 2 .15"/>'
+        '<geom type="box" pos="-2.1 0 .15" size=".05 2 .15"/></body>'
+    )
+    assert check_arena(small_arena(tmp_path, extra=walls, obstacles=obstacles)) == []
+    # just past the tolerance (0.1 m): the wall is reported, by number when it has no name
+    walls = walls.replace("-2.1 0", "-2.16 0")
+    issues = check_arena(small_arena(tmp_path, extra=walls, obstacles=obstacles))
+    assert [(i.rule, i.element) for i in issues] == [
+        ("outside-bounds", "geom #2 (unnamed, in body 'walls')")
+    ]
+    assert "0.11 m outside" in issues[0].message
+
+
+def test_load_error_names_the_file_and_counts_the_rest(tmp_path: Path) -> None:
+    path = small_arena(tmp_path, floor="", extra='<site name="robot_a"/>')
+    with pytest.raises(ArenaError) as raised:
+        load_arena(path)
+    assert str(raised.value).startswith(f"{path}: rule 'reserved-name': site 'robot_a': ")
+    assert str(raised.value).endswith(f"(and 1 more: `mh-mujoco check-arena {path}` lists all)")
+    assert len(raised.value.issues) == 2 and raised.value.path == path
 
 
 @pytest.mark.parametrize(
@@ -316,3 +391,26 @@ def test_signed_distance() -> None:
     square = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
     points = np.array([[0.5, 0.5], [2.0, 0.5], [2.0, 2.0], [0.5, 0.9]])
     np.testing.assert_allclose(signed_distance(points, square), [-0.5, 1.0, 2**0.5, -0.1])
+
+
+def test_geodesic_distance_goes_round_walls() -> None:
+    from mh_mujoco.sim.grid import FreeSpaceGrid, geodesic_distance
+
+    # 10 x 20 cells of 0.1 m; a wall at column 10 from row 0 to 7 leaves a gap in rows 8-9;
+    # columns 15-19 of row 9 are walled off from the rest (no diagonal way in either)
+    free = np.ones((10, 20), dtype=bool)
+    free[:8, 10] = False
+    free[8, 14:] = free[9, 14] = False
+    grid = FreeSpaceGrid(origin=np.zeros(2), resolution=0.1, free=free, clearance=0.1)
+    sources = np.zeros_like(free)
+    sources[0, 0] = True
+    distance = geodesic_distance(grid, sources)
+    np.testing.assert_allclose(distance[0, :10], 0.1 * np.arange(10))  # straight along row 0
+    np.testing.assert_allclose(distance[8, 8], 0.8 * 2**0.5)  # the diagonal
+    # round the wall's end: 8 diagonal steps to (8, 8), 2 along to (8, 10), 1 diagonal back up
+    # to (7, 11), then 7 straight up to (0, 11)
+    np.testing.assert_allclose(distance[0, 11], 0.1 * (9 * 2**0.5 + 2 + 7))
+    assert np.isinf(distance[0, 10]) and np.isinf(distance[9, 19])  # blocked; cut off
+    sources[5, 15] = True  # a second source: the nearest one counts
+    assert geodesic_distance(grid, sources)[0, 11] < distance[0, 11]
+    assert np.isinf(geodesic_distance(grid, np.zeros_like(free))).all()

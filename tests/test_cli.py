@@ -3,6 +3,7 @@
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -130,3 +131,31 @@ def test_task_file_runs_headless_as_a_script(tmp_path):
 )
 def test_negative_seed_is_refused(command):
     assert_one_line_error(mh(*command, "--seed", "-1", check=False), "seed")
+
+
+NONCONVEX = "tests/data/arenas/nonconvex_mesh.xml"
+
+
+def test_check_arena_lines_are_those_of_the_docs():
+    # `error: FILE: rule 'NAME': <element>: <message>`, one line per issue, as docs/ARENAS.md shows
+    result = mh("check-arena", NONCONVEX, check=False)
+    assert result.returncode == 2 and result.stdout == ""
+    (line,) = result.stderr.splitlines()
+    assert line.startswith(f"error: {NONCONVEX}: rule 'mesh-convex': mesh 'ell' of geom ")
+    assert line in (Path(__file__).resolve().parents[1] / "docs" / "ARENAS.md").read_text()
+
+
+@pytest.mark.parametrize("command", [["eval"], ["rollout"], ["train"]])
+def test_a_tasks_bad_arena_is_named_in_its_error_line(tmp_path, command):
+    task = tmp_path / "bad_arena.py"
+    arena = Path(NONCONVEX).resolve()
+    task.write_text(
+        f"from mh_mujoco.task import spread_task\nTASK = spread_task(name='bad', arena={str(arena)!r})\n"
+    )
+    extra = {
+        "eval": ["--policy", "heuristic", "--episodes", "1"],
+        "rollout": ["--policy", "heuristic", "--episodes", "1", "--out", str(tmp_path / "x.npz")],
+        "train": ["--algo", "ddpg", "--episodes", "1", "--out", str(tmp_path / "run")],
+    }[command[0]]
+    result = mh(*command, str(task), *extra, check=False)
+    assert_one_line_error(result, f"{NONCONVEX}: rule 'mesh-convex': mesh 'ell' of geom")

@@ -4,29 +4,46 @@ An arena is one MJCF file that follows the conventions of `docs/ARENAS.md`: a pl
 a box site `bounds` (the playable rectangle), static bodies `walls` and `obstacles` holding
 every collidable geom, optional box sites `spawn_region*` / `goal_region*`. `check_arena`
 reports every violated rule by name; `load_arena` returns an `Arena` or raises `ArenaError`.
+The rules on the built geometry (placement, room, reachability) are in `arena_rules.py`.
 """
 
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import mujoco  # mh_mujoco/__init__.py has set MUJOCO_GL by now
 import numpy as np
-from scipy import ndimage
-from scipy.spatial import ConvexHull
+from scipy.spatial import ConvexHull  # the 2D hull of a mesh's footprint
 
-from mh_mujoco.errors import UserError
-from mh_mujoco.sim.grid import free_space_grid, region_mask
+from mh_mujoco.errors import UserError, display_path
+from mh_mujoco.sim.arena_rules import (
+    SPAWN_CLEARANCE,
+    ArenaIssue,
+    Labels,
+    check_convex,
+    check_geometry,
+    mesh_volumes,
+)
+from mh_mujoco.sim.arena_rules import Report as _Report
+from mh_mujoco.sim.grid import free_space_grid
 from mh_mujoco.sim.robots import ROBOT_RADIUS  # the footprint of every robot kind
 
-SPAWN_CLEARANCE = ROBOT_RADIUS + 0.02
-"""Clearance (m) of the free-space grid used by the `spawn-room` and `reachable` rules."""
+__all__ = [  # with the names docs/ARENAS.md imports from here
+    "ROBOT_RADIUS",
+    "SPAWN_CLEARANCE",
+    "Arena",
+    "ArenaError",
+    "ArenaIssue",
+    "check_arena",
+    "free_space_grid",
+    "load_arena",
+    "mesh_volumes",
+]
+
 MIN_BOUNDS_SIZE = 1.0
 """Smallest playable width and depth (m)."""
-CONVEX_VOLUME_RATIO = 0.97
-"""A mesh whose volume is below this fraction of its convex hull's is non-convex."""
 _OBSTACLE_TYPES = {
     int(getattr(mujoco.mjtGeom, f"mjGEOM_{kind}"))
     for kind in ("BOX", "CYLINDER", "CAPSULE", "SPHERE", "ELLIPSOID", "MESH")
@@ -34,29 +51,21 @@ _OBSTACLE_TYPES = {
 _POLYGON_SIDES = 16
 
 
-@dataclass(frozen=True)
-class ArenaIssue:
-    """One violated arena rule."""
-
-    rule: str
-    """Rule name, as in docs/ARENAS.md (e.g. 'floor', 'mesh-convex')."""
-    element: str
-    """The offending element, e.g. "geom 'rock_1'" or the file name."""
-    message: str
-    """What is wrong and what is valid."""
-
-    def __str__(self) -> str:
-        return f"rule '{self.rule}': {self.element}: {self.message}"
-
-
 class ArenaError(UserError):
-    """An arena file that breaks a rule; `str()` is one line "rule 'X': <element>: <message>"."""
+    """An arena file that breaks rules; `str()` is one line, the first issue after the file name:
+    "FILE: rule 'X': <element>: <message>", plus how many more there are and the command that
+    lists them all."""
 
-    def __init__(self, issue: ArenaIssue, issues: list[ArenaIssue] | None = None) -> None:
-        super().__init__(str(issue))
-        self.rule = issue.rule
-        self.element = issue.element
-        self.issues = issues or [issue]
+    def __init__(self, path: str | Path, issues: list[ArenaIssue]) -> None:
+        shown = display_path(path)
+        message = f"{shown}: {issues[0]}"
+        if len(issues) > 1:
+            message += f" (and {len(issues) - 1} more: `mh-mujoco check-arena {shown}` lists all)"
+        super().__init__(message)
+        self.path = Path(path)
+        self.rule = issues[0].rule
+        self.element = issues[0].element
+        self.issues = issues
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -99,22 +108,13 @@ def load_arena(path: str | Path) -> Arena:
     """Load and validate an arena file.
 
     Raises:
-        ArenaError: for the first violated rule (all of them are in `error.issues`).
+        ArenaError: naming the file and the first violated rule (all of them are in
+            `error.issues`).
     """
     issues, arena = _inspect(Path(path))
     if issues or arena is None:
-        raise ArenaError(issues[0], issues)
+        raise ArenaError(path, issues)
     return arena
-
-
-@dataclass
-class _Report:
-    """Issues collected while inspecting one file."""
-
-    issues: list[ArenaIssue] = field(default_factory=list)
-
-    def add(self, rule: str, element: str, message: str) -> None:
-        self.issues.append(ArenaIssue(rule, element, message))
 
 
 def _inspect_rules(path: Path) -> tuple[list[ArenaIssue], Arena | None]:
@@ -153,8 +153,14 @@ def _inspect_rules(path: Path) -> tuple[list[ArenaIssue], Arena | None]:
         wall_footprints=tuple(_footprint(model, data, g) for g in walls),
         obstacle_geom_names=tuple(model.geom(g).name for g in obstacles),
     )
-    labels = {prefix: _region_label(model, prefix) for prefix in ("spawn_region", "goal_region")}
-    _check_room(arena, labels, report)
+    sites = [model.site(s).name for s in range(model.nsite)]
+    labels = Labels(
+        obstacles=tuple(_geom_label(model, g) for g in obstacles),
+        walls=tuple(_geom_label(model, g) for g in walls),
+        spawn=tuple(name for name in sites if name.startswith("spawn_region")),
+        goal=tuple(name for name in sites if name.startswith("goal_region")),
+    )
+    check_geometry(arena, labels, report)
     return report.issues, (None if report.issues else arena)
 
 
@@ -290,13 +296,6 @@ def _find_regions(
     return np.array(regions) if regions else bounds[None].copy()
 
 
-def _region_label(model: mujoco.MjModel, prefix: str) -> str:
-    """The region sites with this prefix, or the bounds standing in for them."""
-    names = [model.site(s).name for s in range(model.nsite)]
-    names = [f"site '{name}'" for name in names if name.startswith(prefix)]
-    return ", ".join(names) or f"site 'bounds' (no '{prefix}*' sites)"
-
-
 def _geom_label(model: mujoco.MjModel, geom: int) -> str:
     """A readable name for a geom, also when it has none."""
     name = model.geom(geom).name
@@ -348,36 +347,9 @@ def _classify_geoms(model: mujoco.MjModel, report: _Report) -> tuple[list[int], 
                 "obstacle geoms need a name (it is reported with obstacle hits), e.g. name='rock_1'",
             )  # fmt: skip
         if model.geom_type[geom] == mujoco.mjtGeom.mjGEOM_MESH:
-            _check_convex(model, geom, label, report)
+            check_convex(model, geom, label, report)
         groups[group].append(geom)
     return groups["obstacles"], groups["walls"]
-
-
-def mesh_volumes(model: mujoco.MjModel, mesh: int) -> tuple[float, float]:
-    """Volume of a compiled mesh (from its faces) and of its convex hull, in m^3.
-
-    MuJoCo 4 keeps the file's own faces in `mesh_face` (the hull is stored separately), so the
-    face volume is that of the mesh as written.
-    """
-    start, count = model.mesh_vertadr[mesh], model.mesh_vertnum[mesh]
-    vertices = model.mesh_vert[start : start + count].astype(np.float64)
-    start, count = model.mesh_faceadr[mesh], model.mesh_facenum[mesh]
-    faces = model.mesh_face[start : start + count]
-    a, b, c = (vertices[faces[:, k]] for k in range(3))
-    volume = abs(np.einsum("fi,fi->f", a, np.cross(b, c)).sum()) / 6.0
-    return float(volume), float(ConvexHull(vertices).volume)
-
-
-def _check_convex(model: mujoco.MjModel, geom: int, label: str, report: _Report) -> None:
-    """Rule `mesh-convex`: MuJoCo collides a mesh through its hull, so it must be convex."""
-    mesh = model.geom_dataid[geom]
-    volume, hull = mesh_volumes(model, mesh)
-    if volume < CONVEX_VOLUME_RATIO * hull:
-        report.add(
-            "mesh-convex", f"mesh '{model.mesh(mesh).name}' of {label}",
-            f"is not convex (volume {volume:.4g} m^3 is {volume / hull:.0%} of its convex "
-            "hull's); MuJoCo collides through the hull: split it into convex pieces",
-        )  # fmt: skip
 
 
 def _footprint(model: mujoco.MjModel, data: mujoco.MjData, geom: int) -> np.ndarray:
@@ -407,46 +379,3 @@ def _footprint(model: mujoco.MjModel, data: mujoco.MjData, geom: int) -> np.ndar
         points = centre[:2] + circle @ np.linalg.cholesky(shape).T
     hull = ConvexHull(points)
     return points[hull.vertices].copy()  # scipy orders 2D hull vertices counter-clockwise
-
-
-def _greedy_spread(centres: np.ndarray, spacing: float, wanted: int) -> int:
-    """How many of `centres` (N, 2), taken in order, are >= `spacing` apart (up to `wanted`)."""
-    chosen: list[np.ndarray] = []
-    for point in centres:
-        if all(np.hypot(*(point - other)) >= spacing for other in chosen):
-            chosen.append(point)
-            if len(chosen) == wanted:
-                break
-    return len(chosen)
-
-
-def _check_room(arena: Arena, labels: dict[str, str], report: _Report) -> None:
-    """Rules `spawn-room` (4 robots fit, 4 goals fit) and `reachable` (one connected space)."""
-    grid = free_space_grid(arena, SPAWN_CLEARANCE)
-    spawn = grid.free & region_mask(grid, arena.spawn_regions)
-    goal = grid.free & region_mask(grid, arena.goal_regions)
-    checks = (("spawn_region", spawn, 2 * ROBOT_RADIUS + 0.05), ("goal_region", goal, 0.3))
-    room = True
-    for prefix, cells, spacing in checks:
-        if _greedy_spread(grid.centre_of(np.argwhere(cells)), spacing, 4) < 4:
-            report.add(
-                "spawn-room", labels[prefix],
-                f"no free room to spawn: fewer than 4 free spots {spacing:g} m apart, at "
-                f"{SPAWN_CLEARANCE:g} m clearance from obstacles, walls and bounds",
-            )  # fmt: skip
-            room = False
-    if not room:
-        return
-    component, _ = ndimage.label(grid.free, structure=np.ones((3, 3), dtype=bool))
-    for name, cells, other in (("goal", goal, spawn), ("spawn", spawn, goal)):
-        opposite = "spawn" if name == "goal" else "goal"
-        stuck = cells & ~np.isin(component, np.unique(component[other]))
-        if stuck.any():
-            where = grid.centre_of(np.argwhere(stuck)[0])
-            report.add(
-                "reachable", labels[f"{name}_region"],
-                f"{stuck.sum()} free cells (e.g. x={where[0]:.2f}, y={where[1]:.2f}) cannot "
-                f"be reached from the {opposite} regions by a "
-                f"robot of radius {SPAWN_CLEARANCE:g} m; widen the passages (>= "
-                f"{2 * SPAWN_CLEARANCE:g} m)",
-            )  # fmt: skip

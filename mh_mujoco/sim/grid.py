@@ -1,6 +1,7 @@
 """The free space of an arena for a disc robot, rasterised on a grid (pure numpy).
 
-Used by the arena rules (`spawn-room`, `reachable`), by spawning and by the heuristic policy.
+Used by the arena rules (`spawn-room`, `reachable`), by spawning, by the heuristic policy and
+by the task-length check (`geodesic_distance`: path lengths through free space).
 """
 
 from __future__ import annotations
@@ -9,6 +10,8 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
+from scipy.sparse import coo_matrix, csr_matrix
+from scipy.sparse.csgraph import dijkstra
 
 if TYPE_CHECKING:
     from mh_mujoco.sim.arena import Arena
@@ -98,6 +101,53 @@ def signed_distance(points: np.ndarray, polygon: np.ndarray) -> np.ndarray:
     return np.where(inside, -distance, distance)
 
 
+def free_graph(grid: FreeSpaceGrid) -> tuple[np.ndarray, csr_matrix]:
+    """The free cells as a graph: 8-connected, each edge weighted by its length (m).
+
+    Returns:
+        (H, W) int64 node index of each free cell (-1 where blocked), and the (F, F) sparse
+        graph of the F free cells, each undirected edge stored once (use `directed=False`).
+    """
+    free = grid.free
+    count = int(free.sum())
+    index = np.full(free.shape, -1, dtype=np.int64)
+    index[free] = np.arange(count)
+    rows, cols, costs = [], [], []
+    height, width = free.shape
+    for dy, dx in ((0, 1), (1, 0), (1, 1), (1, -1)):  # each neighbour pair once
+        a = index[: height - dy, max(0, -dx) : width - max(0, dx)]
+        b = index[dy:, max(0, dx) : width - max(0, -dx)]
+        both = (a >= 0) & (b >= 0)
+        rows.append(a[both])
+        cols.append(b[both])
+        costs.append(np.full(int(both.sum()), grid.resolution * float(np.hypot(dy, dx))))
+    edges = (np.concatenate(rows), np.concatenate(cols))
+    graph = coo_matrix((np.concatenate(costs), edges), shape=(count, count)).tocsr()
+    return index, graph
+
+
+def geodesic_distance(grid: FreeSpaceGrid, sources: np.ndarray) -> np.ndarray:
+    """Shortest path length (m) through free cells from the nearest source cell.
+
+    Paths move between 8-connected free cells (a step costs its centre-to-centre length), so
+    they are at most about 8 % longer than the true shortest paths. One Dijkstra run from all
+    sources at once: a few milliseconds on a 100 x 100 grid.
+
+    Args:
+        grid: the free-space grid.
+        sources: (H, W) bool, the cells to measure from; only free ones count.
+
+    Returns:
+        (H, W) float64 distances; inf at blocked cells and where no source can be reached.
+    """
+    index, graph = free_graph(grid)
+    distance = np.full(grid.free.shape, np.inf)
+    starts = index[np.asarray(sources, dtype=bool) & grid.free]
+    if len(starts):
+        distance[grid.free] = dijkstra(graph, directed=False, indices=starts, min_only=True)
+    return distance
+
+
 def region_mask(grid: FreeSpaceGrid, regions: np.ndarray) -> np.ndarray:
     """(H, W) bool: cells whose centre lies inside any of `regions` (R, 2, 2)."""
     height, width = grid.free.shape
@@ -108,4 +158,11 @@ def region_mask(grid: FreeSpaceGrid, regions: np.ndarray) -> np.ndarray:
     return np.all(inside, axis=-1).any(axis=-1)
 
 
-__all__ = ["FreeSpaceGrid", "free_space_grid", "region_mask", "signed_distance"]
+__all__ = [
+    "FreeSpaceGrid",
+    "free_graph",
+    "free_space_grid",
+    "geodesic_distance",
+    "region_mask",
+    "signed_distance",
+]
