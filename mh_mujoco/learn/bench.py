@@ -84,7 +84,10 @@ def naive_update(
     profile (critic target at the target policy's deterministic action or a Gumbel sample,
     `sample_target_actions`; actor loss at softmax(logits) or a Gumbel sample,
     `actor_on_sample`; per-agent, per-variable gradient clipping, `grad_clip`) and the same
-    random numbers drawn from `generator` in the same order."""
+    random numbers drawn from `generator` in the same order. Only for the profiles of the
+    paper's actor-critic shapes (`Profile.fast_update`)."""
+    if not profile.fast_update:
+        raise ValueError(f"the per-agent baseline does not implement profile {profile.name!r}")
     obs, action, reward, next_obs = (
         batch["obs"],
         batch["action"],

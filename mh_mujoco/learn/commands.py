@@ -15,7 +15,7 @@ from mh_mujoco.errors import UserError
 # Only for --help, so that building the CLI parser does not import torch (about 1.5 s); the
 # trainer validates against mhddpg.ALGORITHMS and maddpg.PROFILES (a test keeps them equal).
 ALGORITHM_NAMES = ("ddpg", "maddpg", "mhddpg")
-PROFILE_NAMES = ("paper", "maddpg-reference")
+PROFILE_NAMES = ("paper", "strong", "maddpg-reference")
 
 
 def cmd_train(args: argparse.Namespace) -> int:

@@ -68,21 +68,61 @@ class ActorCriticGroup(nn.Module):
         self.obs_dim = obs_dim
         self.profile = profile
         self.centralised = centralised
+        self.shared = profile.share_parameters
         per_agent = obs_dim + ACTION_DIM
         critic_in = num_agents * per_agent if centralised else per_agent
+        members = 1 if self.shared else num_agents
+        outputs = ACTION_DIM if profile.action_head == "softmax" else 2
         shape = dict(hidden_units=profile.hidden_units, hidden_layers=profile.hidden_layers)
-        self.actor = BatchedMLP(num_agents, obs_dim, ACTION_DIM, generator=generator, **shape)
-        self.critic = BatchedMLP(num_agents, critic_in, 1, generator=generator, **shape)
+        self.actor = BatchedMLP(members, obs_dim, outputs, generator=generator, **shape)
+        self.critic = BatchedMLP(members, critic_in, 1, generator=generator, **shape)
         self.target_actor = copy.deepcopy(self.actor).requires_grad_(False)
         self.target_critic = copy.deepcopy(self.critic).requires_grad_(False)
+        critic_params = list(self.critic.parameters())
+        self.critic2: BatchedMLP | None = None
+        if profile.twin_critics:
+            self.critic2 = BatchedMLP(members, critic_in, 1, generator=generator, **shape)
+            self.target_critic2 = copy.deepcopy(self.critic2).requires_grad_(False)
+            critic_params += list(self.critic2.parameters())
+        if profile.policy_delay > 1:
+            self.register_buffer("critic_steps", torch.zeros((), dtype=torch.int64))
+        # robot i's own-first order i, i+1, ..., i-1 (a shared centralised critic's input order)
+        self.own_first = (torch.arange(num_agents)[:, None] + torch.arange(num_agents)) % (
+            num_agents
+        )
         # One Adam over the batched parameters == N independent Adams (Adam is elementwise).
         self.actor_optimizer = FusedAdam(self.actor.parameters(), lr=profile.lr)
-        self.critic_optimizer = FusedAdam(self.critic.parameters(), lr=profile.lr)
+        self.critic_optimizer = FusedAdam(critic_params, lr=profile.lr)
+
+    def run(self, net: BatchedMLP, x: torch.Tensor) -> torch.Tensor:
+        """Evaluate a network of this group on per-agent inputs `(N, in, S)` (or one input
+        `(in, S)` shared by all agents) -> `(N, out, S)`. With shared parameters the N agents'
+        rows are folded into one member's minibatch and unfolded after."""
+        if not self.shared or x.dim() == 2:
+            return net(x)
+        agents, features, samples = x.shape
+        out = net(x.transpose(0, 1).reshape(1, features, agents * samples))
+        return out.view(-1, agents, samples).transpose(0, 1)
 
     def logits(self, obs: torch.Tensor, target: bool = False) -> torch.Tensor:
-        """Actor logits, feature-major. obs `(N, D, S)` -> `(N, 5, S)`."""
-        actor = self.target_actor if target else self.actor
-        return actor(obs)
+        """Actor outputs, feature-major: obs `(N, D, S)` -> `(N, 5, S)` logits (softmax head)
+        or `(N, 2, S)` pre-tanh values (tanh head)."""
+        return self.run(self.target_actor if target else self.actor, obs)
+
+    def policy_action(self, logits: torch.Tensor) -> torch.Tensor:
+        """The deterministic action `(N, 5, S)` of actor outputs."""
+        if self.profile.action_head == "tanh":
+            return tanh_action(torch.tanh(logits))
+        return torch.softmax(logits, dim=1)
+
+    def noisy_action(
+        self, logits: torch.Tensor, std: float, clip: float | None, generator
+    ) -> torch.Tensor:
+        """The tanh head's action with N(0, std) (clipped to +-clip) on u, `(N, 5, S)`."""
+        noise = std * torch.randn(logits.shape, generator=generator, dtype=logits.dtype)
+        if clip is not None:
+            noise = noise.clamp(-clip, clip)
+        return tanh_action((torch.tanh(logits) + noise).clamp(-1.0, 1.0))
 
     @torch.no_grad()
     def act(
@@ -90,18 +130,43 @@ class ActorCriticGroup(nn.Module):
     ) -> torch.Tensor:
         """Actions of all agents. obs `(B, N, D)` -> `(B, N, 5)` in [0, 1].
 
-        explore=True: Gumbel-softmax sample; False: softmax(logits) (deterministic)."""
+        explore=False: `policy_action` (deterministic); True: the profile's exploration (a
+        Gumbel-softmax sample, or Gaussian noise on the softmax or on the tanh head's u)."""
         logits = self.logits(feature_major(obs))
+        std = self.profile.exploration_std
         if not explore:
-            action = torch.softmax(logits, dim=1)
+            action = self.policy_action(logits)
+        elif self.profile.action_head == "tanh":
+            action = self.noisy_action(logits, std, None, generator)
         elif self.profile.exploration == "gaussian":
             noise = torch.randn(logits.shape, generator=generator, dtype=logits.dtype)
-            action = (torch.softmax(logits, dim=1) + self.profile.exploration_std * noise).clamp(
-                0.0, 1.0
-            )
+            action = (torch.softmax(logits, dim=1) + std * noise).clamp(0.0, 1.0)
         else:
             action = gumbel_softmax(logits, generator, dim=1)
         return action.permute(2, 0, 1)
+
+    def q_values(
+        self,
+        critic: BatchedMLP,
+        obs: torch.Tensor,
+        action: torch.Tensor,
+        own: torch.Tensor | None = None,
+    ) -> torch.Tensor:
+        """`Q_i(x, a)` of every critic i, `(N, 1, S)`, with agent i's action replaced by
+        `own[i]` in critic i's input when `own` `(N, 5, S)` is given. obs `(N, D, S)`, action
+        `(N, 5, S)`."""
+        if not self.centralised:
+            x = torch.cat((obs, action if own is None else own), dim=1)
+        elif self.shared:
+            actions = action[self.own_first]  # (N, N, 5, S): agent i's view, own first
+            if own is not None:
+                actions = torch.cat((own.unsqueeze(1), actions[:, 1:]), dim=1)
+            x = torch.cat((obs[self.own_first].flatten(1, 2), actions.flatten(1, 2)), dim=1)
+        elif own is None:
+            x = self.critic_input(obs, action)
+        else:
+            x = self.critic_input_own_action(obs, action, own)
+        return self.run(critic, x)
 
     def critic_input(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
         """Critic input for a joint action, feature-major.
@@ -139,6 +204,13 @@ class ActorCriticGroup(nn.Module):
         return torch.cat((obs_flat, joint.flatten(1, 2)), dim=1)
 
 
+def tanh_action(u: torch.Tensor) -> torch.Tensor:
+    """The tanh head's command u `(N, 2, S)` in [-1, 1]^2 as the env's 5 values `(N, 5, S)`:
+    (0, max(-u_x, 0), max(u_x, 0), max(-u_y, 0), max(u_y, 0)), read back as exactly u."""
+    x, y = u[:, 0:1], u[:, 1:2]
+    return torch.cat((torch.zeros_like(x), (-x).relu(), x.relu(), (-y).relu(), y.relu()), dim=1)
+
+
 def feature_major(x: torch.Tensor) -> torch.Tensor:
     """`(S, N, F)` -> contiguous `(N, F, S)`."""
     return x.permute(1, 2, 0).contiguous()
@@ -150,15 +222,23 @@ def critic_targets(
     """`y_i = r_i + gamma * Q'_i(x', pi'_1(o'_1), .., pi'_N(o'_N))`, `(N, 1, S)`, no grad.
 
     `batch` is `update_group`'s (row-major, as sampled)."""
+    profile = group.profile
     with torch.no_grad():
         next_obs = feature_major(batch["next_obs"])
         next_logits = group.logits(next_obs, target=True)
-        if group.profile.sample_target_actions:
+        if profile.target_noise > 0:
+            next_action = group.noisy_action(
+                next_logits, profile.target_noise, profile.target_noise_clip, generator
+            )
+        elif profile.sample_target_actions and profile.action_head == "softmax":
             next_action = gumbel_softmax(next_logits, generator, dim=1)
         else:
-            next_action = torch.softmax(next_logits, dim=1)
-        next_q = group.target_critic(group.critic_input(next_obs, next_action))
-        return batch["reward"].T.unsqueeze(1) + group.profile.gamma * next_q
+            next_action = group.policy_action(next_logits)
+        next_q = group.q_values(group.target_critic, next_obs, next_action)
+        if group.critic2 is not None:
+            twin = group.q_values(group.target_critic2, next_obs, next_action)
+            next_q = torch.minimum(next_q, twin)
+        return batch["reward"].T.unsqueeze(1) + profile.gamma * next_q
 
 
 def q_with_own_action(
@@ -217,17 +297,19 @@ def _policy_action(
     group: ActorCriticGroup, logits: torch.Tensor, generator: torch.Generator | None
 ) -> torch.Tensor:
     """The action the actor loss evaluates the critic at, `(N, 5, S)`: a Gumbel-softmax sample
-    or softmax(logits) (`Profile.actor_on_sample`). Both have the same backward to the logits
-    (the noise is additive), `own * (g - sum(own * g))`."""
-    if group.profile.actor_on_sample:
+    or softmax(logits) (`Profile.actor_on_sample`; both have the same backward to the logits,
+    the noise being additive, `own * (g - sum(own * g))`), or the tanh head's action."""
+    if group.profile.actor_on_sample and group.profile.action_head == "softmax":
         return gumbel_softmax(logits, generator, dim=1)
-    return torch.softmax(logits, dim=1)
+    return group.policy_action(logits)
 
 
 def _finish_update(group, profile, critic_loss, actor_loss, q) -> dict[str, float]:
     """Soft-update the targets and report the update's scalars (per agent)."""
     soft_update(group.target_actor, group.actor, profile.tau)
     soft_update(group.target_critic, group.critic, profile.tau)
+    if group.critic2 is not None:
+        soft_update(group.target_critic2, group.critic2, profile.tau)
     n = group.num_agents
     return {
         "loss/critic": critic_loss.item() / n,
@@ -253,19 +335,28 @@ def update_group(
     profile = group.profile
     target = critic_targets(group, batch, generator)
     obs, action = feature_major(batch["obs"]), feature_major(batch["action"])
-    stored = group.critic_input(obs, action)
-    q = group.critic(stored)  # (N, 1, S)
+    q = group.q_values(group.critic, obs, action)  # (N, 1, S)
     # Sum over agents of each agent's mean loss: agent i's gradient is its own loss's gradient.
     critic_loss = (q - target).pow(2).mean(dim=(1, 2)).sum()
+    critic_params = list(group.critic.parameters())
+    if group.critic2 is not None:
+        twin = group.q_values(group.critic2, obs, action)
+        critic_loss = critic_loss + (twin - target).pow(2).mean(dim=(1, 2)).sum()
+        critic_params += list(group.critic2.parameters())
     group.critic_optimizer.zero_grad(set_to_none=True)
     critic_loss.backward()
     if profile.grad_clip is not None:
-        clip_grad_per_member(list(group.critic.parameters()), profile.grad_clip)
+        clip_grad_per_member(critic_params, profile.grad_clip)
     group.critic_optimizer.step()
+    if profile.policy_delay > 1:
+        group.critic_steps += 1
+        if int(group.critic_steps) % profile.policy_delay:  # TD3: no actor step this time
+            n = group.num_agents
+            return {"loss/critic": critic_loss.item() / n, "q/mean": q.mean().item()}
 
-    logits = group.logits(obs)  # (N, 5, S)
+    logits = group.logits(obs)  # (N, 5 or 2, S)
     own = _policy_action(group, logits, generator)
-    q_pi = q_with_own_action(group, obs, action, own, stored)
+    q_pi = group.q_values(group.critic, obs, action, own)
     actor_loss = (
         -q_pi.mean(dim=(1, 2)) + profile.actor_logit_reg * logits.pow(2).mean(dim=(1, 2))
     ).sum()
@@ -284,8 +375,11 @@ def update_group_fast(
     group: ActorCriticGroup, batch: dict[str, torch.Tensor], generator: torch.Generator | None
 ) -> dict[str, float]:
     """`update_group` with hand-written backpropagation (no autograd graph): the same update
-    (a test checks equal parameters) in fewer, larger ops. The trainer uses this one."""
+    (a test checks equal parameters) in fewer, larger ops, for the profiles whose
+    `Profile.fast_update` holds (the trainer then uses this one)."""
     profile = group.profile
+    if not profile.fast_update:
+        raise ValueError(f"profile {profile.name!r} needs the autograd update_group")
     target = critic_targets(group, batch, generator)
     obs, action = feature_major(batch["obs"]), feature_major(batch["action"])
     samples = obs.shape[-1]

@@ -24,7 +24,13 @@ from torch import nn
 
 from mh_mujoco.learn.buffer import ReplayBuffer
 from mh_mujoco.learn.ddpg import make_ddpg
-from mh_mujoco.learn.maddpg import ActorCriticGroup, Profile, make_maddpg, update_group_fast
+from mh_mujoco.learn.maddpg import (
+    ActorCriticGroup,
+    Profile,
+    make_maddpg,
+    update_group,
+    update_group_fast,
+)
 from mh_mujoco.learn.nets import cartesian_dim, cartesian_features
 
 ALGORITHMS = ("ddpg", "maddpg", "mhddpg")
@@ -251,6 +257,7 @@ def _maybe_update(
         if learner.cartesian:
             batch["obs"] = learner.inputs(batch["obs"])
             batch["next_obs"] = learner.inputs(batch["next_obs"])
-        stats = update_group_fast(group, batch, generator)
+        update = update_group_fast if group.profile.fast_update else update_group
+        stats = update(group, batch, generator)
         learning.updates[level] += 1
         learning.last_stats.update({f"level{level}/{k}": v for k, v in stats.items()})

@@ -6,6 +6,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 EXPLORATIONS = ("gumbel", "gaussian")
+ACTION_HEADS = ("softmax", "tanh")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -62,6 +63,27 @@ class Profile:
     clipped to [0, 1]: the DDPG paper's additive noise around the deterministic action)."""
     exploration_std: float = 0.1
     """Standard deviation of the "gaussian" exploration noise."""
+    action_head: str = "softmax"
+    """How an actor makes the env's 5 action values: "softmax" (MPE's: 5 logits, softmax; the
+    command u = (right - left, up - down) then lies in the L1 ball) or "tanh": 2 outputs,
+    u = tanh(z) in [-1, 1]^2, written as (0, max(-u_x, 0), max(u_x, 0), max(-u_y, 0),
+    max(u_y, 0)), which the env reads back as exactly u. "tanh" explores with Gaussian noise
+    of `exploration_std` on u (exploration must be "gaussian")."""
+    twin_critics: bool = False
+    """Two critics per agent; targets take the minimum of their target networks (TD3, Fujimoto
+    et al. 2018; MATD3 for the multi-agent case). The actor follows the first critic."""
+    target_noise: float = 0.0
+    """TD3's target-policy smoothing: std of the Gaussian noise on the target policy's u in the
+    critic target ("tanh" head only; 0: none)."""
+    target_noise_clip: float = 0.5
+    """The smoothing noise is clipped to +-this."""
+    policy_delay: int = 1
+    """Critic updates per actor (and target) update (TD3's delayed policy updates: 2)."""
+    share_parameters: bool = False
+    """One actor and one critic (one set of twins) for all N robots of a level, the robots
+    being identical: robot i's inputs in its own-first order (a centralised critic sees
+    o_i, o_{i+1}, ..., then a_i, a_{i+1}, ...), its rows added to the minibatch. False: the
+    paper's N actor-critic pairs per level."""
 
     def __post_init__(self) -> None:
         if self.exploration not in EXPLORATIONS:
@@ -70,6 +92,28 @@ class Profile:
             )
         if not self.exploration_std > 0:
             raise ValueError(f"exploration_std must be > 0, got {self.exploration_std!r}")
+        if self.action_head not in ACTION_HEADS:
+            raise ValueError(
+                f"action_head must be one of {', '.join(ACTION_HEADS)}, got {self.action_head!r}"
+            )
+        if self.action_head == "tanh" and self.exploration != "gaussian":
+            raise ValueError("action_head 'tanh' explores with exploration='gaussian'")
+        if self.target_noise < 0 or (self.target_noise > 0 and self.action_head != "tanh"):
+            raise ValueError("target_noise must be >= 0, and > 0 only with action_head 'tanh'")
+        if not (isinstance(self.policy_delay, int) and self.policy_delay >= 1):
+            raise ValueError(f"policy_delay must be an integer >= 1, got {self.policy_delay!r}")
+
+    @property
+    def fast_update(self) -> bool:
+        """The hand-written update (`maddpg.update_group_fast`) implements this profile: the
+        paper's actor-critic shapes (softmax head, one critic, no smoothing, no delay, no
+        sharing). Other profiles run the autograd `maddpg.update_group`."""
+        return (
+            self.action_head == "softmax"
+            and not self.twin_critics
+            and self.policy_delay == 1
+            and not self.share_parameters
+        )
 
 
 PROFILES: dict[str, Profile] = {
@@ -102,6 +146,32 @@ PROFILES: dict[str, Profile] = {
         learning_starts=1024,
         actor_on_sample=False,
         cartesian_inputs=True,
+    ),
+    # Beyond Table I, for learning the 3-robot tasks (docs/RESULTS.md, "Learners that solve the
+    # tasks"; every field measured with tools/parts.py, see docs/LEARNING_LOG.md): TD3's twin
+    # critics, target smoothing and delayed actor updates, a tanh head on u, two layers of
+    # 128 at lr 1e-3, one network per level shared by the identical robots.
+    "strong": Profile(
+        name="strong",
+        hidden_layers=2,
+        hidden_units=128,
+        lr=1e-3,
+        gamma=0.97,
+        tau=0.005,
+        batch_size=256,
+        update_every=64,
+        update_every_upper=1,
+        learning_starts=1024,
+        actor_on_sample=False,
+        cartesian_inputs=True,
+        exploration="gaussian",
+        exploration_std=0.3,
+        action_head="tanh",
+        twin_critics=True,
+        target_noise=0.2,
+        target_noise_clip=0.5,
+        policy_delay=2,
+        share_parameters=True,
     ),
     "maddpg-reference": Profile(
         name="maddpg-reference",
