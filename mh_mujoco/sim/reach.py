@@ -31,7 +31,8 @@ kind: the diff-drive heuristic is slower today (0.40 of its top speed in two_gat
 check is about the arena's length, not about one controller."""
 SAMPLE_STRIDE = 4
 """Only for the message: the longest spawn-to-goal path is measured from every 4th spawn cell
-in x and y (about 0.2 m apart), which underestimates it by at most about 0.3 m."""
+in x and y (0.2 m apart), so the true farthest spawn cell may be up to 2 cells away in x and
+y (0.14 m in the open) from the nearest one measured."""
 
 
 @dataclass(frozen=True)
