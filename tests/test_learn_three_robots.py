@@ -3,9 +3,10 @@
 The paper's 3-robot task in the open arena (3 robots, 3 goals, 40 steps, all goals within
 0.1 m at the last step), with the options the `strong` runs use (docs/MODEL.md: matched goal
 term with per-robot credit, matched goal order). Measured (docs/LEARNING_LOG.md, "CI-sized"):
-after 3,200 episodes the deterministic policy covers every goal in {MEASURED} of 64 evaluation
-episodes; the `paper` profile and random actions in none. The threshold leaves a wide margin.
-"""
+after 4,480 episodes (75-190 s here, depending on the load) the deterministic policy covers
+every goal in 95 % (seed 0) and 100 % (seed 1) of 64 evaluation episodes, and in 30 % after
+3,200; the `paper` profile reaches 0 % on the 3-robot tasks in 10,000 episodes. The threshold
+leaves a wide margin."""
 
 from __future__ import annotations
 
@@ -14,8 +15,8 @@ import pytest
 from mh_mujoco.learn.commands import evaluate
 from mh_mujoco.learn.trainer import TrainConfig, train
 
-EPISODES, EVAL_EPISODES, EVAL_SEED = 3200, 64, 123
-MIN_SUCCESS = 0.3
+EPISODES, EVAL_EPISODES, EVAL_SEED = 4480, 64, 123
+MIN_SUCCESS = 0.6
 
 
 @pytest.mark.slow

@@ -13,6 +13,8 @@
   (subgoals drawn as an exploring top level draws them). Figure: *segment success*, the
   fraction of level-0 segments (H_0 real steps) that end with the robot within the success
   radius of its subgoal; the median tracking error there; obstacle contacts per episode.
+  `--oracle` evaluates a scripted PD tracker at level 0 instead (no training): a reference
+  for how many of these random subgoals a robot can reach in H_0 steps at all.
 
 `--set` overrides Profile fields, `--task-set` TaskSpec fields and `--reward-set` RewardSpec
 fields (values parsed as int, float, None, True/False, else text). Evaluation is
@@ -72,7 +74,19 @@ def fixed_levels(part: str, num_levels: int, rng: np.random.Generator) -> dict:
     return {k: uniform for k in range(1, num_levels)}
 
 
-def evaluate(run: Run, part: str, episodes: int) -> dict:
+def pd_tracker(obs: np.ndarray, gain: float = 4.0, damping: float = 0.8) -> np.ndarray:
+    """A scripted level-0 reference: u = clip(gain * e - damping * v) toward the own subgoal
+    (e from the observation's first (distance, angle) pair), as the env's 5 values."""
+    distance, angle = obs[..., 4], obs[..., 5]
+    error = np.stack((distance * np.cos(angle), distance * np.sin(angle)), axis=-1)
+    u = np.clip(gain * error - damping * obs[..., 2:4], -1.0, 1.0)
+    zero = np.zeros_like(u[..., 0])
+    parts = (zero, np.maximum(-u[..., 0], 0), np.maximum(u[..., 0], 0))
+    parts += (np.maximum(-u[..., 1], 0), np.maximum(u[..., 1], 0))
+    return np.stack(parts, axis=-1).astype(np.float32)
+
+
+def evaluate(run: Run, part: str, episodes: int, oracle: bool = False) -> dict:
     """The part's figure on `episodes` deterministic evaluation episodes."""
     env, learner = run.env, run.learner
     radius = env.task.success_radius
@@ -81,6 +95,8 @@ def evaluate(run: Run, part: str, episodes: int) -> dict:
     for r in range(rounds):
         rng = np.random.default_rng(EVAL_SEED + r)
         fixed = fixed_levels(part, env.num_levels, rng)
+        if oracle:
+            fixed[0] = pd_tracker
         env.reset(seed=EVAL_SEED + r)
         while True:
             level = env.acting_level
@@ -123,7 +139,16 @@ def main() -> int:
     parser.add_argument("--num-envs", type=int, default=64)
     parser.add_argument("--eval-episodes", type=int, default=200)
     parser.add_argument("--eval-every", type=int, default=0, help="training rounds (0: end only)")
+    parser.add_argument(
+        "--oracle",
+        action="store_true",
+        help="level0 only: no training; level 0 runs the scripted PD tracker (a reference)",
+    )
     args = parser.parse_args()
+    if args.oracle and args.part != "level0":
+        parser.error("--oracle is for the level0 part")
+    if args.oracle:
+        args.episodes, args.eval_every = 0, 0
     torch.set_num_threads(1)
 
     task = load_task(args.task)
@@ -162,7 +187,8 @@ def main() -> int:
         "episodes": rounds * args.num_envs,
         "updates": list(run.learning.updates),
         "train_wall_s": round(wall, 1),
-        **evaluate(run, args.part, args.eval_episodes),
+        "oracle": args.oracle,
+        **evaluate(run, args.part, args.eval_episodes, args.oracle),
         "curve": curve,
     }
     print(json.dumps(result))

@@ -2,6 +2,7 @@
 
     python tools/results_tables.py [docs/results.json]
     python tools/results_tables.py docs/results.json --assigned docs/results_assigned.json
+    python tools/results_tables.py docs/results_strong.json --strong
 
 Prints the paper comparison, the detail table, the scripted references and the ablations; with
 --assigned, only the assigned-goal table instead (each `<task>_assigned` cell of that file
@@ -13,6 +14,8 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
+
+import numpy as np
 
 PAPER_SUCCESS = {  # Fig. 8, average success during learning (%), 150,000 episodes
     "spread_low": {"ddpg": "fails", "maddpg": "74.18", "mhddpg": "82.15"},
@@ -87,12 +90,85 @@ def assigned_table(results: dict, assigned: dict) -> None:
     print(f"\n(Per seed, {'; '.join(notes)}.)")
 
 
+def bootstrap_ci(rates: list[float], episodes: int, reps: int = 10_000) -> tuple[float, float]:
+    """95 % stratified-bootstrap interval of a success rate's mean over seeds and episodes
+    (rliable's recommendation): resample the seeds, then each chosen seed's `episodes`
+    Bernoulli outcomes (the rate fixes them: success is 0 or 1 per episode). Seeded, so the
+    table is the same on every run."""
+    rng = np.random.default_rng(0)
+    rates_arr = np.asarray(rates, dtype=float)
+    seeds = rng.integers(0, len(rates_arr), size=(reps, len(rates_arr)))
+    means = (rng.binomial(episodes, rates_arr[seeds]) / episodes).mean(axis=1)
+    low, high = np.percentile(means, [2.5, 97.5])
+    return float(low), float(high)
+
+
+def strong_table(results: dict) -> None:
+    """The table of docs/RESULTS.md, "Learners that solve the tasks": every cell and ablation
+    of a results file, with the 95 % bootstrap interval of the 0.1 m success."""
+    protocol = results["protocol"]
+    print(
+        f"Protocol: {protocol['episodes']} training episodes per run, B = "
+        f"{protocol['num_envs']}, profile `{protocol['profile']}`, {protocol['eval_episodes']} "
+        f"evaluation episodes from seed {protocol['eval_seed']}.\n"
+    )
+    header = (
+        "task",
+        "algorithm",
+        "seeds",
+        "success 0.1 m (%) [95 % CI]",
+        "0.2 m",
+        "0.3 m",
+        "coverage (%)",
+        "worst-goal (m)",
+        "robot-pair contacts",
+        "obstacle contacts",
+        "train wall (s)",
+    )
+    print(row(*header))
+    print(row(*["---"] * len(header)))
+    cells = [
+        (task, algo, cell)
+        for task in results
+        if task.startswith("spread_")
+        for algo, cell in results[task].items()
+    ]
+    cells += [
+        (task, algo, cell)
+        for task, algos in results.get("ablations", {}).items()
+        for algo, cell in algos.items()
+    ]
+    for task, algo, cell in cells:
+        low, high = bootstrap_ci(cell["success_per_seed"], cell["episodes"])
+        print(
+            row(
+                task,
+                ALGO_NAMES[algo],
+                str(len(cell["success_per_seed"])),
+                f"{pct(cell['success_mean'])} [{pct(low)}, {pct(high)}]",
+                pct(cell["success_rate_at_0.2m_mean"]),
+                pct(cell["success_rate_at_0.3m_mean"]),
+                pct(cell["coverage_mean"]),
+                f"{cell['worst_goal_distance_median_m_mean']:.2f}",
+                f"{cell['collisions_mean']:.2f}",
+                f"{cell['obstacle_hits_mean']:.2f}",
+                f"{cell['train_wall_s_mean']:.0f}",
+            )
+        )
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("results", nargs="?", default="docs/results.json")
     parser.add_argument("--assigned", help="results of the assigned-goal tasks (their table only)")
+    parser.add_argument(
+        "--strong", action="store_true", help="the one table of a results file, with 95 %% CIs"
+    )
     args = parser.parse_args()
     results = json.loads(Path(args.results).read_text())
+    if args.strong:
+        strong_table(results)
+        return 0
     if args.assigned:
         assigned_table(results, json.loads(Path(args.assigned).read_text()))
         return 0
