@@ -6,7 +6,8 @@ The page's camera is the viewer's own (`camera_pose` of the arena, viser's defau
 view), so every recorded world position projects to a known canvas pixel (a pinhole camera).
 A check looks in a small window there for robot-blue (or goal-green) pixels, and for none where
 the robots stood at another step; the colour classes are disjoint, so a trail is never taken for
-a robot. Both the live viser server and the standalone `--export` page are moved along their
+a robot. In the same picture each robot's trail must end where the robot is: trail blue on its
+path a little behind it, none on its path ahead (where that lies clear of every trail so far). Both the live viser server and the standalone `--export` page are moved along their
 timeline from the page and checked after each move; the live one also with its robots hidden.
 
 Without /usr/bin/chromium (tools/ensure_chromium.sh installs it) the tests skip, except under CI
@@ -46,6 +47,9 @@ CHANGE_TIMEOUT = 30.0  # s: the picture after a change (about 1 s here)
 # The share of a robot's projected disc that must show robot blue (a robot on its goal shows
 # about 0.2: the goal's box tops it) and of a goal's projected square that must show green.
 ROBOT_COVER, GOAL_COVER = 0.1, 0.25
+TRAIL_Z = 0.02  # m: the trails' height (mh_mujoco.viewer.scene.TRAIL_Z)
+TRAIL_CLEAR = 3.0  # robot radii: a trail point checked is this far from robots and other trails
+TRAIL_HALF, TRAIL_NEED = 4, 2  # px: a trail window's half side; trail pixels that count
 
 
 def in_ci() -> bool:
@@ -207,9 +211,10 @@ def robot_blue(image: np.ndarray) -> np.ndarray:
 
 
 def trail_blue(image: np.ndarray) -> np.ndarray:
-    """(H, W) mask of a trail's saturated blue; never robot blue."""
+    """(H, W) mask of a trail's saturated blue (also under the goal region's translucent green,
+    about (40, 90, 185)); never robot blue, nor the spawn region's pale blue (b - r < 70)."""
     r, g, b = _channels(image)
-    return (b >= 185) & (r <= 60) & (b - g >= 110) & ~robot_blue(image)
+    return (b >= 150) & (b - r >= 100) & (b - g >= 70) & ~robot_blue(image)
 
 
 def goal_green(image: np.ndarray) -> np.ndarray:
@@ -260,6 +265,49 @@ class View:
                 Window(f"robot{i}@{frame}", (round(u), round(v)), math.ceil(radius), need)
             )
         return windows
+
+    def trails(self, frame: int, rect) -> tuple[list[Window], list[Window]]:
+        """Windows where the trails must show at `frame`, and where they must not.
+
+        For each robot: the latest point of its path behind it that lies TRAIL_CLEAR radii from
+        every robot (the trail runs through it), and the first point of its path ahead that
+        lies TRAIL_CLEAR radii from every robot and from every robot's path so far (a trail
+        that ran ahead of its robot would show there). Either may be missing: a robot that has
+        not moved far, or one that stays put.
+        """
+        xy = self.rollout.arrays["robot_xy"][self.episode]  # (F, N, 2)
+        clear = TRAIL_CLEAR * self.radius
+        starts, ends = xy[:frame].reshape(-1, 2), xy[1 : frame + 1].reshape(-1, 2)
+
+        def free_of_robots(point) -> bool:
+            return bool(np.min(np.linalg.norm(xy[frame] - point, axis=-1)) >= clear)
+
+        def free_of_trails(point) -> bool:
+            if not len(starts):
+                return True
+            edge = ends - starts
+            t = np.clip(np.einsum("ij,ij->i", point - starts, edge) / np.maximum(
+                np.einsum("ij,ij->i", edge, edge), 1e-12), 0, 1)  # fmt: skip
+            return bool(
+                np.min(np.linalg.norm(starts + t[:, None] * edge - point, axis=-1)) >= clear
+            )
+
+        behind, ahead = [], []
+        for i in range(xy.shape[1]):
+            back = [j for j in range(frame) if free_of_robots(xy[j, i])]
+            forth = [
+                j
+                for j in range(frame + 1, len(xy))
+                if free_of_robots(xy[j, i]) and free_of_trails(xy[j, i])
+            ]
+            for label, steps, out in (("behind", back[-1:], behind), ("ahead", forth[:1], ahead)):
+                for j in steps:
+                    pixels, _ = self.camera.project(np.array([[*xy[j, i], TRAIL_Z]]), rect)
+                    centre = (round(pixels[0, 0]), round(pixels[0, 1]))
+                    out.append(
+                        Window(f"trail{i}@{frame} {label} ({j})", centre, TRAIL_HALF, TRAIL_NEED)
+                    )
+        return behind, ahead
 
     def goals(self, rect) -> list[Window]:
         """A window per goal at its recorded position (frame 0: goals stay put in an episode)."""
@@ -333,13 +381,67 @@ def scene_problems(
     return problems
 
 
+def trail_problems(image: np.ndarray, view: View, rect, frame: int) -> list[str]:
+    """How the trails in `image` fail to end at the robots' positions at `frame` (empty when
+    they do): trail blue at each `View.trails` point behind a robot, none at those ahead."""
+    trail, problems = trail_blue(image), []
+    behind, ahead = view.trails(frame, rect)
+    for win in behind:
+        if (found := win.count(trail)) < win.need:
+            problems.append(f"{win.label}: {found} trail px at {win.centre}, want >= {win.need}")
+    for win in ahead:
+        if (found := win.count(trail)) > 0:
+            problems.append(f"{win.label}: {found} trail px at {win.centre}, past the robot")
+    return problems
+
+
+class FrameGate:
+    """Holds a page's animation frames back and runs them one at a time (`step`).
+
+    Installed, the page draws only when stepped, so each picture is the page one frame after
+    the last: a change the page makes a frame (or more) after another (viser's client applies
+    poses in the frame they arrive in, other updates after a React re-render) is caught in the
+    picture between them, however fast or slow the machine.
+    """
+
+    INSTALL = """(() => {
+      if (window.__frameGate) return;
+      const queue = [];
+      window.__frameGate = queue;
+      window.requestAnimationFrame = callback => queue.push(callback);
+      window.cancelAnimationFrame = () => {};
+    })()"""
+    STEP = """(() => {
+      const due = window.__frameGate.splice(0);
+      const now = performance.now();
+      due.forEach(callback => callback(now));
+      return due.length;
+    })()"""
+
+    def __init__(self, browser: Browser):
+        self.browser = browser
+        browser.evaluate(self.INSTALL)
+        time.sleep(0.5)  # frames already asked for run (or queue up) before the change to see
+        self.step()
+
+    def step(self) -> None:
+        """Run the animation frames the page has asked for since the last step."""
+        self.browser.evaluate(self.STEP)
+
+
 def wait_for(
-    browser: Browser, problems_of: Callable[[np.ndarray], list[str]], timeout: float
+    browser: Browser,
+    problems_of: Callable[[np.ndarray], list[str]],
+    timeout: float,
+    gate: FrameGate | None = None,
 ) -> tuple[np.ndarray, list[str]]:
     """Screenshot until `problems_of` finds none or `timeout` s pass; the last image and its
-    problems. Only how long a failure takes depends on the timeout, never the verdict."""
+    problems (with a `gate`, one animation frame runs before each picture). Only how long a
+    failure takes depends on the timeout, never the verdict."""
     deadline = time.time() + timeout
     while True:
+        if gate is not None:
+            gate.step()
         image = browser.screenshot()
         problems = problems_of(image)
         if not problems or time.time() > deadline:
@@ -356,18 +458,29 @@ def wait_for_canvas(browser: Browser, timeout: float = LOAD_TIMEOUT) -> list[flo
     return rect
 
 
-def expect_scene(browser, view, rect, tmp_path, name, timeout=CHANGE_TIMEOUT, **what) -> None:
-    """Wait for the scene `what` describes (see `scene_problems`); fail with what is wrong."""
+def expect_scene(
+    browser, view, rect, tmp_path, name, timeout=CHANGE_TIMEOUT, gate=None, **what
+) -> None:
+    """Wait for the scene `what` describes (see `scene_problems`); fail with what is wrong.
+
+    The trails are judged in the first picture that shows the robots as `what` says, without
+    waiting for them: robots and trails must change together, in the same picture (with a
+    FrameGate, the same animation frame)."""
     import imageio.v3 as iio
 
     robots = view.robots(what["frame"], rect)
     goals = view.goals(rect) if what.get("goals") else []
     away = view.robots(what["away"], rect) if what.get("away") is not None else []
-    assert_clear(browser, rect, robots + goals + away)
+    behind, ahead = view.trails(what["frame"], rect)
+    assert_clear(browser, rect, robots + goals + away + behind + ahead)
     for a in away:  # a robot must move out of its own window to tell the steps apart
         assert not any(a.overlaps(r) for r in robots), f"{name}: {a.label} overlaps the shown step"
-    image, problems = wait_for(browser, lambda im: scene_problems(im, view, rect, **what), timeout)
+    image, problems = wait_for(
+        browser, lambda im: scene_problems(im, view, rect, **what), timeout, gate
+    )
     iio.imwrite(tmp_path / f"{name}.png", image)  # kept for inspection
+    if not problems:
+        problems = trail_problems(image, view, rect, what["frame"])
     assert not problems, f"{name} ({tmp_path / name}.png, canvas {rect}): " + "; ".join(problems)
 
 
@@ -444,15 +557,18 @@ def test_live_viewer_shows_the_step_chosen_on_its_slider(rollout_path, browser, 
         assert np.allclose(camera.look_at, view.camera.look_at, atol=1e-6), camera.look_at
         assert camera.fov == pytest.approx(view.camera.fov), camera.fov
 
+        gate = FrameGate(browser)
         click_slider(browser, step / last, label="step")
-        expect_scene(browser, view, rect, tmp_path, f"live-{step}", frame=step, away=0)
+        expect_scene(browser, view, rect, tmp_path, f"live-{step}", gate=gate, frame=step, away=0)
         assert int(app.step_slider.value) == step
         assert browser.evaluate(SLIDER_VALUE % json.dumps("step")) == str(step)
         shown = browser.evaluate("document.body.innerText")
         assert f"step {step} / {last}" in shown, "the panel does not name the step shown"
 
         app.layer_boxes["robots"].value = False
-        expect_scene(browser, view, rect, tmp_path, "live-hidden", frame=step, robots=False)
+        expect_scene(
+            browser, view, rect, tmp_path, "live-hidden", gate=gate, frame=step, robots=False
+        )
     finally:
         app.close()
 
@@ -471,6 +587,8 @@ def test_exported_page_shows_the_step_chosen_on_its_timeline(rollout_path, brows
         time.sleep(0.5)
     rect = wait_for_canvas(browser)  # above the timeline's bar
     early, late = view.rollout.num_frames // 4, 3 * view.rollout.num_frames // 4
+    behind, ahead = view.trails(early, rect)  # mid-route: every trail is checked both ways
+    assert len(behind) == len(ahead) == len(view.robot_bodies), (behind, ahead)
     for frame, away, timeout in ((late, early, LOAD_TIMEOUT), (early, late, CHANGE_TIMEOUT)):
         target = (frame + 0.5) * dt
         # The first click pauses the playback (while it plays, a slow frame can move it on
@@ -491,3 +609,10 @@ def test_exported_page_shows_the_step_chosen_on_its_timeline(rollout_path, brows
             away=away,
             goals=frame == early,
         )
+    # on again, a frame at a time: the first frame that shows the robots at `late` shows the
+    # trails ending at them (a step forward keeps every node; a step back hides and re-adds them)
+    gate = FrameGate(browser)
+    click_slider(browser, (late + 0.5) * dt / duration)
+    expect_scene(
+        browser, view, rect, tmp_path, f"export-{late}-gated", gate=gate, frame=late, away=early
+    )

@@ -109,10 +109,14 @@ def test_slider_moves_the_robots_to_the_recorded_poses(app):
     xy = rollout.arrays["abstract_xy"][1, -1, 0, 2]
     np.testing.assert_allclose(np.asarray(scene.abstract_nodes[0][2].position)[:2], xy, atol=1e-6)
     assert "coverage" in app.panel.content and "reward/level1" in app.panel.content
-    # each robot's trail runs through its recorded positions up to the shown step
-    trail = np.asarray(scene.trail_nodes[2].points)
-    np.testing.assert_allclose(trail[-1, 1, :2], rollout.arrays["robot_xy"][1, -1, 2], atol=1e-5)
-    assert len(trail) == rollout.num_frames
+    # each robot's trail runs through its recorded positions up to the shown step, no further
+    for frame in (rollout.num_frames - 1, 9, 0):
+        app.step_slider.value = frame
+        drawn = scene.trail_points()  # (S, N, 2, 3)
+        assert drawn.shape[0] == frame
+        path = rollout.arrays["robot_xy"][1, : frame + 1]  # (frame + 1, N, 2)
+        np.testing.assert_allclose(drawn[:, :, 0, :2], path[:-1], atol=1e-3)
+        np.testing.assert_allclose(drawn[:, :, 1, :2], path[1:], atol=1e-3)
 
 
 def test_layers_toggle_and_playback(app):
@@ -165,6 +169,120 @@ def test_refusals(rollouts, tmp_path):
     bad.write_bytes(b"PK\x03\x04 not really")
     with pytest.raises(UserError, match="truncated or corrupt"):
         ViewerApp(bad, port=0, verbose=False)
+
+
+def page_recording(html: str) -> tuple[float, list[tuple[float, dict]]]:
+    """(duration s, [(time s, message)]) of the recording in an exported page, its binary
+    arrays decoded (viser 1.1's format: base64 of a size-prefixed zstd frame holding a
+    length-prefixed msgpack payload, then the arrays, each 8-byte aligned)."""
+    import base64
+    import re
+
+    import msgspec
+    import zstandard
+
+    data = base64.b64decode(re.search(r'__VISER_EMBED_DATA__="([^"]+)"', html).group(1))
+    size = int.from_bytes(data[:8], "little")
+    inner = zstandard.ZstdDecompressor().decompress(data[8:], max_output_size=size)
+    length = int.from_bytes(inner[:8], "little")
+    payload = msgspec.msgpack.decode(inner[8 : 8 + length])
+    buffers, offset = [], 8 + length
+    for nbytes in payload["binaryBufferLengths"]:
+        offset += -offset % 8
+        buffers.append(inner[offset : offset + nbytes])
+        offset += nbytes
+
+    def decode(value):
+        if isinstance(value, dict) and "__binary_index" in value and "dtype" in value:
+            return np.frombuffer(buffers[value["__binary_index"]], dtype=value["dtype"])
+        if isinstance(value, dict):
+            return {key: decode(item) for key, item in value.items()}
+        return value
+
+    return payload["durationSeconds"], [(t, decode(m)) for t, m in payload["messages"]]
+
+
+class PageState:
+    """Scene nodes as a page's player leaves them after the messages up to some time: each
+    node's position and its line segments' points (None for other nodes)."""
+
+    def __init__(self) -> None:
+        self.position: dict[str, np.ndarray] = {}
+        self.points: dict[str, np.ndarray | None] = {}
+
+    def apply(self, message: dict) -> None:
+        kind, name = message["type"], message.get("name")
+        if kind == "SetPositionMessage":
+            self.position[name] = np.asarray(message["position"], float)
+        elif kind == "RemoveSceneNodeMessage":
+            self.points.pop(name, None)
+            self.position.pop(name, None)
+        elif kind.endswith("Message") and "props" in message:  # a node's (re)creation
+            points = message["props"].get("points") if kind == "LineSegmentsMessage" else None
+            self.points[name] = None if points is None else points.reshape(-1, 2, 3)
+        elif kind == "SceneNodeUpdateMessage" and "points" in message["updates"]:
+            self.points[name] = np.asarray(message["updates"]["points"]).reshape(-1, 2, 3)
+
+    def drawn_segments(self, bounds: np.ndarray) -> np.ndarray:
+        """(S, 2, 3) line segments (world, m) drawn over the arena (within 1 m of its floor)."""
+        drawn = [
+            points + self.position.get(name, np.zeros(3))
+            for name, points in self.points.items()
+            if points is not None
+        ]
+        segments = np.concatenate(drawn) if drawn else np.zeros((0, 2, 3))
+        near = (np.abs(segments[..., 2]) < 1.0) & np.all(
+            (segments[..., :2] > bounds[0] - 1) & (segments[..., :2] < bounds[1] + 1), axis=-1
+        )
+        return segments[near.all(axis=1)]
+
+
+def _sorted_rows(segments: np.ndarray) -> np.ndarray:
+    rows = np.round(segments.reshape(len(segments), 6), 3)
+    return rows[np.lexsort(rows.T[::-1])]
+
+
+def test_exported_page_moves_robots_and_trails_on_one_clock(rollouts, tmp_path):
+    """At every step's time on the page's clock the recording has each robot where the rollout
+    has it at that step, and its trail drawn along its path up to there, ending at the robot.
+
+    And every change after the first frame is a pose: viser's client applies pose updates in
+    the frame that receives them, but property updates (a line's new points) only after a
+    React re-render, later on a slow client; trails updated by their points ran behind the
+    robots (in Chromium: robots mid-route and trails at the goals)."""
+    from mh_mujoco.record import read_rollout
+    from mh_mujoco.viewer.export import export_html
+
+    rollout, episode = read_rollout(rollouts[1][1]), 1
+    dt = float(rollout.header["control_dt"])
+    duration, messages = page_recording(
+        export_html(rollout, tmp_path / "p.html", episode).read_text()
+    )
+    assert duration == pytest.approx(rollout.num_frames * dt)  # step k shows in [k dt, (k+1) dt)
+    later = {m["type"] for t, m in messages if t > 1e-9}
+    assert later <= {"SetPositionMessage", "SetOrientationMessage"}, later
+    model = rollout.load_model()
+    robots = [
+        "/rollout/robots/" + model.body(int(b)).name.replace("/", "_")
+        for b in rollout.header["robot_bodies"]
+    ]
+    state, index, xy = PageState(), 0, rollout.arrays["robot_xy"][episode]
+    for frame in range(rollout.num_frames):
+        while index < len(messages) and messages[index][0] <= frame * dt + 1e-9:
+            state.apply(messages[index][1])
+            index += 1
+        shown = np.array([state.position[name][:2] for name in robots])
+        np.testing.assert_allclose(shown, xy[frame], atol=1e-5, err_msg=f"robots at {frame}")
+        path = np.concatenate((xy[:frame], xy[1 : frame + 1]), axis=-1)  # (frame, N, 4)
+        expected = np.concatenate(
+            (path.reshape(-1, 2, 2), np.zeros((len(path) * len(robots), 2, 1))), axis=-1
+        )
+        drawn = state.drawn_segments(rollout.bounds)
+        drawn[..., 2] = 0.0  # the trails' height above the floor is not the point
+        assert len(drawn) == len(expected), (frame, len(drawn), len(expected))
+        np.testing.assert_allclose(
+            _sorted_rows(drawn), _sorted_rows(expected), atol=2e-3, err_msg=f"trails at {frame}"
+        )
 
 
 def test_export_standalone_html(rollouts, tmp_path, capsys):

@@ -29,7 +29,7 @@ def export_html(rollout: Rollout, out: str | Path, episode: int = 0) -> Path:
         position, look_at = camera_pose(rollout.bounds)
         server.initial_camera.position = position
         server.initial_camera.look_at = look_at
-        scene = RolloutScene(server.scene, rollout)
+        scene = RolloutScene(server.scene, rollout, episode)
         serializer = server.get_scene_serializer()
         dt = float(rollout.header["control_dt"])
         for frame in range(rollout.num_frames):

@@ -1,11 +1,17 @@
 """The 3D nodes of one rollout in a viser scene, posed frame by frame.
 
 Layers (each a parent node that can be hidden): `arena` (static bodies: floor, walls,
-obstacles), `robots` (every body of each robot's subtree), `goals` (the green mocap boxes), `trails` (each robot's path so far),
-and
-per abstract level k >= 1 `abstract_k` (red translucent discs) and `subgoals_{k-1}` (red markers
-of level k-1's subgoals). Node positions come from the rollout's recorded body poses; the scene
-depends on a Rollout only, never on a live env.
+obstacles), `robots` (every body of each robot's subtree), `goals` (the green mocap boxes),
+`trails` (each robot's path so far), and per abstract level k >= 1 `abstract_k` (red translucent
+discs) and `subgoals_{k-1}` (red markers of level k-1's subgoals). Node positions come from the
+rollout's recorded body poses; the scene depends on a Rollout only, never on a live env.
+
+Every change from one frame to the next is a pose: the trails too. A viser client applies pose
+updates in the frame it receives them, but property updates (a line's points) only after a
+React re-render, frames later on a slow client: trails made of changing points ran behind the
+robots (and an exported page's clock). So an episode's trail is built once, one node per step
+(that step's segment of every robot), stored TRAIL_HIDE away (out of any view), and a step's
+node is drawn by moving it back by -TRAIL_HIDE.
 """
 
 from __future__ import annotations
@@ -15,7 +21,14 @@ from typing import Any
 import numpy as np
 
 from mh_mujoco.record import Rollout
-from mh_mujoco.sim.render import ABSTRACT_RGBA, MARKER_Z, SUBGOAL_RGBA, SUBGOAL_SIZE, TRAIL_RGBA
+from mh_mujoco.sim.render import (
+    ABSTRACT_RGBA,
+    MARKER_Z,
+    SUBGOAL_RGBA,
+    SUBGOAL_SIZE,
+    TRAIL_RGBA,
+    apply_visual_defaults,
+)
 from mh_mujoco.viewer.meshes import (
     body_subtree,
     box_mesh,
@@ -26,6 +39,8 @@ from mh_mujoco.viewer.meshes import (
 
 ROOT = "/rollout"
 TRAIL_Z = 0.02  # m above the floor
+TRAIL_HIDE = np.array([0.0, 0.0, -1.0e4])  # m: beyond viser's far plane (1000 m) from the arena
+TRAIL_THICKNESS = 0.03  # m: about 3 px across at the viewer's first camera on a 4 m arena
 
 
 def _rgb(rgba) -> tuple[int, int, int]:
@@ -48,12 +63,13 @@ class RolloutScene:
     Args:
         scene: a viser SceneApi (`server.scene`).
         rollout: the recorded rollout.
+        episode: the episode shown first.
     """
 
-    def __init__(self, scene, rollout: Rollout):
+    def __init__(self, scene, rollout: Rollout, episode: int = 0):
         self.scene, self.rollout = scene, rollout
         header = rollout.header
-        model = rollout.load_model()
+        model = apply_visual_defaults(rollout.load_model())  # the colours videos use
         self.num_levels = int(header["num_levels"])
         bounds = rollout.bounds
         extent = float(np.abs(bounds).max()) + 1.0
@@ -126,17 +142,9 @@ class RolloutScene:
                     for i in range(int(header["num_robots"]))
                 ]
             )
-        self.trail_nodes = [
-            scene.add_line_segments(
-                f"{ROOT}/trails/robot{i}",
-                np.zeros((1, 2, 3)),
-                colors=_rgb(TRAIL_RGBA),
-                thickness=0.015,
-            )
-            for i in range(int(header["num_robots"]))
-        ]
+        self.trail_nodes: list = []  # node k: every robot's segment from step k to k + 1
         self.episode = self.frame = -1
-        self.show(0, 0)
+        self.show(episode, 0)
 
     def body_position(self, body: int) -> np.ndarray:
         """(3,) the current position of a moving body's node."""
@@ -160,12 +168,39 @@ class RolloutScene:
             for i, node in enumerate(self.subgoal_nodes[level]):
                 x, y = arrays["subgoals"][episode, frame, level, i]
                 node.position = (float(x), float(y), z + 0.012 + SUBGOAL_SIZE)
-        path = arrays["robot_xy"][episode, : frame + 1]  # (frame + 1, N, 2)
-        path = np.concatenate((path[:1], path))  # at least one (degenerate) segment
-        for i, node in enumerate(self.trail_nodes):
-            points = np.column_stack((path[:, i], np.full(len(path), TRAIL_Z)))
-            node.points = np.stack((points[:-1], points[1:]), axis=1).astype(np.float32)
+        if episode != self.episode:
+            self._build_trails(episode)
+        for step, node in enumerate(self.trail_nodes):  # viser sends only the changed ones
+            node.position = -TRAIL_HIDE if step < frame else (0.0, 0.0, 0.0)
         self.episode, self.frame = episode, frame
+
+    def _build_trails(self, episode: int) -> None:
+        """(Re)create the trail nodes of `episode`, all hidden."""
+        for node in self.trail_nodes:
+            node.remove()
+        xy = self.rollout.arrays["robot_xy"][episode]  # (F, N, 2)
+        points = np.concatenate((xy, np.full(xy.shape[:-1] + (1,), TRAIL_Z)), axis=-1)
+        points = points + TRAIL_HIDE
+        segments = np.stack((points[:-1], points[1:]), axis=2).astype(np.float32)  # (F-1, N, 2, 3)
+        self.trail_nodes = [
+            self.scene.add_line_segments(
+                f"{ROOT}/trails/episode{episode}_step{step}",
+                segments[step],
+                colors=_rgb(TRAIL_RGBA),
+                thickness=TRAIL_THICKNESS,
+            )
+            for step in range(len(segments))
+        ]
+
+    def trail_points(self) -> np.ndarray:
+        """(S, N, 2, 3) the drawn trail segments as they stand in the world (S = the frame):
+        segment s of robot i runs from its position at step s to step s + 1."""
+        drawn = [
+            np.asarray(node.points) + np.asarray(node.position)
+            for node in self.trail_nodes
+            if np.allclose(node.position, -TRAIL_HIDE)
+        ]
+        return np.array(drawn).reshape(-1, self.rollout.arrays["robot_xy"].shape[2], 2, 3)
 
     def set_visible(self, layer: str, visible: bool) -> None:
         """Show or hide one layer (a name of `layer_names`)."""
