@@ -7,6 +7,11 @@ The heuristic runs on the flat env (one level, the real robots against the task 
    distance (ties: the sum), over all B envs at once;
 3. each step a robot heads to the lowest-field cell of a 7x7 window around it (so it goes
    round obstacles), and near its goal switches to a PD law that stops on it.
+
+A differential drive cannot move sideways, so it is steered by pure pursuit instead: it aims at
+the farthest of a few such downhill hops that it sees in a straight line through free space,
+turns at a rate proportional to its heading error less a yaw-rate damping term (no overshoot),
+drives forward only when roughly facing its aim, slows on its goal and stops there.
 """
 
 from __future__ import annotations
@@ -23,6 +28,14 @@ POLICIES = ("random", "heuristic")
 NAV_MARGIN = 0.03  # m of free space the heuristic keeps from obstacles, beyond the radius
 NAV_MARGIN_DIFF_DRIVE = 0.07  # a diff-drive cannot strafe, so it cuts corners: keep more room
 FINAL_APPROACH = 0.35  # m of geodesic distance below which the robot aims straight at the goal
+# differential-drive pure pursuit (tuned on the shipped diff-drive tasks)
+PURSUIT_HOPS = 6  # downhill hops (<= 0.21 m each) looked along for the aim point
+PURSUIT_SAMPLES = 9  # points checked on the line to a candidate aim point (all must be free)
+TURN_RATE_GAIN = 10.0  # rad/s of turn rate per rad of heading error
+YAW_DAMPING = 0.3  # s: turn rate taken off per rad/s of measured yaw rate
+TURN_IN_PLACE = 1.2  # rad of heading error above which the robot only turns
+GOAL_SPEED_GAIN = 4.0  # 1/s: forward speed per m to the goal on the final approach
+STOP_RADIUS = 0.03  # m from its goal within which the robot stands still
 
 
 class RandomPolicy:
@@ -143,6 +156,7 @@ class HeuristicPolicy:
         # a velocity (its wheel servos track it), so it gets none
         self.tracking = 0.0 if env.scene.robot.free_joint else tracking
         self.gain, self.damping = gain, damping
+        self.robot = env.scene.robot
         self.top_speed = env.scene.robot.top_speed(env.task.levels[0].sensitivity)
         self.cruise_speed = cruise_fraction * self.top_speed
 
@@ -159,14 +173,10 @@ class HeuristicPolicy:
         ]
         self.assignment = assign_goals(dist)  # (B, N)
 
-    def act(self, env: HierarchyEnv) -> np.ndarray:
-        """(B, N, 5) actions for the real robots."""
-        positions, velocities = env.real.positions(), env.real.velocities()
-        b, n = positions.shape[:2]
-        goal_index = np.maximum(self.assignment, 0)
-        goals = env.goals[np.arange(b)[:, None], goal_index]  # (B, N, 2)
+    def _downhill(self, cells: np.ndarray, goal_index: np.ndarray) -> np.ndarray:
+        """(B, N, 2) the lowest-field cell of each robot's window around `cells` (B, N, 2)."""
+        b = cells.shape[0]
         height, width = self.grid.free.shape
-        cells = self.grid.cell_of(positions)  # (B, N, 2)
         around = cells[:, :, None, :] + self.offsets  # (B, N, W, 2)
         around[..., 0] = np.clip(around[..., 0], 0, height - 1)
         around[..., 1] = np.clip(around[..., 1], 0, width - 1)
@@ -176,8 +186,19 @@ class HeuristicPolicy:
         # steer by free cells only: a blocked cell's value may come from across a thin wall
         field_free = np.where(self.grid.free[around[..., 0], around[..., 1]], field, np.inf)
         field = np.where(np.isfinite(field_free).any(-1, keepdims=True), field_free, field)
+        return np.take_along_axis(around, field.argmin(-1)[..., None, None], axis=2)[:, :, 0]
+
+    def act(self, env: HierarchyEnv) -> np.ndarray:
+        """(B, N, 5) actions for the real robots."""
+        if self.robot.free_joint:
+            return self._act_diff_drive(env)
+        positions, velocities = env.real.positions(), env.real.velocities()
+        b, n = positions.shape[:2]
+        goal_index = np.maximum(self.assignment, 0)
+        goals = env.goals[np.arange(b)[:, None], goal_index]  # (B, N, 2)
+        cells = self.grid.cell_of(positions)  # (B, N, 2)
         here = self.fields[np.arange(b)[:, None], goal_index, cells[..., 0], cells[..., 1]]
-        best = np.take_along_axis(around, field.argmin(-1)[..., None, None], axis=2)[:, :, 0]
+        best = self._downhill(cells, goal_index)
         heading = self.grid.centre_of(best) - positions
         heading /= np.maximum(np.linalg.norm(heading, axis=-1, keepdims=True), 1e-9)
         cruise = self.cruise_speed * heading
@@ -191,6 +212,54 @@ class HeuristicPolicy:
         # track the desired velocity: overdrive by the velocity error (the robot lags by ~0.4 s)
         command = desired + self.tracking * (desired - velocities)
         return command_from_velocity(command, self.top_speed)
+
+    def _aim_points(self, positions: np.ndarray, goal_index: np.ndarray) -> np.ndarray:
+        """(B, N, 2) pure-pursuit aim: the farthest of PURSUIT_HOPS downhill hops that the
+        robot sees along a straight line of free cells (at least the first hop)."""
+        cells = self.grid.cell_of(positions)
+        fractions = np.linspace(0.0, 1.0, PURSUIT_SAMPLES + 1)[1:]
+        aim, seen = None, np.ones(positions.shape[:2], dtype=bool)
+        for _ in range(PURSUIT_HOPS):
+            cells = self._downhill(cells, goal_index)
+            point = self.grid.centre_of(cells)
+            if aim is None:
+                aim = point
+                continue
+            line = positions[..., None, :] + fractions[:, None] * (point - positions)[..., None, :]
+            seen &= self.grid.is_free(line).all(axis=-1)  # once hidden, later hops are too
+            aim = np.where(seen[..., None], point, aim)
+        return aim
+
+    def _act_diff_drive(self, env: HierarchyEnv) -> np.ndarray:
+        """(B, N, 5) actions: pure pursuit with a damped turn rate (see the module docstring)."""
+        positions = env.real.positions()
+        b = positions.shape[0]
+        goal_index = np.maximum(self.assignment, 0)
+        goals = env.goals[np.arange(b)[:, None], goal_index]  # (B, N, 2)
+        cells = self.grid.cell_of(positions)
+        final = self.fields[np.arange(b)[:, None], goal_index, cells[..., 0], cells[..., 1]]
+        final = final < FINAL_APPROACH
+        aim = np.where(final[..., None], goals, self._aim_points(positions, goal_index))
+        yaw = env.real.headings()
+        ahead = np.stack((np.cos(yaw), np.sin(yaw)), axis=-1)
+        left = np.stack((-np.sin(yaw), np.cos(yaw)), axis=-1)
+        to_aim = aim - positions
+        error = np.arctan2((to_aim * left).sum(-1), (to_aim * ahead).sum(-1))
+        # the free joint's angular velocity z (its body frame's z: the robot stays upright)
+        yaw_rate = env.real.qvel[:, env.scene.qvel_xy[:, 0] + 5]
+        max_turn = self.robot.turn_gain  # the env's turn rate at a full command
+        turn = np.clip(TURN_RATE_GAIN * error - YAW_DAMPING * yaw_rate, -max_turn, max_turn)
+        forward = self.cruise_speed * np.cos(error).clip(0.0, 1.0) ** 2
+        forward[np.abs(error) > TURN_IN_PLACE] = 0.0
+        distance = np.linalg.norm(goals - positions, axis=-1)
+        forward = np.where(final, np.minimum(forward, GOAL_SPEED_GAIN * distance), forward)
+        still = (final & (distance < STOP_RADIUS)) | (self.assignment < 0)
+        forward[still], turn[still] = 0.0, 0.0
+        # the world-frame command whose forward and turn parts (robots.diff_drive_controls)
+        # are these: u = v / v0 * heading + w / k * its left normal
+        u = (forward / self.top_speed)[..., None] * ahead + (turn / max_turn)[..., None] * left
+        u /= np.maximum(1.0, np.abs(u).max(axis=-1, keepdims=True))  # each axis within [-1, 1]
+        return command_from_velocity(u * self.top_speed, self.top_speed)
 
 
 def scripted_env_policy(task, policy_name: str, num_envs: int, seed: int):

@@ -20,6 +20,18 @@ def test_heuristic_solves_each_paper_arena(task):
     assert random["success_rate"] < summary["success_rate"] - 0.5
 
 
+@pytest.mark.parametrize("arena", ["low", "mid", "high"])
+def test_heuristic_steers_differential_drives_through_each_paper_arena(arena):
+    """The oracle proves every shipped diff-drive task solvable: >= 80 % success on 50 fixed
+    episodes (pure pursuit with a damped turn rate; steering at the next cell, which turned
+    past its aim and cut corners into obstacles, made 22 % in spread_high_diffdrive)."""
+    env = mh_mujoco.make_env(f"spread_{arena}_diffdrive", num_envs=50, seed=0, flat=True)
+    summary = summarise(run_episodes(env, HeuristicPolicy(env), episodes=50, seed=0))
+    assert summary["episodes"] == 50
+    assert summary["success_rate"] >= 0.8, summary
+    assert summary["obstacle_hits_mean"] < 1.0, summary  # it goes round, not through
+
+
 def test_heuristic_on_own_arena_beats_random():
     """On the same 20 warehouse episodes the heuristic succeeds where random actions do not,
     and does better in every episode: a higher return and a nearer worst goal."""
