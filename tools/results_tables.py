@@ -139,7 +139,7 @@ def strong_table(results: dict) -> None:
         for algo, cell in algos.items()
     ]
     for task, algo, cell in cells:
-        low, high = bootstrap_ci(cell["success_per_seed"], cell["episodes"])
+        low, high = bootstrap_ci(cell["success_per_seed"], protocol["eval_episodes"])
         print(
             row(
                 task,

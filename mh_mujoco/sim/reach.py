@@ -27,7 +27,8 @@ the top speed (acceleration, turns and the final approach included): 1.21 m/s of
 robots in tests/data/arenas/two_gates.xml, measured by
 `MUJOCO_GL=egl python tools/measure_travel_rate.py tests/data/arenas/two_gates.xml --episodes 128`
 (1.33 m/s in the open low.xml, so the gated figure is the cautious one). Used for every robot
-kind: the diff-drive heuristic is slower today (0.40 of its top speed in two_gates.xml), but the
+kind: the diff-drive heuristic's pure-pursuit steering travels at 0.60 of its top speed there
+too (`... measure_travel_rate.py tests/data/arenas/two_gates.xml --robot diff_drive`), and the
 check is about the arena's length, not about one controller."""
 SAMPLE_STRIDE = 4
 """Only for the message: the longest spawn-to-goal path is measured from every 4th spawn cell
