@@ -149,6 +149,7 @@ def test_the_fast_update_refuses_the_profiles_it_does_not_implement():
         ({"action_head": "tanh"}, "explores with exploration='gaussian'"),
         ({"target_noise": 0.2}, "only with action_head 'tanh'"),
         ({"policy_delay": 0}, "policy_delay"),
+        ({"target_noise_clip": 0.0}, "target_noise_clip"),
     ],
 )
 def test_bad_profile_options_say_what_is_valid(changes, message):

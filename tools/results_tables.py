@@ -91,10 +91,11 @@ def assigned_table(results: dict, assigned: dict) -> None:
 
 
 def bootstrap_ci(rates: list[float], episodes: int, reps: int = 10_000) -> tuple[float, float]:
-    """95 % stratified-bootstrap interval of a success rate's mean over seeds and episodes
-    (rliable's recommendation): resample the seeds, then each chosen seed's `episodes`
-    Bernoulli outcomes (the rate fixes them: success is 0 or 1 per episode). Seeded, so the
-    table is the same on every run."""
+    """95 % two-stage bootstrap interval of a success rate's mean over seeds and episodes
+    (interval estimates over runs, as rliable recommends): resample the seeds, then each chosen
+    seed's `episodes` Bernoulli outcomes (the rate fixes them: success is 0 or 1 per episode).
+    At 0 % or 100 % in every seed the interval has no width. Seeded, so the table is the same
+    on every run."""
     rng = np.random.default_rng(0)
     rates_arr = np.asarray(rates, dtype=float)
     seeds = rng.integers(0, len(rates_arr), size=(reps, len(rates_arr)))

@@ -98,8 +98,10 @@ class ActorCriticGroup(nn.Module):
         """Evaluate a network of this group on per-agent inputs `(N, in, S)` (or one input
         `(in, S)` shared by all agents) -> `(N, out, S)`. With shared parameters the N agents'
         rows are folded into one member's minibatch and unfolded after."""
-        if not self.shared or x.dim() == 2:
+        if not self.shared:
             return net(x)
+        if x.dim() == 2:
+            raise ValueError("a shared-parameter group takes per-agent inputs (N, in, S)")
         agents, features, samples = x.shape
         out = net(x.transpose(0, 1).reshape(1, features, agents * samples))
         return out.view(-1, agents, samples).transpose(0, 1)
@@ -339,12 +341,13 @@ def update_group(
     # Sum over agents of each agent's mean loss: agent i's gradient is its own loss's gradient.
     critic_loss = (q - target).pow(2).mean(dim=(1, 2)).sum()
     critic_params = list(group.critic.parameters())
+    loss = critic_loss  # the reported loss stays the first critic's
     if group.critic2 is not None:
         twin = group.q_values(group.critic2, obs, action)
-        critic_loss = critic_loss + (twin - target).pow(2).mean(dim=(1, 2)).sum()
+        loss = critic_loss + (twin - target).pow(2).mean(dim=(1, 2)).sum()
         critic_params += list(group.critic2.parameters())
     group.critic_optimizer.zero_grad(set_to_none=True)
-    critic_loss.backward()
+    loss.backward()
     if profile.grad_clip is not None:
         clip_grad_per_member(critic_params, profile.grad_clip)
     group.critic_optimizer.step()

@@ -12,8 +12,9 @@ from mh_mujoco.errors import UserError
 
 
 class GreedyPolicy:
-    """A trained learner as a `mh_mujoco.evaluate` policy: softmax(logits), no noise, every
-    level acting with its own actors."""
+    """A trained learner as a `mh_mujoco.evaluate` policy: each actor's deterministic action
+    (softmax of the logits, or the tanh head's u), no noise, every level acting with its own
+    actors."""
 
     def __init__(self, learner) -> None:
         self.learner = learner

@@ -100,6 +100,8 @@ class Profile:
             raise ValueError("action_head 'tanh' explores with exploration='gaussian'")
         if self.target_noise < 0 or (self.target_noise > 0 and self.action_head != "tanh"):
             raise ValueError("target_noise must be >= 0, and > 0 only with action_head 'tanh'")
+        if not self.target_noise_clip > 0:
+            raise ValueError(f"target_noise_clip must be > 0, got {self.target_noise_clip!r}")
         if not (isinstance(self.policy_delay, int) and self.policy_delay >= 1):
             raise ValueError(f"policy_delay must be an integer >= 1, got {self.policy_delay!r}")
 
