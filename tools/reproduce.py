@@ -52,6 +52,12 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     )
     parser.add_argument("--num-envs", type=int, default=64, help="B, parallel envs while training")
     parser.add_argument("--profile", default="paper", help="learner hyper-parameter profile")
+    parser.add_argument(
+        "--update-every",
+        type=int,
+        default=None,
+        help="override the profile's level-0 transitions per update round (train --update-every)",
+    )
     parser.add_argument("--jobs", type=int, default=2, help="cells run side by side")
     parser.add_argument(
         "--ablation",
@@ -154,6 +160,7 @@ def run_cell(args: argparse.Namespace, task: str, algo: str, seed: int) -> Path:
         "--out",
         str(run_dir),
         "--no-progress",
+        *(["--update-every", str(args.update_every)] if args.update_every else []),
         *resume,
         log=log,
     )
@@ -232,6 +239,7 @@ def summarise(args: argparse.Namespace, cells: dict, ablations: dict) -> dict:
             "seeds": args.seeds,
             "num_envs": args.num_envs,
             "profile": args.profile,
+            "update_every": args.update_every,
             "ablation_seeds": args.ablation_seeds,
             "command": "python tools/reproduce.py " + " ".join(sys.argv[1:]),
         }

@@ -110,8 +110,10 @@ def strong_table(results: dict) -> None:
     protocol = results["protocol"]
     print(
         f"Protocol: {protocol['episodes']} training episodes per run, B = "
-        f"{protocol['num_envs']}, profile `{protocol['profile']}`, {protocol['eval_episodes']} "
-        f"evaluation episodes from seed {protocol['eval_seed']}.\n"
+        f"{protocol['num_envs']}, profile `{protocol['profile']}`"
+        + (f" with update_every {protocol['update_every']}" if protocol.get("update_every") else "")
+        + f", {protocol['eval_episodes']} evaluation episodes from seed "
+        f"{protocol['eval_seed']}.\n"
     )
     header = (
         "task",
