@@ -43,6 +43,11 @@ CHROMIUM = Path("/usr/bin/chromium")
 VIEWPORT = (1120, 500)
 GIZMO_CORNER = 120  # px: viser's orientation gizmo sits in the canvas's bottom-left corner
 LOAD_TIMEOUT = 60.0  # s: first picture of a page (software WebGL on two busy cores: 15 s)
+EXPORT_ROBOT_SHARE = 0.25
+"""In the exported page a robot's trail ends under it (it is drawn in the same frame, by
+design), and some runs on two busy cores showed only 2-5 of a robot's 7-8 robot-blue pixels
+at step 30 (others 15): there a quarter of the disc counts as the robot showing. A hidden or
+misplaced robot still shows none."""
 CHANGE_TIMEOUT = 30.0  # s: the picture after a change (about 1 s here)
 # The share of a robot's projected disc that must show robot blue (a robot on its goal shows
 # about 0.2: the goal's box tops it) and of a goal's projected square that must show green.
@@ -345,6 +350,7 @@ def scene_problems(
     away: int | None = None,
     goals: bool = False,
     robots: bool = True,
+    robot_share: float = 1.0,
 ) -> list[str]:
     """How `image` differs from the scene at `frame` (empty when it matches).
 
@@ -357,14 +363,13 @@ def scene_problems(
         goals: also check that every goal shows.
         robots: False: no robot may show at `frame`'s positions (the robots layer is hidden),
             but the trails must end there.
+        robot_share: the share of a robot window's `need` that counts as the robot showing.
     """
     blue, problems = robot_blue(image), []
     for win in view.robots(frame, rect):
-        found = win.count(blue)
-        if robots and found < win.need:
-            problems.append(
-                f"{win.label}: {found} robot-blue px at {win.centre}, want >= {win.need}"
-            )
+        found, need = win.count(blue), math.ceil(robot_share * win.need)
+        if robots and found < need:
+            problems.append(f"{win.label}: {found} robot-blue px at {win.centre}, want >= {need}")
         if not robots and found >= win.need:
             problems.append(f"{win.label}: {found} robot-blue px at {win.centre} (robots hidden)")
         if not robots and win.count(trail_blue(image)) == 0:
@@ -608,11 +613,20 @@ def test_exported_page_shows_the_step_chosen_on_its_timeline(rollout_path, brows
             frame=frame,
             away=away,
             goals=frame == early,
+            robot_share=EXPORT_ROBOT_SHARE,
         )
     # on again, a frame at a time: the first frame that shows the robots at `late` shows the
     # trails ending at them (a step forward keeps every node; a step back hides and re-adds them)
     gate = FrameGate(browser)
     click_slider(browser, (late + 0.5) * dt / duration)
     expect_scene(
-        browser, view, rect, tmp_path, f"export-{late}-gated", gate=gate, frame=late, away=early
+        browser,
+        view,
+        rect,
+        tmp_path,
+        f"export-{late}-gated",
+        gate=gate,
+        frame=late,
+        away=early,
+        robot_share=EXPORT_ROBOT_SHARE,
     )
