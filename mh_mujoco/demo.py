@@ -1,4 +1,4 @@
-"""`mh-mujoco demo`: the front door. A bundled trained policy, evaluated, rolled out, filmed.
+"""`mh-mujoco demo`: the front door. A bundled MH-DDPG policy, evaluated, rolled out, filmed.
 
     mh-mujoco demo [--policy NAME] [--out DIR] [--episodes N]
 
@@ -25,9 +25,10 @@ from mh_mujoco.errors import UserError
 from mh_mujoco.task import ASSETS_DIR
 
 CHECKPOINTS_DIR = ASSETS_DIR / "checkpoints"
-DEFAULT_POLICY = "spread_low_matched_maddpg"
-"""The bundled policy that covers the goals best: MADDPG with the `strong` profile on
-spread_low_matched (99.5 % success at 0.1 m on the 200 shipped evaluation episodes)."""
+DEFAULT_POLICY = "spread_low_matched_mhddpg"
+"""A bundled MH-DDPG policy that covers the goals: the `strong` profile with 4x the level-0
+update rounds on spread_low_matched, seed 0 (98.5 % success at 0.1 m on the 200 shipped
+evaluation episodes)."""
 DEMO_SEED = 7  # not the bundled eval's seed (100000): the re-evaluation sees other episodes
 
 
@@ -104,7 +105,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
 def register(subparsers) -> None:
     """Add `demo` to an argparse subparsers object."""
-    p = subparsers.add_parser("demo", help="evaluate, roll out and film a bundled trained policy")
+    p = subparsers.add_parser("demo", help="evaluate, roll out and film a bundled MH-DDPG policy")
     p.add_argument(
         "--policy",
         default=DEFAULT_POLICY,
