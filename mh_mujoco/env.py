@@ -314,20 +314,15 @@ class HierarchyEnv:
         """(B, N) what level k's robots at `positions` learn from, contacts aside: the goal term
         of RewardSpec.goal_term / .credit, weighted, plus the target bonus (docs/MODEL.md).
         `match`: the step's matching (`_step_matching`)."""
-        spec = self.task.reward
-        if level == self.num_levels - 1:
-            reward = rewards.top_goal_reward(positions, self.goals, spec, match)
+        spec, top, targets = self.task.reward, level == self.num_levels - 1, self.targets(level)
+        if top:
+            reward = rewards.top_goal_reward(positions, targets, spec, match)
         else:
-            reward = rewards.lower_goal_reward(positions, self.subgoals[level], spec)
+            reward = rewards.lower_goal_reward(positions, targets, spec)
         reward = spec.goal_weight * reward
         if spec.target_bonus:
-            if level < self.num_levels - 1:
-                own = np.linalg.norm(positions - self.subgoals[level], axis=-1)
-            elif spec.goal_term == "coverage":
-                own = rewards.goal_distances(positions, self.goals).min(axis=2)
-            else:
-                own = rewards.own_goal_distances(positions, self.goals, spec, match)
-            reward = reward + rewards.target_bonus(own, self.task.success_radius, spec)
+            radius = self.task.success_radius
+            reward = reward + rewards.target_bonus(positions, targets, radius, spec, top, match)
         return reward
 
     def _finish(self) -> dict[str, np.ndarray]:

@@ -91,15 +91,29 @@ def top_goal_reward(
 def lower_goal_reward(positions: np.ndarray, subgoals: np.ndarray, spec: RewardSpec) -> np.ndarray:
     """(B, N) the goal term each robot of a lower level learns from: shared, the level's
     -sum_i d(robot_i, subgoal_i); per-robot, -d(robot_i, subgoal_i)."""
-    own = np.linalg.norm(positions - subgoals, axis=-1)
     if spec.credit == "per_robot":
-        return -own
-    return np.repeat(-own.sum(axis=1, keepdims=True), own.shape[1], axis=1)
+        return -np.linalg.norm(positions - subgoals, axis=-1)
+    return np.repeat(subgoal_term(positions, subgoals)[:, None], positions.shape[1], axis=1)
 
 
-def target_bonus(own_distances: np.ndarray, radius: float, spec: RewardSpec) -> np.ndarray:
-    """(B, N) spec.target_bonus for each robot within `radius` of its own target."""
-    return spec.target_bonus * (own_distances <= radius)
+def target_bonus(
+    positions: np.ndarray,
+    targets: np.ndarray,
+    radius: float,
+    spec: RewardSpec,
+    top: bool,
+    match: np.ndarray | None = None,
+) -> np.ndarray:
+    """(B, N) spec.target_bonus for each robot within `radius` of its own target: its subgoal
+    below the top (`targets` the (B, N, 2) subgoals); at the top (`targets` the goals) its
+    assigned or matched goal, or with "coverage" its nearest goal."""
+    if not top:
+        own = np.linalg.norm(positions - targets, axis=-1)
+    elif spec.goal_term == "coverage":
+        own = goal_distances(positions, targets).min(axis=2)
+    else:
+        own = own_goal_distances(positions, targets, spec, match)
+    return spec.target_bonus * (own <= radius)
 
 
 def subgoal_term(positions: np.ndarray, subgoals: np.ndarray) -> np.ndarray:
