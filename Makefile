@@ -1,6 +1,6 @@
 # One command to set up and run the demo, one to set up and run the tests.
 # The set-up makes .venv and installs the CPU build of torch first (an unpinned torch would pull
-# a multi-GB CUDA build), then this package with its dev extra.
+# a multi-GB CUDA build), then this package with its dev and ray extras.
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
@@ -12,7 +12,7 @@ $(BIN)/mh-mujoco: pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet "torch==2.13.0"
-	$(BIN)/python -m pip install --quiet -e ".[dev]"
+	$(BIN)/python -m pip install --quiet -e ".[dev,ray]"
 	touch $@
 
 setup: $(BIN)/mh-mujoco
