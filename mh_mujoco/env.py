@@ -6,10 +6,12 @@ subgoals of the level below, which then runs H_{k-1} steps, and so on down to th
 All B environments run in lockstep (episodes have the same fixed length T), so one `step` call
 advances one level of every environment.
 
-Observation of robot i at level k (float32, D_k = 4 + 2 G_k + 2 (N - 1)):
+Observation of robot i at level k (float32, D_k = 4 + 2 G_k + 2 (N - 1) [+ R]):
     [x, y, vx, vy, (distance, angle) to each of the level's G_k targets, (distance, angle) to each
-    other robot of the level]. Targets are the task goals at the top level (G = M) and the N
-    subgoals below it, robot i's own subgoal first. Other robots are in the order i+1, ..., i-1.
+    other robot of the level, [R range readings]]. Targets are the task goals at the top level
+    (G = M) and the N subgoals below it, robot i's own subgoal first. Other robots are in the
+    order i+1, ..., i-1. The R range readings (`TaskSpec.sensing`, off by default) end the
+    observation of the levels that sense.
 """
 
 from __future__ import annotations
@@ -22,6 +24,8 @@ import numpy as np
 from mh_mujoco import rewards
 from mh_mujoco.abstract import AbstractLevel
 from mh_mujoco.sim.arena import load_arena
+from mh_mujoco.sim.grid import free_space_grid
+from mh_mujoco.sim.rays import SENSOR_HEIGHT, RaySensor
 from mh_mujoco.sim.real import RealLevel, RealStep
 from mh_mujoco.sim.robots import ACTION_DIM, check_actions
 from mh_mujoco.sim.scene import compose_scene
@@ -55,6 +59,10 @@ class LevelStep:
     episode_end: bool
     episode: dict[str, np.ndarray] | None
     info: dict[str, float]
+
+
+SLIDE_CLEARANCE_MARGIN = 0.02
+"""m beyond the robot radius that "slide" abstract moves keep from obstacles and walls."""
 
 
 def _other_indices(n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -101,6 +109,10 @@ class HierarchyEnv:
             nthread=nthread,
         )
         top_speed = self.scene.robot.top_speed(mu0)
+        free_space = None
+        if task.abstract_moves == "slide":
+            clearance = self.scene.robot.radius + SLIDE_CLEARANCE_MARGIN
+            free_space = free_space_grid(self.arena, clearance=clearance)
         self.abstract = [
             AbstractLevel(
                 num_envs=num_envs,
@@ -110,9 +122,22 @@ class HierarchyEnv:
                 top_speed=top_speed,
                 dt=task.control_dt,
                 margin=self.scene.robot.radius,
+                free_space=free_space,
             )
             for level in task.levels[1:]
         ]
+        sensing = task.sensing
+        self.sensing_levels = frozenset(sensing.levels if sensing.enabled else ())
+        self.rays: RaySensor | None = None
+        if self.sensing_levels:
+            self.rays = RaySensor(
+                self.real.batch,
+                num_rays=sensing.num_rays,
+                max_range=sensing.max_range,
+                height=SENSOR_HEIGHT[task.robot],
+                robot_bodies=self.scene.robot_body,
+            )
+        self._ray_cache: dict[int, np.ndarray] = {}
         self._own_first, self._others = _other_indices(task.num_robots)
         self.rng = np.random.default_rng(seed)
         self.goals = np.zeros((num_envs, task.num_goals, 2))
@@ -131,7 +156,45 @@ class HierarchyEnv:
     def obs_dim(self, level: int) -> int:
         """D_k, the observation size of level k."""
         targets = self.num_goals if level == self.num_levels - 1 else self.num_robots
-        return 4 + 2 * targets + 2 * (self.num_robots - 1)
+        rays = self.task.sensing.num_rays if level in self.sensing_levels else 0
+        return 4 + 2 * targets + 2 * (self.num_robots - 1) + rays
+
+    def obs_bounds(self, level: int) -> tuple[np.ndarray, np.ndarray]:
+        """(D_k,) low and high of level k's observation: positions within the arena bounds
+        (a real robot up to 1 m beyond them, where the env counts a fault), distances up to
+        the bounds' diagonal plus that, angles in [-pi, pi], range readings in [0, 1];
+        velocities are unbounded."""
+        low, high = self.arena.bounds
+        slack = 1.0 if level == 0 else 0.0
+        reach = float(np.linalg.norm(high - low)) + 2 * slack
+        pairs = (self.obs_dim(level) - 4 - self.ray_count(level)) // 2
+        lows = [low - slack, [-np.inf, -np.inf], np.tile([0.0, -np.pi], pairs)]
+        highs = [high + slack, [np.inf, np.inf], np.tile([reach, np.pi], pairs)]
+        lows.append(np.zeros(self.ray_count(level)))
+        highs.append(np.ones(self.ray_count(level)))
+        return (
+            np.concatenate(lows).astype(np.float32),
+            np.concatenate(highs).astype(np.float32),
+        )
+
+    def ray_count(self, level: int) -> int:
+        """R if level k senses range, else 0."""
+        return self.task.sensing.num_rays if level in self.sensing_levels else 0
+
+    def ray_readings(self, level: int) -> np.ndarray:
+        """(B, N, R) range readings of level k's robots now, in [0, 1] (`sim/rays.py`): real
+        robots' rays turn with their heading; abstract robots' see obstacles and walls only."""
+        if level not in self.sensing_levels or self.rays is None:
+            raise ValueError(f"level {level} has no range sensing (TaskSpec.sensing.levels)")
+        if level not in self._ray_cache:
+            positions, _ = self.level_state(level)
+            if level == 0:
+                headings = self.real.headings() if self.scene.robot.free_joint else None
+                see = self.task.sensing.see_robots
+                self._ray_cache[0] = self.rays.read(positions, headings, see_robots=see)
+            else:
+                self._ray_cache[level] = self.rays.read(positions)
+        return self._ray_cache[level]
 
     def level_state(self, level: int) -> tuple[np.ndarray, np.ndarray]:
         """(B, N, 2) positions and velocities of level k's robots."""
@@ -170,6 +233,8 @@ class HierarchyEnv:
             polar(positions, targets).reshape(self.num_envs, self.num_robots, -1),
             polar(positions, others).reshape(self.num_envs, self.num_robots, -1),
         ]
+        if level in self.sensing_levels:
+            parts.append(self.ray_readings(level))
         return np.concatenate(parts, axis=-1).astype(np.float32)
 
     # -- episode -------------------------------------------------------------------------------
@@ -193,6 +258,7 @@ class HierarchyEnv:
             subgoal[:] = spawns
         self._counts[:] = 0
         self._cached_obs = None
+        self._ray_cache.clear()
         self.acting_level = self.num_levels - 1
         self._totals = {
             name: np.zeros(self.num_envs)
@@ -207,6 +273,7 @@ class HierarchyEnv:
         if self.task.anchor and level > 0:
             below, _ = self.level_state(level - 1)
             self.abstract[level - 1].reset(np.arange(self.num_envs), below)
+            self._ray_cache.pop(level, None)
 
     def step(self, actions: np.ndarray) -> LevelStep:
         """Advance the acting level of every environment by one step with (B, N, 5) actions."""
@@ -215,6 +282,7 @@ class HierarchyEnv:
         level = self.acting_level
         obs = self.observe(level)
         self._cached_obs = None  # the step below changes what every level observes
+        self._ray_cache.clear()
         if level == 0:
             reward, info, actions = self._step_real(actions)
         else:

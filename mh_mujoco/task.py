@@ -51,6 +51,7 @@ PAPER_LEVELS = (LevelSpec(sensitivity=5.0, horizon=8), LevelSpec(sensitivity=30.
 steps give the paper's 40-step episode."""
 
 
+ABSTRACT_MOVES = ("free", "slide")
 GOAL_TERMS = ("coverage", "assigned", "matched")
 CREDITS = ("shared", "per_robot")
 GOAL_ORDERS = ("fixed", "matched")
@@ -91,6 +92,36 @@ class RewardSpec:
 
 
 @dataclass(frozen=True, kw_only=True)
+class RangeSensing:
+    """Range sensing: R rays per robot in the plane, each reading the distance to the first
+    obstacle or wall it meets, divided by `max_range` and capped at 1 (docs/MODEL.md)."""
+
+    num_rays: int = 0
+    """R, rays per robot, evenly spaced over 360 degrees starting at the robot's heading (a
+    point mass does not turn: its heading is +x). 0: no rays (the paper's observation)."""
+    max_range: float = 1.0
+    """Metres at which a ray reads 1 (nothing nearer)."""
+    see_robots: bool = False
+    """Level-0 rays also stop at other robots. Abstract levels' rays see obstacles and walls
+    only (their robots are not in the simulation)."""
+    levels: tuple[int, ...] = (0,)
+    """The levels whose observation ends with the R ray readings: 0 is the real level; an
+    abstract level's rays start from its abstract robots."""
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.num_rays, int) and self.num_rays >= 0):
+            raise TaskError(f"sensing num_rays must be an integer >= 0, got {self.num_rays!r}")
+        if not (math.isfinite(self.max_range) and self.max_range > 0):
+            raise TaskError(f"sensing max_range must be a finite number > 0, got {self.max_range}")
+        if not all(isinstance(k, int) and k >= 0 for k in self.levels):
+            raise TaskError(f"sensing levels must be level indices >= 0, got {self.levels!r}")
+
+    @property
+    def enabled(self) -> bool:
+        return self.num_rays > 0 and len(self.levels) > 0
+
+
+@dataclass(frozen=True, kw_only=True)
 class TaskSpec:
     """Everything that defines a benchmark task. Build one per file in `tasks/`."""
 
@@ -125,6 +156,13 @@ class TaskSpec:
     the goal the least-total-distance assignment gives it, then those of robots i+1, ...,
     i-1 (needs N == M <= MAX_MATCHED_ROBOTS). "matched" hands the robots the assignment
     (the env solves the coordination); results that use it name it."""
+    sensing: RangeSensing = field(default_factory=RangeSensing)
+    """Range sensing of obstacles and walls (off by default: the paper's observation)."""
+    abstract_moves: str = "free"
+    """How abstract robots move: "free" (the paper: through obstacles, clipped to the bounds)
+    or "slide": a move that would enter the clearance zone of an obstacle or a wall (the robot
+    radius around it, on the arena's free-space grid) slides along it or stops there, so every
+    abstract position, and so every subgoal, is a place a real robot fits."""
 
     def __post_init__(self) -> None:
         if self.robot not in ROBOT_KINDS:
@@ -147,6 +185,15 @@ class TaskSpec:
         if self.reward.credit not in CREDITS:
             raise TaskError(
                 f"unknown reward credit {self.reward.credit!r}; valid: {', '.join(CREDITS)}"
+            )
+        if self.abstract_moves not in ABSTRACT_MOVES:
+            raise TaskError(
+                f"unknown abstract_moves {self.abstract_moves!r}; valid: {', '.join(ABSTRACT_MOVES)}"
+            )
+        beyond = [k for k in self.sensing.levels if k >= len(self.levels)]
+        if self.sensing.num_rays and beyond:
+            raise TaskError(
+                f"sensing levels {beyond} do not exist: the task has levels 0..{len(self.levels) - 1}"
             )
         if self.goal_order not in GOAL_ORDERS:
             raise TaskError(
@@ -197,8 +244,13 @@ class TaskSpec:
         """The same task with one level (for DDPG and MADDPG): the real level runs the whole
         episode (T steps) against the task goals."""
         base = self.levels[0]
+        sensing = dataclasses.replace(
+            self.sensing, levels=tuple(k for k in self.sensing.levels if k == 0)
+        )
         return dataclasses.replace(
-            self, levels=(LevelSpec(sensitivity=base.sensitivity, horizon=self.episode_steps),)
+            self,
+            levels=(LevelSpec(sensitivity=base.sensitivity, horizon=self.episode_steps),),
+            sensing=sensing,
         )
 
     def arena_path(self) -> Path:
@@ -218,6 +270,10 @@ class TaskSpec:
         data = dict(data)
         data["levels"] = tuple(LevelSpec(**level) for level in data["levels"])
         data["reward"] = RewardSpec(**data["reward"])
+        if "sensing" in data:  # absent from run dirs made before range sensing
+            sensing = dict(data["sensing"])
+            sensing["levels"] = tuple(sensing.get("levels", (0,)))
+            data["sensing"] = RangeSensing(**sensing)
         return TaskSpec(**data)
 
 

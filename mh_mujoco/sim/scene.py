@@ -2,7 +2,9 @@
 
 Robots are attached as `robot{i}/`; goals are visual-only mocap bodies `goal{j}` (green boxes)
 that the real level moves at reset. Contact sensors report robot-robot and robot-obstacle
-contacts, so contact events come out of `sensordata` in one batched read.
+contacts, so contact events come out of `sensordata` in one batched read. Geom groups sort
+what range sensors see (`sim/rays.py`): robot geoms are put in ROBOT_GROUP, goal markers and
+the arena's visual-only geoms in MARKER_GROUP (both drawn by default, like group 0).
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ import numpy as np
 from dm_control import mjcf
 
 from mh_mujoco.sim.arena import Arena
+from mh_mujoco.sim.rays import MARKER_GROUP, ROBOT_GROUP
 from mh_mujoco.sim.robots import RobotModel, robot_model
 
 GOAL_RGBA = (0.1, 0.75, 0.2, 0.9)
@@ -44,6 +47,7 @@ class Scene:
             the diagonal; symmetric.
         contact_obstacle: (N,) sensordata address of robot i's obstacle contact flag, or -1
             when the arena has no obstacles.
+        robot_body: (N,) body id of each robot's base body (its rays' excluded body).
         spawn_height: z (m) of a robot's root body at rest.
     """
 
@@ -59,6 +63,7 @@ class Scene:
     goal_mocap: np.ndarray
     contact_robot: np.ndarray
     contact_obstacle: np.ndarray
+    robot_body: np.ndarray
     spawn_height: float
 
 
@@ -77,9 +82,15 @@ def compose_mjcf(
     if not robot.free_joint:  # point masses float above the floor: skip its collision tests
         floor = root.find("geom", "floor")
         floor.contype, floor.conaffinity = 0, 0
+    for geom in root.find_all("geom"):  # decoration: out of the rays' sight
+        visual = geom.contype == 0 and geom.conaffinity == 0 and geom.name != "floor"
+        if visual and (geom.group or 0) in (0, ROBOT_GROUP):
+            geom.group = MARKER_GROUP
     for i in range(num_robots):
         part = mjcf.from_path(str(robot.xml))
         part.model = f"robot{i}"
+        for geom in part.find_all("geom"):
+            geom.group = ROBOT_GROUP
         frame = root.attach(part)
         if robot.free_joint:
             frame.add("freejoint")
@@ -93,6 +104,7 @@ def compose_mjcf(
             rgba=GOAL_RGBA,
             contype=0,
             conaffinity=0,
+            group=MARKER_GROUP,
         )
     obstacles = _has_obstacles(root)
     for i in range(num_robots):
@@ -117,6 +129,20 @@ def compose_mjcf(
     return root
 
 
+def _hide_decoration_from_rays(model: mujoco.MjModel) -> None:
+    """Visual-only arena geoms whose contype/conaffinity came from a default class (which
+    `compose_mjcf` cannot see) go to MARKER_GROUP too, in the compiled model."""
+    top = model.body_rootid[model.geom_bodyid]  # each geom's child of worldbody (0: world)
+    names = [model.body(b).name for b in top]
+    in_robot = np.array([name.startswith("robot") for name in names], dtype=bool)
+    visual = (model.geom_contype == 0) & (model.geom_conaffinity == 0) & ~in_robot
+    visual &= np.isin(model.geom_group, (0, ROBOT_GROUP))
+    floor = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "floor")
+    if floor >= 0:
+        visual[floor] = False
+    model.geom_group[visual] = MARKER_GROUP
+
+
 def compile_scene(root: mjcf.RootElement) -> tuple[mujoco.MjModel, str, dict[str, bytes]]:
     """Compile a composed MJCF tree through its XML text, so the text alone reproduces it."""
     xml = root.to_xml_string()
@@ -131,6 +157,7 @@ def compose_scene(
     robot = robot_model(robot_kind)
     root = compose_mjcf(arena, robot, num_robots, num_goals, timestep)
     model, xml, assets = compile_scene(root)
+    _hide_decoration_from_rays(model)
 
     qpos_xy = np.zeros((num_robots, 2), dtype=np.int64)
     qvel_xy = np.zeros((num_robots, 2), dtype=np.int64)
@@ -171,6 +198,7 @@ def compose_scene(
             contact_robot[i, j] = contact_robot[j, i] = adr
         elif name.startswith("contact_obstacle_"):
             contact_obstacle[int(name.rsplit("_", 1)[1])] = adr
+    robot_body = np.array([model.body(f"robot{i}/base").id for i in range(num_robots)])
     # a free-joint robot's root frame rests on the floor; slide-joint robots have no z in qpos
     spawn_height = float(model.qpos0[qpos_root[0] + 2]) if robot.free_joint else 0.0
     return Scene(
@@ -186,5 +214,6 @@ def compose_scene(
         goal_mocap=goal_mocap,
         contact_robot=contact_robot,
         contact_obstacle=contact_obstacle,
+        robot_body=robot_body,
         spawn_height=spawn_height,
     )
