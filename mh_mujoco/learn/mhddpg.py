@@ -44,9 +44,13 @@ class HierarchicalLearner(nn.Module):
         groups: the level groups, level 0 first.
     """
 
-    def __init__(self, algo: str, groups: Sequence[ActorCriticGroup]) -> None:
+    def __init__(
+        self, algo: str, groups: Sequence[ActorCriticGroup], rays: Sequence[int] = ()
+    ) -> None:
         super().__init__()
         self.algo = algo
+        self.rays = list(rays) or [0] * len(groups)
+        """R_k, range readings that end level k's observation (`TaskSpec.sensing`)."""
         self.cartesian = bool(groups) and groups[0].profile.cartesian_inputs
         """Networks see `nets.cartesian_features` of the env observations (the profile's
         cartesian_inputs); the groups were built with those widths."""
@@ -62,12 +66,13 @@ class HierarchicalLearner(nn.Module):
         self, level: int, obs: np.ndarray, explore: bool, generator: torch.Generator | None
     ) -> np.ndarray:
         """Actions of level `level`'s agents. obs `(B, N, D_k)` -> float32 `(B, N, 5)` in [0, 1]."""
-        obs_t = self.inputs(torch.from_numpy(np.ascontiguousarray(obs, dtype=np.float32)))
-        return self.groups[level].act(obs_t, explore, generator).numpy()
+        obs_t = torch.from_numpy(np.ascontiguousarray(obs, dtype=np.float32))
+        return self.groups[level].act(self.inputs(obs_t, level), explore, generator).numpy()
 
-    def inputs(self, obs: torch.Tensor) -> torch.Tensor:
-        """Network inputs of env observations `(..., N, D)` (identity without cartesian_inputs)."""
-        return cartesian_features(obs) if self.cartesian else obs
+    def inputs(self, obs: torch.Tensor, level: int = 0) -> torch.Tensor:
+        """Network inputs of level k's env observations `(..., N, D_k)` (identity without
+        cartesian_inputs)."""
+        return cartesian_features(obs, self.rays[level]) if self.cartesian else obs
 
     def training_state(self) -> dict:
         """Weights (incl. targets) and optimiser states, tensors and primitives only."""
@@ -94,6 +99,7 @@ def make_learner(
     obs_dims: Sequence[int],
     profile: Profile,
     generator: torch.Generator | None,
+    rays: Sequence[int] = (),
 ) -> HierarchicalLearner:
     """Build the learner of an algorithm.
 
@@ -104,6 +110,8 @@ def make_learner(
             networks get `nets.cartesian_dim(D_k)` inputs).
         profile: hyper-parameters.
         generator: torch generator for the initial weights.
+        rays: R_k per level, range readings at the end of D_k (the env's `ray_count(k)`;
+            () for none).
     """
     if algo not in ALGORITHMS:
         raise ValueError(f"unknown algorithm {algo!r}; valid: {', '.join(ALGORITHMS)}")
@@ -113,13 +121,13 @@ def make_learner(
     groups = [
         build(
             num_agents=num_agents,
-            obs_dim=cartesian_dim(d) if profile.cartesian_inputs else d,
+            obs_dim=cartesian_dim(d, r) if profile.cartesian_inputs else d,
             profile=profile,
             generator=generator,
         )
-        for d in obs_dims
+        for d, r in zip(obs_dims, list(rays) or [0] * len(obs_dims), strict=True)
     ]
-    return HierarchicalLearner(algo, groups)
+    return HierarchicalLearner(algo, groups, rays)
 
 
 @dataclass
@@ -255,8 +263,8 @@ def _maybe_update(
         learning.pending[level] -= every
         batch = buffer.sample(group.profile.batch_size, sample_rng)
         if learner.cartesian:
-            batch["obs"] = learner.inputs(batch["obs"])
-            batch["next_obs"] = learner.inputs(batch["next_obs"])
+            batch["obs"] = learner.inputs(batch["obs"], level)
+            batch["next_obs"] = learner.inputs(batch["next_obs"], level)
         update = update_group_fast if group.profile.fast_update else update_group
         stats = update(group, batch, generator)
         learning.updates[level] += 1

@@ -296,15 +296,17 @@ def clip_grad_per_member(params: list[nn.Parameter], max_norm: float) -> None:
         grad.mul_(scale.view(-1, *([1] * (grad.dim() - 1))))
 
 
-def cartesian_dim(obs_dim: int) -> int:
-    """Width of `cartesian_features` of an env observation of width `obs_dim`."""
-    return obs_dim + (obs_dim - 4)
+def cartesian_dim(obs_dim: int, rays: int = 0) -> int:
+    """Width of `cartesian_features` of an env observation of width `obs_dim` that ends with
+    `rays` range readings."""
+    return obs_dim + (obs_dim - 4 - rays)
 
 
-def cartesian_features(obs: torch.Tensor) -> torch.Tensor:
-    """Env observations `(..., D)` `[x, y, vx, vy, (d, a) pairs]` -> `(..., cartesian_dim(D))`:
-    the observation with `(d cos a, d sin a)` of every pair appended (same pair order)."""
-    pairs = obs[..., 4:].unflatten(-1, (-1, 2))
+def cartesian_features(obs: torch.Tensor, rays: int = 0) -> torch.Tensor:
+    """Env observations `(..., D)` `[x, y, vx, vy, (d, a) pairs, R range readings]` ->
+    `(..., cartesian_dim(D, R))`: the observation with `(d cos a, d sin a)` of every pair
+    appended (same pair order); `rays` = R readings end the observation, left as they are."""
+    pairs = obs[..., 4 : obs.shape[-1] - rays].unflatten(-1, (-1, 2))
     distance, angle = pairs[..., 0], pairs[..., 1]
     offsets = torch.stack((distance * torch.cos(angle), distance * torch.sin(angle)), -1)
     return torch.cat((obs, offsets.flatten(-2)), dim=-1)

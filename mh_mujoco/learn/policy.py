@@ -82,8 +82,14 @@ def load_run_policy(run_dir: Path, num_envs: int, seed: int) -> RunPolicy:
     state = load_checkpoint(latest)
     env = mh_mujoco.make_env(task, num_envs=num_envs, seed=seed, flat=algo != "mhddpg")
     obs_dims = [env.obs_dim(k) for k in range(env.num_levels)]
+    rays = [env.ray_count(k) for k in range(env.num_levels)]
     learner = make_learner(
-        algo, num_agents=env.num_robots, obs_dims=obs_dims, profile=profile, generator=None
+        algo,
+        num_agents=env.num_robots,
+        obs_dims=obs_dims,
+        profile=profile,
+        generator=None,
+        rays=rays,
     )
     try:
         learner.load_state_dict(state["learner"]["model"])

@@ -186,6 +186,7 @@ class Run:
             obs_dims=obs_dims,
             profile=profile,
             generator=torch.Generator().manual_seed(int(init_seed)),
+            rays=[self.env.ray_count(k) for k in range(self.env.num_levels)],
         )
         self.noise = torch.Generator().manual_seed(int(noise_seed))
         self.sample_rng = np.random.default_rng(int(sample_seed))
