@@ -232,6 +232,11 @@ BROKEN_INLINE = {
             "obstacles": '<geom name="divider" type="box" pos="0 0 .1" size="2 .05 .1"/>',
         },
     ),
+    "obstacle-in-robot-group": (  # range sensors would take it for a robot
+        "geom-group",
+        "odd_group",
+        {"obstacles": '<geom name="odd_group" type="box" pos="0 0 .1" size=".1 .1 .1" group="1"/>'},
+    ),
     "compile-error": (
         "mjcf",
         "arena.xml",

@@ -28,6 +28,7 @@ from mh_mujoco.sim.arena_rules import (
 )
 from mh_mujoco.sim.arena_rules import Report as _Report
 from mh_mujoco.sim.grid import free_space_grid
+from mh_mujoco.sim.rays import MARKER_GROUP, ROBOT_GROUP
 from mh_mujoco.sim.robots import ROBOT_RADIUS  # the footprint of every robot kind
 
 __all__ = [  # with the names docs/ARENAS.md imports from here
@@ -340,6 +341,13 @@ def _classify_geoms(model: mujoco.MjModel, report: _Report) -> tuple[list[int], 
                 "obstacle-collision", label,
                 f"contype={contype} conaffinity={conaffinity} cannot collide with robots; "
                 "both need bit 1 set (the default contype='1' conaffinity='1')",
+            )  # fmt: skip
+        if int(model.geom_group[geom]) in (ROBOT_GROUP, MARKER_GROUP):
+            report.add(
+                "geom-group", label,
+                f"group={model.geom_group[geom]} is kept for robots ({ROBOT_GROUP}) and markers "
+                f"({MARKER_GROUP}), which range sensors tell apart from obstacles; use group 0 "
+                "(the default) or 3-5",
             )  # fmt: skip
         if group == "obstacles" and not model.geom(geom).name:
             report.add(
