@@ -16,8 +16,22 @@ def make_env(task, num_envs: int = 1, seed: int = 0, **kwargs):
     return _make_env(task, num_envs=num_envs, seed=seed, **kwargs)
 
 
-def parallel_env(task, seed: int = 0, **kwargs):
-    """A PettingZoo ParallelEnv of the task's real level; see `mh_mujoco.pettingzoo`."""
+def parallel_env(task, render_mode=None, max_cycles=None, seed=None, **kwargs):
+    """A PettingZoo ParallelEnv of the task's real level, by PettingZoo's conventions; see
+    `mh_mujoco.pettingzoo`."""
     from mh_mujoco.pettingzoo import parallel_env as _parallel_env
 
-    return _parallel_env(task, seed=seed, **kwargs)
+    return _parallel_env(task, render_mode=render_mode, max_cycles=max_cycles, seed=seed, **kwargs)
+
+
+def torchrl_env(task, num_envs: int = 1, seed=None, **kwargs):
+    """A batched TorchRL EnvBase (batch_size [num_envs]) of the task's real level; see
+    `mh_mujoco.torchrl`. Needs the `torchrl` extra."""
+    try:
+        from mh_mujoco.torchrl import torchrl_env as _torchrl_env
+    except ImportError as exc:
+        raise ImportError(
+            f"mh_mujoco.torchrl_env needs the torchrl extra: pip install 'mh_mujoco[torchrl]' ({exc})"
+        ) from exc
+
+    return _torchrl_env(task, num_envs=num_envs, seed=seed, **kwargs)
