@@ -2,10 +2,13 @@
 
     python tools/reproduce.py                         # the full protocol (see --help)
     python tools/reproduce.py --episodes 3000 --seeds 0 --tasks spread_low   # a quick look
+    python tools/reproduce.py --ray                   # the cells as tasks on local Ray
+    python tools/reproduce.py --ray --address HEAD:6379 --out /shared/runs   # on a cluster
 
 Every cell trains with `mh-mujoco train` (same episodes of T = 40 real steps for every
 algorithm), then evaluates the deterministic policy with `mh-mujoco eval` on the same
-`--eval-episodes` fixed-seed episodes. `--jobs` runs cells side by side (2 uses both cores). An
+`--eval-episodes` fixed-seed episodes. `--jobs` runs cells side by side (2 uses both cores);
+`--ray` runs them as Ray tasks instead (`tools/sweep_ray.py`), the same cells and results. An
 interrupted protocol resumes: a cell with its eval.json is kept, a cell with a checkpoint is
 resumed (`--resume`), the rest start over. Results go to `docs/results.json`, learning curves to
 `docs/curves_<task>.png`.
@@ -17,6 +20,7 @@ import argparse
 import csv
 import json
 import os
+import shutil
 import subprocess
 import sys
 import time
@@ -58,7 +62,40 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         default=None,
         help="override the profile's level-0 transitions per update round (train --update-every)",
     )
-    parser.add_argument("--jobs", type=int, default=2, help="cells run side by side")
+    parser.add_argument(
+        "--jobs",
+        type=int,
+        default=None,
+        help="cells run side by side on this machine (default 2; with --ray: local Ray's slots)",
+    )
+    parser.add_argument(
+        "--checkpoint-every",
+        type=int,
+        default=None,
+        metavar="EPISODES",
+        help="train --checkpoint-every: what a killed cell can lose (default: train's)",
+    )
+    parser.add_argument(
+        "--ray", action="store_true", help="run the cells as Ray tasks (needs mh_mujoco[ray])"
+    )
+    parser.add_argument(
+        "--address",
+        default=None,
+        help="with --ray: a running cluster's HOST:PORT, ray://HOST:PORT or auto (default: "
+        "start Ray on this machine); --out must then be on storage every node sees",
+    )
+    parser.add_argument(
+        "--cpus-per-cell",
+        type=int,
+        default=1,
+        help="CPUs a cell reserves on Ray and threads its OpenMP/BLAS may use (default 1)",
+    )
+    parser.add_argument(
+        "--retries",
+        type=int,
+        default=2,
+        help="with --ray: times a cell that died is rerun (it resumes from its checkpoint)",
+    )
     parser.add_argument(
         "--ablation",
         action="append",
@@ -99,27 +136,61 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
             setattr(args, flag, [int(s) for s in text.split(",") if s])
         except ValueError:
             fail(f"--{flag.replace('_', '-')} must be comma-separated integers, got {text!r}")
-    for flag in ("episodes", "eval_episodes", "num_envs", "jobs"):
-        if getattr(args, flag) < 1:
+    for flag in (
+        "episodes",
+        "eval_episodes",
+        "num_envs",
+        "jobs",
+        "checkpoint_every",
+        "cpus_per_cell",
+    ):
+        if getattr(args, flag) is not None and getattr(args, flag) < 1:
             fail(
                 f"--{flag.replace('_', '-')} must be a positive integer, got {getattr(args, flag)}"
             )
     if not args.seeds:
         fail("--seeds must name at least one seed")
+    if args.retries < 0:
+        fail(f"--retries must be a non-negative integer, got {args.retries}")
+    if args.address is not None and not args.ray:
+        fail(
+            "--address names a Ray cluster and needs --ray (python tools/reproduce.py --ray --address HOST:PORT)"
+        )
+    if args.address is not None and args.jobs is not None:
+        fail(
+            "--jobs sets the cells side by side on this machine; on a cluster (--address) each node runs as many cells as its CPUs / --cpus-per-cell"
+        )
+    args.jobs = args.jobs or 2
+    args.out = str(Path(args.out).resolve())  # train runs with cwd=ROOT, Ray workers anywhere
     return args
 
 
-def mh(*args: str, log: Path) -> str:
+DIE_WITH_PARENT = """import ctypes, os, signal, sys
+ctypes.CDLL(None).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG: die with the parent
+if os.getppid() != int(sys.argv[1]):  # the parent died before prctl
+    sys.exit(1)
+os.execv(sys.executable, [sys.executable, "-m", "mh_mujoco.cli", *sys.argv[2:]])
+"""
+"""Launches `mh-mujoco` so that a killed sweep (its driver, a Ray worker) never leaves a trainer
+running on: an orphan would hold its run dir's lock and the rerun could not resume it."""
+
+
+def mh(*args: str, log: Path, threads: int = 1) -> str:
     """Run one `mh-mujoco` command, its output appended to `log`; returns its stdout; raises on
-    failure."""
+    failure. `threads` caps OpenMP and BLAS threads (torch uses 1, `TrainConfig.num_threads`)."""
     env = dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
-    result = subprocess.run(
-        [sys.executable, "-m", "mh_mujoco.cli", *args],
-        capture_output=True,
-        text=True,
-        env=env,
-        cwd=ROOT,
+    env.update(
+        {
+            name: str(threads)
+            for name in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
+        }
     )
+    command = [sys.executable, "-m", "mh_mujoco.cli", *args]
+    if sys.platform.startswith("linux"):
+        command = [sys.executable, "-c", DIE_WITH_PARENT, str(os.getpid()), *args]
+    with log.open("a") as out:
+        out.write(f"$ mh-mujoco {' '.join(args)}\n")
+    result = subprocess.run(command, capture_output=True, text=True, env=env, cwd=ROOT)
     with log.open("a") as out:
         out.write(result.stdout + result.stderr)
     if result.returncode != 0:
@@ -129,21 +200,47 @@ def mh(*args: str, log: Path) -> str:
     return result.stdout
 
 
-def run_cell(args: argparse.Namespace, task: str, algo: str, seed: int) -> Path:
-    """Train (or resume) and evaluate one cell; returns its run dir."""
-    run_dir = Path(args.out) / task / algo / f"s{seed}"
+def cell_dir(args: argparse.Namespace, task: str, algo: str, seed: int) -> Path:
+    return Path(args.out) / task / algo / f"s{seed}"
+
+
+def cell_done(args: argparse.Namespace, run_dir: Path) -> bool:
+    """Whether the cell's eval.json is there, of this protocol's training and eval episodes."""
     eval_path = run_dir / "eval.json"
-    if eval_path.is_file():
-        done = json.loads(eval_path.read_text())
-        if (
-            done.get("trained_episodes") == args.episodes
-            and done.get("episodes") == args.eval_episodes
-        ):
-            return run_dir
+    if not eval_path.is_file():
+        return False
+    done = json.loads(eval_path.read_text())
+    return (
+        done.get("trained_episodes") == args.episodes and done.get("episodes") == args.eval_episodes
+    )
+
+
+def resume_flags(run_dir: Path) -> list[str]:
+    """`--resume` for a run dir with a checkpoint. A run dir killed before its first checkpoint
+    holds nothing to resume (train refuses it): it is deleted, under the trainers' lock, so the
+    cell starts over."""
+    from mh_mujoco.learn.run_checks import exclusive
+    from mh_mujoco.learn.rundir import latest_checkpoint
+
+    if not (run_dir / "config.json").is_file():
+        return []
+    if latest_checkpoint(run_dir / "checkpoints") is not None:
+        return ["--resume"]
+    with exclusive(run_dir):  # UserError while a trainer still runs there
+        shutil.rmtree(run_dir)
+    return []
+
+
+def run_cell(args: argparse.Namespace, task: str, algo: str, seed: int) -> float | None:
+    """Train (or resume) and evaluate one cell into `cell_dir`; returns the seconds it took, None
+    when it was done already. Raises RuntimeError when a command fails (or is killed)."""
+    run_dir = cell_dir(args, task, algo, seed)
+    if cell_done(args, run_dir):
+        return None
     log = Path(args.out) / "logs" / f"{task}_{algo}_s{seed}.log"
     log.parent.mkdir(parents=True, exist_ok=True)
-    resume = ["--resume"] if (run_dir / "config.json").is_file() else []
     start = time.time()
+    resume = resume_flags(run_dir)
     mh(
         "train",
         task,
@@ -161,8 +258,10 @@ def run_cell(args: argparse.Namespace, task: str, algo: str, seed: int) -> Path:
         str(run_dir),
         "--no-progress",
         *(["--update-every", str(args.update_every)] if args.update_every else []),
+        *(["--checkpoint-every", str(args.checkpoint_every)] if args.checkpoint_every else []),
         *resume,
         log=log,
+        threads=args.cpus_per_cell,
     )
     mh(
         "eval",
@@ -173,9 +272,20 @@ def run_cell(args: argparse.Namespace, task: str, algo: str, seed: int) -> Path:
         str(EVAL_SEED),
         "--json",
         log=log,
+        threads=args.cpus_per_cell,
     )
-    print(f"{task:12s} {algo:7s} seed {seed}: {time.time() - start:6.0f} s", flush=True)
-    return run_dir
+    return time.time() - start
+
+
+def report_cell(job: tuple[str, str, int], seconds: float) -> None:
+    task, algo, seed = job
+    print(f"{task:12s} {algo:7s} seed {seed}: {seconds:6.0f} s", flush=True)
+
+
+def run_and_report(args: argparse.Namespace, job: tuple[str, str, int]) -> None:
+    seconds = run_cell(args, *job)
+    if seconds is not None:
+        report_cell(job, seconds)
 
 
 def scripted_reference(args: argparse.Namespace, task: str, policy: str) -> dict:
@@ -263,22 +373,46 @@ COST = {"mhddpg": 3.0, "maddpg": 1.1, "ddpg": 1.0}
 """Relative run time of a cell, to start the longest first (fewer idle cores at the end)."""
 
 
+def cell_cost(job: tuple[str, str, int]) -> float:
+    return COST[job[1]] * (1.5 if "diffdrive" in job[0] else 1.0)
+
+
+def run_on_ray(args: argparse.Namespace, jobs: list[tuple[str, str, int]]) -> int:
+    """The cells as Ray tasks; 0, or 1 when a cell failed for good (listed on stderr)."""
+    try:
+        import ray  # noqa: F401 (only to tell a missing extra from a broken sweep module)
+    except ImportError:
+        fail("--ray needs Ray: pip install 'mh_mujoco[ray]' (or drop --ray to run the cells here)")
+    sys.path.insert(0, str(ROOT / "tools"))
+    from sweep_ray import SweepError, run_cells
+
+    try:
+        failed = run_cells(args, jobs, cost=cell_cost, report=report_cell)
+    except SweepError as exc:
+        fail(str(exc))
+    for (task, algo, seed), why in failed:
+        print(f"error: cell {task} {algo} seed {seed} failed: {why}", file=sys.stderr)
+    return 1 if failed else 0
+
+
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     main_jobs = [(t, a, s) for t in args.tasks for a in args.algos for s in args.seeds]
     extra_jobs = [(t, a, s) for t, a in args.ablation for s in args.ablation_seeds]
-    jobs = sorted(
-        set(main_jobs + extra_jobs),
-        key=lambda j: (-COST[j[1]] * (1.5 if "diffdrive" in j[0] else 1.0), j),
-    )
-    with ThreadPoolExecutor(max_workers=args.jobs) as pool:
-        done = dict(zip(jobs, pool.map(lambda j: run_cell(args, *j), jobs), strict=True))
+    jobs = sorted(set(main_jobs + extra_jobs), key=lambda j: (-cell_cost(j), j))
+    todo = [job for job in jobs if not cell_done(args, cell_dir(args, *job))]  # never redone
+    if args.ray and todo:
+        if run_on_ray(args, todo):
+            return 1
+    elif todo:
+        with ThreadPoolExecutor(max_workers=args.jobs) as pool:
+            list(pool.map(lambda job: run_and_report(args, job), todo))
     cells: dict = {}
     for job in main_jobs:
-        cells.setdefault(job[:2], []).append(done[job])
+        cells.setdefault(job[:2], []).append(cell_dir(args, *job))
     ablations: dict = {}
     for job in extra_jobs:
-        ablations.setdefault(job[:2], []).append(done[job])
+        ablations.setdefault(job[:2], []).append(cell_dir(args, *job))
     results = summarise(args, cells, ablations)
     Path(args.results).parent.mkdir(parents=True, exist_ok=True)
     Path(args.results).write_text(json.dumps(results, indent=2) + "\n")
