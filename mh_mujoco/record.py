@@ -23,6 +23,7 @@ import numpy as np
 
 from mh_mujoco.errors import UserError
 from mh_mujoco.files import atomic_write
+from mh_mujoco.sim.rays import ray_ends
 
 FORMAT = "mh_mujoco.rollout"
 VERSION = 1
@@ -55,6 +56,13 @@ ARRAY_SCHEMA: dict[str, tuple[str, tuple[str | int, ...]]] = {
     "collisions": ("float64", ("E",)),
     "obstacle_hits": ("float64", ("E",)),
 }
+OPTIONAL_ARRAYS: dict[str, tuple[str, tuple[str | int, ...]]] = {
+    # with range sensing at level 0 (header "rays"): R = header["rays"]["num_rays"]
+    "rays": ("float32", ("E", "F", "N", "R")),
+    "ray_ends": ("float32", ("E", "F", "N", "R", 2)),
+}
+"""Arrays a rollout holds when its task has them; a reader of version 1 that predates one
+ignores it (docs/FORMATS.md)."""
 HEADER_KEYS = tuple(
     "format version task policy seed episodes steps num_robots num_goals num_levels "
     "horizons control_dt success_radius bounds robot_radius robot_bodies goal_bodies body_names nq nmocap arrays assets".split()
@@ -137,13 +145,22 @@ def _dims(header: dict) -> dict[str, int]:
         "Q": int(header["nq"]),
         "C": int(header["nmocap"]),
         "Y": len(header["body_names"]),
+        "R": int((header.get("rays") or {}).get("num_rays", 0)),
     }
+
+
+def _schema(header: dict) -> dict[str, tuple[str, tuple[str | int, ...]]]:
+    """The arrays a rollout with this header holds: ARRAY_SCHEMA, plus the rays with them."""
+    schema = dict(ARRAY_SCHEMA)
+    if header.get("rays"):
+        schema.update(OPTIONAL_ARRAYS)
+    return schema
 
 
 def expected_shape(name: str, header: dict) -> tuple[int, ...]:
     """The shape ARRAY_SCHEMA gives array `name` under `header`'s dimensions."""
     dims = _dims(header)
-    return tuple(dims[d] if isinstance(d, str) else d for d in ARRAY_SCHEMA[name][1])
+    return tuple(dims[d] if isinstance(d, str) else d for d in _schema(header)[name][1])
 
 
 def write_rollout(path: str | Path, rollout: Rollout) -> Path:
@@ -155,7 +172,8 @@ def write_rollout(path: str | Path, rollout: Rollout) -> Path:
     """
     path = Path(path)
     header = dict(rollout.header, format=FORMAT, version=VERSION)
-    for name in ARRAY_SCHEMA:
+    schema = _schema(header)
+    for name in schema:
         if name not in rollout.arrays:
             raise ValueError(f"rollout array {name!r} is missing")
         shape = expected_shape(name, header)
@@ -165,7 +183,7 @@ def write_rollout(path: str | Path, rollout: Rollout) -> Path:
             )
     header["arrays"] = {
         name: {"dtype": dtype, "shape": list(expected_shape(name, header))}
-        for name, (dtype, _) in ARRAY_SCHEMA.items()
+        for name, (dtype, _) in schema.items()
     }
     header["assets"] = sorted(rollout.assets)
     parent = path.resolve().parent
@@ -178,7 +196,7 @@ def write_rollout(path: str | Path, rollout: Rollout) -> Path:
             zf.writestr(SCENE_MEMBER, rollout.scene_xml)
             for name, data in sorted(rollout.assets.items()):
                 zf.writestr(ASSET_PREFIX + name, data)
-            for name, (dtype, _) in ARRAY_SCHEMA.items():
+            for name, (dtype, _) in schema.items():
                 buffer = io.BytesIO()
                 np.lib.format.write_array(
                     buffer,
@@ -239,7 +257,7 @@ def read_rollout(path: str | Path) -> Rollout:
             raise _refuse(path, f"header lacks {', '.join(missing)}")
         arrays = {}
         try:
-            for name, (dtype, _) in ARRAY_SCHEMA.items():
+            for name, (dtype, _) in _schema(header).items():
                 member = ARRAY_PREFIX + name + ".npy"
                 if member not in names:
                     raise _refuse(path, f"array {name!r} is missing")
@@ -309,6 +327,13 @@ class RolloutRecorder:
         }
         robot, obstacle = env.real.contacts()
         frame["robot_contacts"], frame["obstacle_contacts"] = robot, obstacle
+        if 0 in env.sensing_levels:
+            readings = env.ray_readings(0)
+            headings = env.real.headings() if env.scene.robot.free_joint else None
+            frame["rays"] = readings.copy()
+            frame["ray_ends"] = ray_ends(
+                env.real.positions(), readings, env.task.sensing.max_range, headings
+            )
         for key, value in frame.items():
             self._rounds[-1][key].append(value)
 
@@ -324,6 +349,8 @@ class RolloutRecorder:
             "robot_contacts",
             "obstacle_contacts",
         )
+        if 0 in self.env.sensing_levels:
+            keys += ("rays", "ray_ends")
         self._rounds.append({key: [] for key in keys} | {"goals": self.env.goals.copy()})
         self._pending_rewards[:] = 0
         self._pending_acted[:] = False
@@ -403,4 +430,11 @@ class RolloutRecorder:
             "nq": int(model.nq), "nmocap": int(model.nmocap), "arrays": {}, "assets": [],
         }
         # fmt: on
+        if 0 in env.sensing_levels:
+            header["rays"] = {
+                "num_rays": task.sensing.num_rays,
+                "max_range": task.sensing.max_range,
+                "height": float(env.rays.height),
+                "see_robots": task.sensing.see_robots,
+            }
         return Rollout(header=header, arrays=arrays, scene_xml=scene.xml, assets=dict(scene.assets))

@@ -164,7 +164,7 @@ def cmd_rollout(args: argparse.Namespace) -> int:
                     view=args.view,
                 )
             keep = min(env.num_envs, args.episodes - round_index * env.num_envs)
-            render_episodes(part, range(keep), renderer, writer, args.trail)
+            render_episodes(part, range(keep), renderer, writer, args.trail, args.rays)
 
         on_round = render_round
     recorder = RolloutRecorder(env, args.episodes, on_round=on_round)
@@ -221,6 +221,7 @@ def cmd_render(args: argparse.Namespace) -> int:
                 args.frames,
                 trail=args.trail,
                 dt=float(rollout.header["control_dt"]),
+                rays=args.rays,
             )
             iio.imwrite(out, strip)
             print(
@@ -232,7 +233,9 @@ def cmd_render(args: argparse.Namespace) -> int:
         start = time.perf_counter()
         fps = args.fps or 1.0 / float(rollout.header["control_dt"])
         with VideoWriter(out, fps=fps) as writer:
-            frames = render_episodes(rollout.arrays, episodes, renderer, writer, args.trail)
+            frames = render_episodes(
+                rollout.arrays, episodes, renderer, writer, args.trail, args.rays
+            )
         speed = frames / (time.perf_counter() - start)
     print(
         f"wrote {out}: {frames} frames ({len(episodes)} episodes) at {fps:g} fps; "
@@ -273,6 +276,11 @@ def _add_render_flags(p: argparse.ArgumentParser, video_only: bool = False) -> N
         choices=VIEWS,
         default="oblique",
         help="camera: oblique (75 degrees down, the default) or top (straight down)",
+    )
+    p.add_argument(
+        "--rays",
+        action="store_true",
+        help="draw the range-sensor rays (tasks with TaskSpec.sensing at level 0)",
     )
     if not video_only:
         p.add_argument("--shadows", action="store_true", help="render shadows (about 3x slower)")

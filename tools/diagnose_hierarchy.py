@@ -7,6 +7,10 @@ At the last real step of each evaluation episode (deterministic policy) it measu
 - tracking: mean_i d(real robot i, its subgoal), level 0's error against the last subgoal;
 - real: max_j min_i d(real robot i, goal j), the figure success is judged on;
 - and the fraction of episodes whose abstract robots cover all goals within the success radius.
+Over the whole episode it also measures
+- tracking_segments: d(real robot i, its subgoal) at the end of every level-0 segment (every
+  robot, every segment), the tracking error of issue 11's comparison;
+- obstacle_hits and collisions: per episode, as `mh-mujoco eval` counts them.
 Prints one JSON object. For a flat run dir (DDPG, MADDPG) only `real` is printed.
 """
 
@@ -36,7 +40,7 @@ def main() -> int:
     loaded = load_run_policy(args.run_dir, num_envs=min(64, args.episodes), seed=args.seed)
     env, policy = loaded.env, loaded.policy
     radius = env.task.success_radius
-    plan, tracking, real = [], [], []
+    plan, tracking, real, segments, hits, collisions = [], [], [], [], [], []
     rounds = -(-args.episodes // env.num_envs)
     for r in range(rounds):
         env.reset(seed=args.seed + r)
@@ -45,8 +49,13 @@ def main() -> int:
             before_end = None
             if env.acting_level == 0 and env.num_levels > 1:
                 before_end = (env.abstract[0].positions.copy(), env.subgoals[0].copy())
+            level = env.acting_level
             step = env.step(policy.act(env))
+            if level == 0 and step.segment_end and env.num_levels > 1:
+                segments.append(np.linalg.norm(env.real.positions() - env.subgoals[0], axis=-1))
             if step.episode_end:
+                hits.append(step.episode["obstacle_hits"])
+                collisions.append(step.episode["collisions"])
                 break
         positions = env.real.positions()
         real.append(goal_distances(positions, env.goals).min(axis=1).max(axis=1))
@@ -61,9 +70,21 @@ def main() -> int:
         return {"median_m": float(np.median(v)), "within_radius": float((v <= radius).mean())}
 
     result["real_worst_goal"] = describe(real)
+    result["obstacle_hits_mean"] = float(np.concatenate(hits)[: args.episodes].mean())
+    result["collisions_mean"] = float(np.concatenate(collisions)[: args.episodes].mean())
     if plan:
         result["plan_worst_goal"] = describe(plan)
         result["tracking_mean"] = describe(tracking)
+        # rounds x S segment ends of (B, N) -> (episodes, S, N), episodes in eval order
+        per_segment = np.stack(segments).reshape(rounds, -1, env.num_envs, env.num_robots)
+        per_segment = np.moveaxis(per_segment, 2, 1).reshape(
+            rounds * env.num_envs, -1, env.num_robots
+        )[: args.episodes]
+        result["tracking_segments"] = {
+            "median_m": float(np.median(per_segment)),
+            "mean_m": float(per_segment.mean()),
+            "within_radius": float((per_segment <= radius).mean()),
+        }
     print(json.dumps(result))
     return 0
 

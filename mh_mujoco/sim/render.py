@@ -25,6 +25,8 @@ ROBOT_RGBA = (0.15, 0.35, 0.85, 1.0)
 ABSTRACT_RGBA = (0.9, 0.12, 0.1, 0.35)
 SUBGOAL_RGBA = (0.85, 0.05, 0.05, 1.0)
 TRAIL_RGBA = (0.1, 0.25, 0.75, 1.0)
+RAY_RGBA = (0.95, 0.75, 0.1, 1.0)  # range-sensor rays: amber, apart from trails and subgoals
+RAY_Z = 0.07  # m: rays are drawn about where they are cast (sim/rays.py SENSOR_HEIGHT)
 ABSTRACT_HEIGHT = 0.012  # m, half-height of an abstract robot's disc
 SUBGOAL_SIZE = 0.035  # m, half side of a subgoal marker
 MARKER_Z = 0.14  # m, height of subgoal markers and abstract discs above the floor
@@ -39,11 +41,13 @@ class Overlay:
         abstract_xy: (L, N, 2) abstract robots' positions, level 1 first.
         subgoals: (L, N, 2) subgoals of levels 0..L-1.
         trails: (N, S, 2) recent robot positions, oldest first (S >= 2 to draw), or None.
+        rays: (N, R, 2, 2) each range-sensor ray's start and end xy, or None.
     """
 
     abstract_xy: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 2)))
     subgoals: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 2)))
     trails: np.ndarray | None = None
+    rays: np.ndarray | None = None
 
 
 VIEWS = {"oblique": -75.0, "top": -90.0}
@@ -265,6 +269,9 @@ class SceneRenderer:
             for trail in overlay.trails:
                 for a, b in zip(trail[:-1], trail[1:], strict=True):
                     self._add_segment((a[0], a[1], z), (b[0], b[1], z), 3.0, TRAIL_RGBA)
+        if overlay.rays is not None:
+            for a, b in overlay.rays.reshape(-1, 2, 2):
+                self._add_segment((a[0], a[1], RAY_Z), (b[0], b[1], RAY_Z), 2.0, RAY_RGBA)
 
     def render(
         self, qpos: np.ndarray, mocap_pos: np.ndarray, overlay: Overlay | None = None
@@ -304,25 +311,37 @@ class SceneRenderer:
 
 
 # -- rollout-shaped arrays (leading dims (E, F, ...), see docs/FORMATS.md) -> frames
-def overlay_at(arrays: dict[str, np.ndarray], episode: int, frame: int, trail: int):
-    """The render Overlay of one frame: abstract robots, subgoals, the last `trail` positions."""
+def overlay_at(
+    arrays: dict[str, np.ndarray], episode: int, frame: int, trail: int, rays: bool = False
+):
+    """The render Overlay of one frame: abstract robots, subgoals, the last `trail` positions,
+    and with `rays` the range-sensor rays (when the arrays hold them)."""
     trails = None
     if trail > 0 and frame > 0:
         trails = arrays["robot_xy"][episode, max(0, frame - trail) : frame + 1].transpose(1, 0, 2)
+    segments = None
+    if rays and "ray_ends" in arrays:
+        ends = arrays["ray_ends"][episode, frame]  # (N, R, 2)
+        starts = np.broadcast_to(arrays["robot_xy"][episode, frame][:, None], ends.shape)
+        segments = np.stack((starts, ends), axis=2)
     return Overlay(
-        arrays["abstract_xy"][episode, frame], arrays["subgoals"][episode, frame], trails
+        arrays["abstract_xy"][episode, frame], arrays["subgoals"][episode, frame], trails, segments
     )
 
 
-def render_episodes(arrays: dict[str, np.ndarray], episodes, renderer, writer, trail: int) -> int:
-    """Append every frame of `episodes` (rows of rollout-shaped `arrays`) to a VideoWriter.
+def render_episodes(
+    arrays: dict[str, np.ndarray], episodes, renderer, writer, trail: int, rays: bool = False
+) -> int:
+    """Append every frame of `episodes` (rows of rollout-shaped `arrays`) to a VideoWriter,
+    with the range-sensor rays drawn when `rays` (and the arrays hold them).
 
     Returns the writer's frame count.
     """
     for episode in episodes:
         for frame in range(arrays["qpos"].shape[1]):
             qpos, mocap = arrays["qpos"][episode, frame], arrays["mocap_pos"][episode, frame]
-            writer.append(renderer.render(qpos, mocap, overlay_at(arrays, episode, frame, trail)))
+            overlay = overlay_at(arrays, episode, frame, trail, rays)
+            writer.append(renderer.render(qpos, mocap, overlay))
     return writer.frames
 
 
@@ -348,15 +367,16 @@ def render_strip(
     trail: int,
     dt: float,
     gap: int = 6,
+    rays: bool = False,
 ) -> np.ndarray:
     """(H, F W + (F-1) gap, 3) uint8: the chosen frames side by side (paper Fig. 7 style),
-    each labelled with its step and time (`dt` seconds per step)."""
+    each labelled with its step and time (`dt` seconds per step); `rays` draws the rays."""
     images = [
         label_image(
             renderer.render(
                 arrays["qpos"][episode, f],
                 arrays["mocap_pos"][episode, f],
-                overlay_at(arrays, episode, f, trail),
+                overlay_at(arrays, episode, f, trail, rays),
             ),
             f"step {f}  t = {f * dt:.1f} s",
         )

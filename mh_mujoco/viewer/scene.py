@@ -2,8 +2,9 @@
 
 Layers (each a parent node that can be hidden): `arena` (static bodies: floor, walls,
 obstacles), `robots` (every body of each robot's subtree), `goals` (the green mocap boxes),
-`trails` (each robot's path so far), and per abstract level k >= 1 `abstract_k` (red translucent
-discs) and `subgoals_{k-1}` (red markers of level k-1's subgoals). Node positions come from the
+`trails` (each robot's path so far), per abstract level k >= 1 `abstract_k` (red translucent
+discs) and `subgoals_{k-1}` (red markers of level k-1's subgoals), and `rays` (amber range-sensor
+rays of the current step, when the rollout has them). Node positions come from the
 rollout's recorded body poses; the scene depends on a Rollout only, never on a live env.
 
 Every change from one frame to the next is a pose: the trails too. A viser client applies pose
@@ -11,7 +12,8 @@ updates in the frame it receives them, but property updates (a line's points) on
 React re-render, frames later on a slow client: trails made of changing points ran behind the
 robots (and an exported page's clock). So an episode's trail is built once, one node per step
 (that step's segment of every robot), stored TRAIL_HIDE away (out of any view), and a step's
-node is drawn by moving it back by -TRAIL_HIDE.
+node is drawn by moving it back by -TRAIL_HIDE. Rays the same way: one node per frame (every
+ray of every robot), only the current frame's moved into view.
 """
 
 from __future__ import annotations
@@ -24,6 +26,8 @@ from mh_mujoco.record import Rollout
 from mh_mujoco.sim.render import (
     ABSTRACT_RGBA,
     MARKER_Z,
+    RAY_RGBA,
+    RAY_Z,
     SUBGOAL_RGBA,
     SUBGOAL_SIZE,
     TRAIL_RGBA,
@@ -41,6 +45,7 @@ ROOT = "/rollout"
 TRAIL_Z = 0.02  # m above the floor
 TRAIL_HIDE = np.array([0.0, 0.0, -1.0e4])  # m: beyond viser's far plane (1000 m) from the arena
 TRAIL_THICKNESS = 0.03  # m: about 3 px across at the viewer's first camera on a 4 m arena
+RAY_THICKNESS = 0.015  # m
 
 
 def _rgb(rgba) -> tuple[int, int, int]:
@@ -54,6 +59,8 @@ def layer_names(rollout: Rollout) -> list[str]:
     names = ["arena", "robots", "goals", "trails"]
     for k in range(1, levels):
         names += [f"abstract_{k}", f"subgoals_{k - 1}"]
+    if "ray_ends" in rollout.arrays:
+        names.append("rays")
     return names
 
 
@@ -143,6 +150,7 @@ class RolloutScene:
                 ]
             )
         self.trail_nodes: list = []  # node k: every robot's segment from step k to k + 1
+        self.ray_nodes: list = []  # node f: every robot's rays at frame f
         self.episode = self.frame = -1
         self.show(episode, 0)
 
@@ -170,9 +178,42 @@ class RolloutScene:
                 node.position = (float(x), float(y), z + 0.012 + SUBGOAL_SIZE)
         if episode != self.episode:
             self._build_trails(episode)
+            self._build_rays(episode)
         for step, node in enumerate(self.trail_nodes):  # viser sends only the changed ones
             node.position = -TRAIL_HIDE if step < frame else (0.0, 0.0, 0.0)
+        for shown, node in enumerate(self.ray_nodes):
+            node.position = -TRAIL_HIDE if shown == frame else (0.0, 0.0, 0.0)
         self.episode, self.frame = episode, frame
+
+    def _build_rays(self, episode: int) -> None:
+        """(Re)create the ray nodes of `episode` (one per frame), all hidden."""
+        for node in self.ray_nodes:
+            node.remove()
+        self.ray_nodes = []
+        if "ray_ends" not in self.rollout.arrays:
+            return
+        ends = self.rollout.arrays["ray_ends"][episode]  # (F, N, R, 2)
+        starts = np.broadcast_to(self.rollout.arrays["robot_xy"][episode][:, :, None], ends.shape)
+        xy = np.stack((starts, ends), axis=3).reshape(len(ends), -1, 2, 2)  # (F, N R, 2, 2)
+        points = np.concatenate((xy, np.full(xy.shape[:-1] + (1,), RAY_Z)), axis=-1) + TRAIL_HIDE
+        self.ray_nodes = [
+            self.scene.add_line_segments(
+                f"{ROOT}/rays/episode{episode}_frame{frame}",
+                points[frame].astype(np.float32),
+                colors=_rgb(RAY_RGBA),
+                thickness=RAY_THICKNESS,
+            )
+            for frame in range(len(points))
+        ]
+
+    def ray_points(self) -> np.ndarray:
+        """(N R, 2, 3) the drawn ray segments as they stand in the world (none: (0, 2, 3))."""
+        drawn = [
+            np.asarray(node.points) + np.asarray(node.position)
+            for node in self.ray_nodes
+            if np.allclose(node.position, -TRAIL_HIDE)
+        ]
+        return np.concatenate(drawn) if drawn else np.zeros((0, 2, 3))
 
     def _build_trails(self, episode: int) -> None:
         """(Re)create the trail nodes of `episode`, all hidden."""

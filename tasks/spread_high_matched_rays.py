@@ -1,0 +1,22 @@
+"""`spread_high_matched` with range sensing alone (8 rays of 1 m on the real robots; abstract moves stay free) (docs/MODEL.md, "Range sensing" and "Sliding abstract moves").
+
+The same arena, robots, goals, hierarchy, learning options and success test as `spread_high_matched`.
+
+`python tasks/spread_high_matched_rays.py [train flags]` trains it headless (MH-DDPG by default).
+"""
+
+from mh_mujoco.task import RangeSensing, RewardSpec, spread_task
+
+TASK = spread_task(
+    name="spread_high_matched_rays",
+    arena="high",
+    robot="point_mass",
+    reward=RewardSpec(goal_term="matched", credit="per_robot"),
+    goal_order="matched",
+    sensing=RangeSensing(num_rays=8, max_range=1.0, levels=(0,)),
+)
+
+if __name__ == "__main__":
+    from mh_mujoco.cli import run_task_script
+
+    run_task_script(TASK)
