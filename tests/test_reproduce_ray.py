@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -145,15 +146,18 @@ def test_killed_cell_and_driver_resume_to_the_uninterrupted_table(tmp_path):
     expected = json.loads((tmp_path / "local" / "results.json").read_text())
 
     args = [*sweep(tmp_path, "ray"), "--ray", "--retries", "2"]
+    # the scripted policies' evaluation is the driver's, with or without Ray: reuse its cache
+    shutil.copytree(
+        tmp_path / "local" / "runs" / "references", tmp_path / "ray" / "runs" / "references"
+    )
     runs = tmp_path / "ray" / "runs" / "spread_low" / "ddpg"
     killed, other = runs / "s0", runs / "s1"
-    with subprocess.Popen(
-        [sys.executable, str(SCRIPT), *args],
-        cwd=ROOT,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    ) as driver:
+    with (
+        (tmp_path / "driver.log").open("w") as output,
+        subprocess.Popen(
+            [sys.executable, str(SCRIPT), *args], cwd=ROOT, stdout=output, stderr=output
+        ) as driver,
+    ):
         try:
             # 1. a cell's trainer dies mid-run (after a checkpoint): Ray reruns the cell
             wait_for(
@@ -162,10 +166,14 @@ def test_killed_cell_and_driver_resume_to_the_uninterrupted_table(tmp_path):
             [(pid, argv)] = trainers(killed)
             assert "--resume" not in argv
             os.kill(pid, signal.SIGKILL)
-            # 2. the rerun resumes it; the driver is killed while it trains
+            # 2. the rerun resumes it; the driver is killed once it has checkpointed again
+            last = max(killed.glob("checkpoints/ckpt_*.pt"))
             wait_for(
-                lambda: [t for t in trainers(killed) if "--resume" in t[1]], "s0's rerun", driver
+                lambda: max(killed.glob("checkpoints/ckpt_*.pt")) > last,
+                "s0's next checkpoint",
+                driver,
             )
+            assert not (killed / "eval.json").exists()
             os.kill(driver.pid, signal.SIGKILL)
             driver.wait(timeout=30)
         finally:
