@@ -359,7 +359,10 @@ def update_group(
 
     logits = group.logits(obs)  # (N, 5 or 2, S)
     own = _policy_action(group, logits, generator)
-    q_pi = group.q_values(group.critic, obs, action, own)
+    if group.shared:
+        q_pi = group.q_values(group.critic, obs, action, own)
+    else:  # the same Q, with autograd through 5 of the first layer's inputs only
+        q_pi = q_with_own_action(group, obs, action, own)
     actor_loss = (
         -q_pi.mean(dim=(1, 2)) + profile.actor_logit_reg * logits.pow(2).mean(dim=(1, 2))
     ).sum()

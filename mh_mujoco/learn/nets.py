@@ -307,6 +307,7 @@ def cartesian_features(obs: torch.Tensor, rays: int = 0) -> torch.Tensor:
     `(..., cartesian_dim(D, R))`: the observation with `(d cos a, d sin a)` of every pair
     appended (same pair order); `rays` = R readings end the observation, left as they are."""
     pairs = obs[..., 4 : obs.shape[-1] - rays].unflatten(-1, (-1, 2))
-    distance, angle = pairs[..., 0], pairs[..., 1]
+    # contiguous copies: cos and sin of a strided view are ~10x slower here (the same values)
+    distance, angle = pairs[..., 0].contiguous(), pairs[..., 1].contiguous()
     offsets = torch.stack((distance * torch.cos(angle), distance * torch.sin(angle)), -1)
     return torch.cat((obs, offsets.flatten(-2)), dim=-1)
