@@ -14,6 +14,7 @@ import numpy as np
 from mh_mujoco.env import make_env
 
 BENCH_TASK = "spread_mid"
+RAYS_TASK = "spread_mid_sensing"  # BENCH_TASK with 8 rays per robot (and sliding abstract moves)
 
 
 def _rate(run, steps: int, repeats: int) -> float:
@@ -26,17 +27,26 @@ def _rate(run, steps: int, repeats: int) -> float:
     return steps / best
 
 
-def bench_real_env(num_envs: int, steps: int, repeats: int, nthread: int) -> tuple[float, float]:
-    """(real_env_steps_per_s, raw_physics_env_steps_per_s) for the flat BENCH_TASK env."""
+def bench_real_env(
+    num_envs: int, steps: int, repeats: int, nthread: int
+) -> tuple[float, float, float]:
+    """(real_env_steps_per_s, raw_physics_env_steps_per_s, rays_env_steps_per_s) for the flat
+    BENCH_TASK env, the same physics raw, and the flat RAYS_TASK env (8 rays per robot)."""
     env = make_env(BENCH_TASK, num_envs=num_envs, seed=0, flat=True, nthread=nthread)
+    rays_env = make_env(RAYS_TASK, num_envs=num_envs, seed=0, flat=True, nthread=nthread)
     rng = np.random.default_rng(0)
     actions = rng.uniform(size=(64, num_envs, env.num_robots, env.action_dim))
 
-    def run_env(count: int) -> None:
-        env.reset(seed=0)
-        for t in range(count):
-            if env.step(actions[t % 64]).episode_end:
-                env.reset()
+    def stepper(env):
+        def run(count: int) -> None:
+            env.reset(seed=0)
+            for t in range(count):
+                if env.step(actions[t % 64]).episode_end:
+                    env.reset()
+
+        return run
+
+    run_env, run_rays = stepper(env), stepper(rays_env)
 
     batch = mujoco.batch.Batch(env.scene.model, nsim=num_envs, nthread=nthread)
     ctrl = batch.bind("ctrl")
@@ -58,13 +68,14 @@ def bench_real_env(num_envs: int, steps: int, repeats: int, nthread: int) -> tup
             ctrl[:] = forces[t % 64]
             batch.step(nstep=substeps)
 
-    run_env(10), run_raw(10)  # warm up
-    # interleaved, best of each: a load change on the shared machine hits both alike
-    env_rate = raw_rate = 0.0
+    run_env(10), run_raw(10), run_rays(10)  # warm up
+    # interleaved, best of each: a load change on the shared machine hits all alike
+    env_rate = raw_rate = rays_rate = 0.0
     for _ in range(repeats):
         env_rate = max(env_rate, _rate(run_env, steps, 1))
         raw_rate = max(raw_rate, _rate(run_raw, steps, 1))
-    return env_rate * num_envs, raw_rate * num_envs
+        rays_rate = max(rays_rate, _rate(run_rays, steps, 1))
+    return env_rate * num_envs, raw_rate * num_envs, rays_rate * num_envs
 
 
 def mpe2_spread_module():
@@ -106,7 +117,7 @@ def bench_mpe2(steps: int, repeats: int) -> float | None:
 def run_bench(quick: bool = False, num_envs: int = 64, nthread: int = 0) -> dict:
     """All figures of `bench --json` (learner figures when the learners are installed)."""
     steps, repeats = (40, 1) if quick else (400, 5)
-    real, raw = bench_real_env(num_envs, steps, repeats, nthread)
+    real, raw, rays = bench_real_env(num_envs, steps, repeats, nthread)
     mpe = bench_mpe2(steps * 4, repeats)
     result: dict = {
         "task": BENCH_TASK,
@@ -117,6 +128,9 @@ def run_bench(quick: bool = False, num_envs: int = 64, nthread: int = 0) -> dict
         "real_env_steps_per_s": real,
         "raw_physics_env_steps_per_s": raw,
         "real_over_raw": real / raw,
+        "rays_task": RAYS_TASK,
+        "rays_env_steps_per_s": rays,
+        "rays_over_raw": rays / raw,
         "mpe2_env_steps_per_s": mpe,
         "mpe2_env": getattr(mpe2_spread_module(), "__name__", None),
         "real_over_mpe2": None if mpe is None else real / mpe,

@@ -94,7 +94,12 @@ def test_check_arena_ok_and_broken(tmp_path):
 
 def test_bench_quick_json():
     data = json.loads(mh("bench", "--quick", "--json", "--num-envs", "8").stdout)
-    for key in ("real_env_steps_per_s", "raw_physics_env_steps_per_s", "mpe2_env_steps_per_s"):
+    for key in (
+        "real_env_steps_per_s",
+        "raw_physics_env_steps_per_s",
+        "rays_env_steps_per_s",
+        "mpe2_env_steps_per_s",
+    ):
         assert data[key] > 0
 
 
