@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -28,6 +29,9 @@ def reproduce(*args: str) -> subprocess.CompletedProcess:
         (["--ablation", "nowhere:mhddpg"], "unknown ablation task 'nowhere'"),
         (["--seeds", "0,x"], "--seeds must be comma-separated integers"),
         (["--episodes", "0"], "--episodes must be a positive integer"),
+        (["--profile", "fast"], "unknown profile 'fast'; valid: paper, strong"),
+        (["--update-every", "0"], "--update-every must be a positive integer"),
+        (["--checkpoint-every", "0"], "--checkpoint-every must be a positive integer"),
     ],
 )
 def test_bad_cells_are_refused(args, expected, tmp_path):
@@ -82,3 +86,21 @@ def test_tiny_protocol_writes_results_and_resumes(tmp_path):
     assert second.stdout.count(" s\n") == 0  # nothing redone
     assert metrics.read_bytes() == before
     assert json.loads((tmp_path / "results.json").read_text()) == results
+
+    # a cell killed before its first checkpoint (a config.json, nothing to resume) starts over
+    run_dir = metrics.parent
+    shutil.rmtree(run_dir / "checkpoints")
+    (run_dir / "eval.json").unlink()
+    third = reproduce(*args)
+    assert third.returncode == 0, third.stderr
+    assert third.stdout.count(" s\n") == 1
+    log = (tmp_path / "runs" / "logs" / "spread_low_ddpg_s0.log").read_text()
+    assert [
+        line.startswith("$ mh-mujoco train") and "--resume" not in line
+        for line in log.splitlines()
+        if line.startswith("$ mh-mujoco train")
+    ] == [True, True]
+    again = json.loads((tmp_path / "results.json").read_text())
+    for table in (again, results):
+        del table["spread_low"]["ddpg"]["train_wall_s_mean"]
+    assert again == results

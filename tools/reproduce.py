@@ -33,6 +33,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from mh_mujoco.files import atomic_write_text  # noqa: E402
+from mh_mujoco.learn.commands import PROFILE_NAMES  # noqa: E402
 from mh_mujoco.task import task_names  # noqa: E402
 
 ALGORITHMS = ("ddpg", "maddpg", "mhddpg")
@@ -130,6 +131,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
             )
         ablations.append((task, algo))
     args.ablation = ablations
+    if args.profile not in PROFILE_NAMES:
+        fail(f"unknown profile {args.profile!r}; valid: {', '.join(PROFILE_NAMES)}")
     for flag in ("seeds", "ablation_seeds"):
         text = getattr(args, flag)
         try:
@@ -143,6 +146,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         "jobs",
         "checkpoint_every",
         "cpus_per_cell",
+        "update_every",
     ):
         if getattr(args, flag) is not None and getattr(args, flag) < 1:
             fail(
