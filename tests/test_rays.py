@@ -275,3 +275,30 @@ def test_viewer_draws_the_rays_of_the_shown_step(tmp_path: Path) -> None:
             np.testing.assert_allclose(drawn[:, 1, :2], ends, atol=1e-5)
     finally:
         server.stop()
+
+
+def test_learners_take_the_rays_as_they_are() -> None:
+    """With cartesian inputs (the strong profile) the polar pairs get (dx, dy) and the range
+    readings pass through unchanged, at every level's own width."""
+    import torch
+
+    from mh_mujoco.learn.mhddpg import make_learner
+    from mh_mujoco.learn.nets import cartesian_dim
+    from mh_mujoco.learn.profiles import PROFILES
+
+    env = make_env("spread_high_matched_rays", num_envs=4, seed=0)  # rays at level 0 only
+    env.reset(seed=0)
+    dims = [env.obs_dim(k) for k in range(2)]
+    rays = [env.ray_count(k) for k in range(2)]
+    assert dims == [22, 14] and rays == [8, 0]
+    learner = make_learner(
+        "mhddpg", num_agents=3, obs_dims=dims, profile=PROFILES["strong"],
+        generator=torch.Generator().manual_seed(0), rays=rays,
+    )  # fmt: skip
+    for level in (1, 0):
+        obs = env.observe(level)
+        inputs = learner.inputs(torch.from_numpy(obs), level)
+        assert inputs.shape[-1] == cartesian_dim(dims[level], rays[level])
+        np.testing.assert_array_equal(inputs[..., : dims[level]].numpy(), obs)
+        assert learner.act(level, obs, explore=False, generator=None).shape == (4, 3, 5)
+        env.step(np.full((4, 3, 5), 0.2))
