@@ -3,8 +3,10 @@
 The slow test runs a tiny sweep (2 cells, 96 episodes each) three times: once on this machine
 without Ray (the uninterrupted reference), once on local Ray where one cell's trainer is killed
 (Ray reruns the cell, which resumes from its checkpoint) and then the driver itself is killed
-mid-run, and once more with the same command, which finishes the rest. The gathered results
-file must equal the reference's but for the wall times and the command line.
+mid-run, and once more with the same command, which finishes the rest without redoing a
+finished cell. The gathered results file must equal the reference's but for the wall times and
+the command line. (With every cell finished Ray is not started at all: tests/test_reproduce.py
+checks that nothing is redone then.)
 """
 
 from __future__ import annotations
@@ -185,11 +187,16 @@ def test_killed_cell_and_driver_resume_to_the_uninterrupted_table(tmp_path):
         time.sleep(0.2)
     assert not trainers(killed) and not trainers(other)
     assert not (killed / "eval.json").exists()
+    finished = (other / "eval.json").exists()  # s1 may have finished before the driver's kill
+    before = (other / "metrics.csv").read_bytes() if finished else b""
 
     rerun = reproduce(*args)  # the same command again finishes the sweep
     assert rerun.returncode == 0, rerun.stderr
-    assert "cells on local Ray, 2 at a time" in rerun.stdout
+    assert f"{2 - finished} cells on local Ray, 2 at a time" in rerun.stdout
     assert "spread_low   ddpg    seed 0:" in rerun.stdout
+    if finished:  # a finished cell is never redone
+        assert "seed 1:" not in rerun.stdout
+        assert (other / "metrics.csv").read_bytes() == before
     assert "progress: " in rerun.stdout and " failed, " in rerun.stdout
     log = (tmp_path / "ray" / "runs" / "logs" / "spread_low_ddpg_s0.log").read_text()
     trains = [line for line in log.splitlines() if line.startswith("$ mh-mujoco train")]
@@ -197,8 +204,3 @@ def test_killed_cell_and_driver_resume_to_the_uninterrupted_table(tmp_path):
     results = json.loads((tmp_path / "ray" / "results.json").read_text())
     assert "--ray" in results["protocol"]["command"]
     assert comparable(results) == comparable(expected)
-
-    again = reproduce(*args)  # finished cells are never redone (Ray is not even started)
-    assert again.returncode == 0, again.stderr
-    assert "cells on local Ray" not in again.stdout and " s\n" not in again.stdout
-    assert json.loads((tmp_path / "ray" / "results.json").read_text()) == results
