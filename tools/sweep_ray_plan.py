@@ -87,6 +87,10 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if not args.results:
         parser.error("give results files (docs/results*.json) or --measure-ray")
+    try:
+        node_counts = [int(n) for n in args.nodes.split(",")]
+    except ValueError:
+        parser.error(f"--nodes must be comma-separated integers, got {args.nodes!r}")
     durations: list[float] = []
     tasks: set[str] = set()
     for name in args.results:
@@ -104,7 +108,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     print("| nodes | slots | wall | speed-up |\n|---|---|---|---|")
     one = makespan(durations, args.slots_per_node) + driver
-    for nodes in [int(n) for n in args.nodes.split(",")]:
+    for nodes in node_counts:
         slots = nodes * args.slots_per_node
         wall = makespan(durations, slots) + driver
         print(f"| {nodes} | {slots} | {clock(wall)} | {one / wall:.1f}x |")
