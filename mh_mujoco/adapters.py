@@ -10,12 +10,16 @@ from __future__ import annotations
 
 import dataclasses
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from mh_mujoco import rewards
 from mh_mujoco.env import HierarchyEnv
 from mh_mujoco.task import LevelSpec, TaskSpec, load_task
+
+if TYPE_CHECKING:
+    from mh_mujoco.sim.render import SceneRenderer
 
 FAULT_SLACK = 1.0
 """m: how far beyond the arena bounds a real robot's centre may be before the env counts a
@@ -37,6 +41,13 @@ def flat_task(task: str | Path | TaskSpec, max_cycles: int | None = None) -> Tas
         raise ValueError(f"max_cycles must be an integer >= 1 or None, got {max_cycles!r}")
     level = LevelSpec(sensitivity=spec.levels[0].sensitivity, horizon=max_cycles)
     return dataclasses.replace(spec, levels=(level,))
+
+
+def resolve_seed(seed: int | None) -> int:
+    """`seed`, or with None a fresh one from the OS's entropy (so the env's seed is known)."""
+    if seed is None:
+        return int(np.random.SeedSequence().generate_state(1)[0])
+    return seed
 
 
 def observation_bounds(env: HierarchyEnv) -> tuple[np.ndarray, np.ndarray]:
@@ -101,7 +112,7 @@ def goal_figures(env: HierarchyEnv) -> dict[str, np.ndarray]:
     }
 
 
-def scene_renderer(env: HierarchyEnv, width: int, height: int):
+def scene_renderer(env: HierarchyEnv, width: int, height: int) -> SceneRenderer:
     """A SceneRenderer of `env`'s scene that frames the arena bounds (call close() when done)."""
     import mujoco
 

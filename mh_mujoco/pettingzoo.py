@@ -24,6 +24,7 @@ against the task goals, as DDPG and MADDPG train), by PettingZoo's conventions.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import gymnasium
 import numpy as np
@@ -36,11 +37,15 @@ from mh_mujoco.adapters import (
     global_state,
     goal_figures,
     observation_bounds,
+    resolve_seed,
     scene_renderer,
     state_bounds,
 )
 from mh_mujoco.env import HierarchyEnv, make_env
 from mh_mujoco.task import TaskSpec
+
+if TYPE_CHECKING:
+    from mh_mujoco.sim.render import SceneRenderer
 
 RENDER_MODES = ("rgb_array",)
 
@@ -77,7 +82,9 @@ class RealLevelParallelEnv(ParallelEnv):
         if render_mode is not None and render_mode not in RENDER_MODES:
             raise ValueError(f"unknown render_mode {render_mode!r}; valid: None, 'rgb_array'")
         spec = flat_task(task, max_cycles)
-        self.env: HierarchyEnv = make_env(spec, num_envs=1, seed=seed, nthread=1)
+        self.seed = resolve_seed(seed)
+        """The seed the env's Generator started from (drawn from entropy when None)."""
+        self.env: HierarchyEnv = make_env(spec, num_envs=1, seed=self.seed, nthread=1)
         self.render_mode = render_mode
         self.max_cycles = self.env.episode_steps
         self.metadata = dict(self.metadata, render_fps=round(1.0 / spec.control_dt))
@@ -85,7 +92,7 @@ class RealLevelParallelEnv(ParallelEnv):
         self.agents: list[str] = []
         self.last_episode: dict[str, float] | None = None
         self._size = (width, height)
-        self._renderer = None
+        self._renderer: SceneRenderer | None = None
         self._started = False
         low, high = observation_bounds(self.env)
         self.observation_spaces = {
@@ -143,7 +150,7 @@ class RealLevelParallelEnv(ParallelEnv):
         terminations = {agent: False for agent in self.agents}
         truncations = {agent: done for agent in self.agents}
         infos = self._infos()
-        if done:
+        if step.episode is not None:
             self.last_episode = {key: float(value[0]) for key, value in step.episode.items()}
             self.agents = []
         return obs, rewards, terminations, truncations, infos

@@ -27,6 +27,7 @@ same seed gives the same episodes. Needs the `torchrl` extra (`pip install mh_mu
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
@@ -39,11 +40,15 @@ from mh_mujoco.adapters import (
     flat_task,
     global_state,
     goal_figures,
+    resolve_seed,
     scene_renderer,
     state_size,
 )
 from mh_mujoco.env import HierarchyEnv, make_env
 from mh_mujoco.task import TaskSpec
+
+if TYPE_CHECKING:
+    from mh_mujoco.sim.render import SceneRenderer
 
 
 class RealLevelTorchEnv(EnvBase):
@@ -78,8 +83,10 @@ class RealLevelTorchEnv(EnvBase):
             raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
         if not (isinstance(group, str) and group):
             raise ValueError(f"group must be a non-empty string, got {group!r}")
+        self.seed = resolve_seed(seed)
+        """The seed the batch's Generator started from (drawn from entropy when None)."""
         self.env: HierarchyEnv = make_env(
-            flat_task(task, max_steps), num_envs=num_envs, seed=seed, nthread=nthread
+            flat_task(task, max_steps), num_envs=num_envs, seed=self.seed, nthread=nthread
         )
         super().__init__(device=device, batch_size=torch.Size([num_envs]))
         self.num_envs, self.num_robots = num_envs, self.env.num_robots
@@ -90,7 +97,7 @@ class RealLevelTorchEnv(EnvBase):
         self.group_map = {group: list(self.agent_names)}
         self._one_hot = np.eye(self.env.action_dim)
         self._pending_seed: int | None = None
-        self._renderer = None
+        self._renderer: SceneRenderer | None = None
         self._make_specs()
 
     def _make_specs(self) -> None:
@@ -181,16 +188,13 @@ class RealLevelTorchEnv(EnvBase):
             raise ValueError(f"unknown render mode {mode!r}; valid: 'rgb_array'")
         if not 0 <= env_index < self.num_envs:
             raise ValueError(f"env_index must be in [0, {self.num_envs - 1}], got {env_index}")
-        if (
-            self._renderer is None
-            or self._renderer.width != width
-            or self._renderer.height != height
-        ):
-            if self._renderer is not None:
-                self._renderer.close()
-            self._renderer = scene_renderer(self.env, width, height)
+        renderer = self._renderer
+        if renderer is None or (renderer.width, renderer.height) != (width, height):
+            if renderer is not None:
+                renderer.close()
+            renderer = self._renderer = scene_renderer(self.env, width, height)
         real = self.env.real
-        return self._renderer.render(real.qpos[env_index], real.mocap_pos[env_index])
+        return renderer.render(real.qpos[env_index], real.mocap_pos[env_index])
 
     def close(self, *, raise_if_closed: bool = True) -> None:
         if self._renderer is not None:
