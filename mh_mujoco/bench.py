@@ -1,5 +1,9 @@
 """`mh-mujoco bench`: the env's speed against raw `mujoco.batch` and PettingZoo's mpe2, measured
-side by side in one run (ratios are what to compare on a shared, noisy machine)."""
+side by side in one run (ratios are what to compare on a shared, noisy machine), and the
+learners' (`learn.bench`): `train_over_env` is MH-DDPG's training speed (`paper` profile) over
+the env's `real_env_steps_per_s` in the same run (the mean of the env measured before and after
+the training runs), `train_over_env_<algo>_<profile>[_1_thread]` the same for each training
+figure."""
 
 from __future__ import annotations
 
@@ -140,4 +144,13 @@ def run_bench(quick: bool = False, num_envs: int = 64, nthread: int = 0) -> dict
     except ImportError:
         return result
     result.update(bench_learners(quick=quick))
+    # the env again after the training runs: their ratio to the env uses the mean of both
+    real_after, _ = bench_real_env(num_envs, steps, repeats, nthread)
+    env_rate = (real + real_after) / 2
+    result["real_env_steps_per_s_after_training"] = real_after
+    result["train_over_env"] = result["train_env_steps_per_s"] / env_rate
+    for key in [k for k in result if k.startswith("train_env_steps_per_s_")]:
+        result["train_over_env" + key.removeprefix("train_env_steps_per_s")] = (
+            result[key] / env_rate
+        )
     return result

@@ -8,7 +8,7 @@ import pytest
 import torch
 
 from mh_mujoco.learn.bench import NaiveAgent, bench_learners, naive_update
-from mh_mujoco.learn.maddpg import PROFILES, ActorCriticGroup, update_group, update_group_fast
+from mh_mujoco.learn.maddpg import PROFILES, ActorCriticGroup, update_group
 
 UPDATES = 3  # rounds in a row: the Adam moments and the soft targets of round 1 feed round 2
 
@@ -35,15 +35,12 @@ def _group_params(group: ActorCriticGroup, net: str, i: int) -> list[torch.Tenso
     return params
 
 
-@pytest.mark.parametrize("update", [update_group, update_group_fast], ids=["autograd", "fast"])
 @pytest.mark.parametrize(
     ("profile_name", "centralised"),
     [("paper", True), ("paper", False), ("maddpg-reference", True)],
     ids=["paper-maddpg", "paper-ddpg", "reference-maddpg"],
 )
-def test_naive_loop_computes_the_same_update_as_the_batched_group(
-    update, profile_name, centralised
-):
+def test_naive_loop_computes_the_same_update_as_the_batched_group(profile_name, centralised):
     """Actor, critic and both targets of every agent agree after a few rounds: the paper's
     deterministic actor loss, and the reference's Gumbel-sampled actor loss and critic target
     with gradient clipping (the same noise, drawn in the same order)."""
@@ -58,7 +55,7 @@ def test_naive_loop_computes_the_same_update_as_the_batched_group(
     batched_noise, naive_noise = torch.Generator().manual_seed(1), torch.Generator().manual_seed(1)
     for _ in range(UPDATES):
         batch = _batch(batch_generator, 3, 14)
-        update(group, batch, batched_noise)
+        update_group(group, batch, batched_noise)
         naive_update(naive, profile, batch, naive_noise)
     for i, agent in enumerate(naive):
         for net in ("critic", "actor", "target_critic", "target_actor"):
@@ -83,8 +80,10 @@ def test_bench_learners_quick():
     for key in (
         "learner_updates_per_s",
         "naive_learner_updates_per_s",
-        "autograd_learner_updates_per_s",
         "train_env_steps_per_s",
+        "train_env_steps_per_s_mhddpg_paper",
+        "train_env_steps_per_s_mhddpg_paper_1_thread",
+        "train_env_steps_per_s_maddpg_paper",
     ):
         assert math.isfinite(result[key]) and result[key] > 0, key
     assert result["learner_speedup"] == pytest.approx(

@@ -157,17 +157,17 @@ def test_every_level_learns(task, monkeypatch):
     env, learner, learning = setup(task)
     initial = copy.deepcopy(learner)
     rounds: dict[int, list[torch.Tensor]] = {}
-    update = mhddpg.update_group_fast
+    update = mhddpg.update_group
 
-    def recording_update(group, batch, generator):
+    def recording_update(group, batch, generator, draws=None):
         before = copy.deepcopy(group)
-        stats = update(group, batch, generator)
+        stats = update(group, batch, generator, draws)
         with torch.no_grad():
             gain = _actor_objective(group, group, batch) - _actor_objective(group, before, batch)
         rounds.setdefault(id(group), []).append(gain)
         return stats
 
-    monkeypatch.setattr(mhddpg, "update_group_fast", recording_update)
+    monkeypatch.setattr(mhddpg, "update_group", recording_update)
     for _ in train(env, learner, learning):
         pass
     for k, (start, group) in enumerate(zip(initial.groups, learner.groups, strict=True)):

@@ -15,8 +15,8 @@ from mh_mujoco.learn.maddpg import (
     critic_targets,
     feature_major,
     q_with_own_action,
+    update_draws,
     update_group,
-    update_group_fast,
 )
 from mh_mujoco.learn.nets import BatchedMLP, clip_grad_per_member, gumbel_softmax
 
@@ -179,36 +179,43 @@ def test_q_with_own_action_equals_the_plain_critic_pass(centralised):
     torch.testing.assert_close(grad_fast, grad_plain)
 
 
-@pytest.mark.parametrize("profile_name", ["paper", "maddpg-reference"])
-@pytest.mark.parametrize("centralised", [False, True])
-def test_hand_written_backward_update_equals_the_autograd_update(profile_name, centralised):
-    profile = dataclasses.replace(PROFILES[profile_name], hidden_units=16)
+@pytest.mark.parametrize("profile_name", ["maddpg-reference", "strong"])
+def test_random_numbers_drawn_ahead_give_the_same_update_rounds(profile_name):
+    """`update_draws` for several rounds in a row, before they run (as MH-DDPG's helper thread
+    gets them), gives bit-identical rounds to drawing round by round: the reference's Gumbel
+    target and actor samples, and TD3's target smoothing with delayed actor steps."""
+    profile = dataclasses.replace(PROFILES[profile_name], hidden_units=16, batch_size=32)
     groups = [
         ActorCriticGroup(
             num_agents=3,
             obs_dim=4,
             profile=profile,
-            centralised=centralised,
+            centralised=True,
             generator=torch.Generator().manual_seed(7),
         )
         for _ in range(2)
     ]
     g = torch.Generator().manual_seed(8)
-    for _ in range(3):
-        batch = {
+    batches = [
+        {
             "obs": torch.randn(32, 3, 4, generator=g),
             "action": torch.rand(32, 3, 5, generator=g),
             "reward": torch.randn(32, 3, generator=g),
             "next_obs": torch.randn(32, 3, 4, generator=g),
         }
-        seed = int(torch.randint(0, 2**31, (1,), generator=g))
-        slow = update_group(groups[0], batch, torch.Generator().manual_seed(seed))
-        fast = update_group_fast(groups[1], batch, torch.Generator().manual_seed(seed))
-        assert fast == pytest.approx(slow, rel=1e-4, abs=1e-5)
+        for _ in range(5)
+    ]
+    one_by_one, ahead = torch.Generator().manual_seed(9), torch.Generator().manual_seed(9)
+    stats = [update_group(groups[0], batch, one_by_one) for batch in batches]
+    draws = [update_draws(groups[1], 32, ahead, ahead=r) for r in range(len(batches))]
+    assert any(d.actor is None for d in draws) == (profile.policy_delay > 1)
+    stats_ahead = [update_group(groups[1], b, None, d) for b, d in zip(batches, draws, strict=True)]
+    assert stats_ahead == stats
     for (name, a), b in zip(
         groups[0].state_dict().items(), groups[1].state_dict().values(), strict=True
     ):
-        torch.testing.assert_close(b, a, rtol=1e-4, atol=1e-5, msg=name)
+        assert torch.equal(a, b), name
+    assert torch.equal(torch.rand(4, generator=one_by_one), torch.rand(4, generator=ahead))
 
 
 def test_fused_adam_equals_torch_adam():

@@ -16,7 +16,6 @@ from mh_mujoco.learn.maddpg import (
     feature_major,
     tanh_action,
     update_group,
-    update_group_fast,
 )
 from mh_mujoco.sim.robots import planar_command
 
@@ -134,12 +133,6 @@ def test_own_action_replaces_only_robot_i_in_its_shared_critic_view():
     joint = action.clone()
     joint[2] = 0.5
     torch.testing.assert_close(q_own[2], g.q_values(g.critic, obs, joint)[2])
-
-
-def test_the_fast_update_refuses_the_profiles_it_does_not_implement():
-    assert PROFILES["paper"].fast_update and not PROFILES["strong"].fast_update
-    with pytest.raises(ValueError, match="autograd"):
-        update_group_fast(group(twin_critics=True), batch(), None)
 
 
 @pytest.mark.parametrize(

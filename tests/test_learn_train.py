@@ -82,6 +82,37 @@ def test_resume_equals_training_straight_through(tmp_path, algo):
     assert a["counters"] == b["counters"]
 
 
+@pytest.mark.parametrize("profile", ["paper", "strong"])
+def test_the_helper_thread_trains_exactly_what_one_thread_trains(tmp_path, profile):
+    """MH-DDPG's upper level updated on the helper thread (learner_threads 2, the default)
+    while level 0 plays on: the same metrics, weights, optimiser states and counters as one
+    thread, bit for bit (the strong profile draws target noise and delays actor steps)."""
+    runs = {
+        threads: train(
+            tiny_config(
+                tmp_path / f"t{threads}", episodes=12, profile=profile, learner_threads=threads
+            )
+        )
+        for threads in (1, 2)
+    }
+
+    def strip(rows):
+        return [{k: v for k, v in r.items() if k != "wall_s"} for r in rows]
+
+    assert strip(metrics(runs[1])) == strip(metrics(runs[2]))
+    one, two = (load_checkpoint(latest_checkpoint(runs[t] / "checkpoints")) for t in (1, 2))
+    for key, value in one["learner"]["model"].items():
+        assert torch.equal(two["learner"]["model"][key], value), key
+    for mine, theirs in zip(
+        one["learner"]["optimizers"], two["learner"]["optimizers"], strict=True
+    ):
+        for name in ("actor", "critic"):
+            for a, b in zip(mine[name]["exp_avg_sq"], theirs[name]["exp_avg_sq"], strict=True):
+                assert torch.equal(a, b)
+    assert one["counters"] == two["counters"] and one["counters"]["updates"][1] > 0
+    assert torch.equal(one["rng"]["noise"], two["rng"]["noise"])
+
+
 def test_metrics_rows_after_the_checkpoint_are_dropped_on_resume(tmp_path):
     run_dir = train(tiny_config(tmp_path / "run", episodes=4))
     with (run_dir / "metrics.csv").open(
@@ -110,6 +141,7 @@ def test_evaluate_writes_eval_json(tmp_path):
         (dict(profile="fast"), "unknown profile"),
         (dict(episodes=0), "--episodes"),
         (dict(num_envs=0), "--num-envs"),
+        (dict(learner_threads=3), "learner_threads"),
     ],
 )
 def test_bad_flags_raise_user_error(tmp_path, overrides, message):

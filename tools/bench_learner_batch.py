@@ -27,14 +27,13 @@ def main() -> int:
     rows = []
     for batch in args.batch or [1, 1024]:
         learn_bench.BATCH = batch  # `update_rates` draws its random minibatch of this size
-        fast, autograd, naive = learn_bench.update_rates(seconds=args.seconds)
+        batched, naive = learn_bench.update_rates(seconds=args.seconds)
         rows.append(
             {
                 "minibatch": batch,
-                "learner_updates_per_s": fast,
-                "autograd_learner_updates_per_s": autograd,
+                "learner_updates_per_s": batched,
                 "naive_learner_updates_per_s": naive,
-                "learner_speedup": fast / naive,
+                "learner_speedup": batched / naive,
             }
         )
     print(

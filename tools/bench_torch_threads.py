@@ -1,5 +1,5 @@
 """Why training runs torch on one thread: MH-DDPG training speed (spread_mid, B = 64, `paper`
-profile, collection and updates: `mh_mujoco.learn.bench.train_rate`) and the batched MADDPG
+profile, collection and updates on one learner thread: `mh_mujoco.learn.bench.train_rate`) and the batched MADDPG
 update alone (minibatch 1024), with torch on 1 thread against more, in alternating rounds
 (MuJoCo's batch keeps its own threads, one per CPU, in both).
 
@@ -31,7 +31,9 @@ def main() -> int:
     for _ in range(args.rounds):
         for n in counts:
             torch.set_num_threads(n)
-            train[n] = max(train[n], train_rate(rounds=args.train_rounds, warmup_rounds=4))
+            train[n] = max(
+                train[n], train_rate(rounds=args.train_rounds, warmup_rounds=4, learner_threads=1)
+            )
             update[n] = max(update[n], update_rates(seconds=1.5, chunks=1)[0])
     base = counts[0]
     print(

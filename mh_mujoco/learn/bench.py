@@ -3,17 +3,19 @@
 `bench_learners()` returns
 - `learner_updates_per_s`: full MADDPG update rounds per second (critic, actor, targets of all
   3 agents) on one minibatch of 1024, observations of 3 robots / 3 goals (D = 14), the `paper`
-  networks, batched over agents, hand-written backward (`maddpg.update_group_fast`, the one
-  the trainer uses);
-- `autograd_learner_updates_per_s`: the same batched update through autograd
-  (`maddpg.update_group`, the readable reference);
+  networks, batched over agents (`maddpg.update_group`, the trainer's update);
 - `naive_learner_updates_per_s`: the same networks, batch and maths (`naive_update`: the
   profile's actor loss, critic target and clipping, the same random numbers) with one
   `nn.Module` (and one pair of Adam optimisers) per agent, updated in a Python loop;
 - `learner_speedup`: their ratio;
 - `train_env_steps_per_s`: real env steps per second (summed over B = 64 envs) of MH-DDPG
-  training on spread_mid, collection and updates together (`paper` profile), after a warm-up
-  that fills the replay buffers past `learning_starts`.
+  training on spread_mid, collection and updates together, `paper` profile, as the trainer
+  runs it (`TrainConfig.learner_threads` 2: the upper level's rounds on a helper thread),
+  after a warm-up that fills the replay buffers past `learning_starts`; the same figure is
+  `train_env_steps_per_s_mhddpg_paper`;
+- `train_env_steps_per_s_mhddpg_paper_1_thread`: the same training on one thread;
+- `train_env_steps_per_s_maddpg_paper`: MADDPG (the flat task, one level: one thread) the same
+  way. The training runs are timed in alternating rounds, so that load hits them alike.
 """
 
 from __future__ import annotations
@@ -23,14 +25,7 @@ import time
 import numpy as np
 import torch
 
-from mh_mujoco.learn.maddpg import (
-    ACTION_DIM,
-    PROFILES,
-    ActorCriticGroup,
-    Profile,
-    update_group,
-    update_group_fast,
-)
+from mh_mujoco.learn.maddpg import ACTION_DIM, PROFILES, ActorCriticGroup, Profile, update_group
 from mh_mujoco.learn.nets import GUMBEL_EPS
 
 NUM_AGENTS = 3
@@ -85,8 +80,14 @@ def naive_update(
     `sample_target_actions`; actor loss at softmax(logits) or a Gumbel sample,
     `actor_on_sample`; per-agent, per-variable gradient clipping, `grad_clip`) and the same
     random numbers drawn from `generator` in the same order. Only for the profiles of the
-    paper's actor-critic shapes (`Profile.fast_update`)."""
-    if not profile.fast_update:
+    paper's actor-critic shapes (softmax head, one critic, no delay, no sharing)."""
+    paper_shapes = (
+        profile.action_head == "softmax"
+        and not profile.twin_critics
+        and profile.policy_delay == 1
+        and not profile.share_parameters
+    )
+    if not paper_shapes:
         raise ValueError(f"the per-agent baseline does not implement profile {profile.name!r}")
     obs, action, reward, next_obs = (
         batch["obs"],
@@ -170,11 +171,10 @@ def _rate(function, seconds: float, warmup: int = 3) -> float:
 
 def update_rates(
     seconds: float = 2.0, profile: Profile = PROFILES["paper"], chunks: int = 5
-) -> tuple[float, float, float]:
-    """(batched, batched through autograd, naive) MADDPG update rounds per second, 3 agents,
-    batch 1024.
+) -> tuple[float, float]:
+    """(batched, naive) MADDPG update rounds per second, 3 agents, batch 1024.
 
-    The three are timed in alternating chunks (`seconds` in all) and each figure is the median
+    The two are timed in alternating chunks (`seconds` in all) and each figure is the median
     over its chunks, so that other load on the machine hits them alike."""
     generator = torch.Generator().manual_seed(0)
     group = ActorCriticGroup(
@@ -187,7 +187,6 @@ def update_rates(
     naive = [NaiveAgent(group, i) for i in range(NUM_AGENTS)]
     batch = _random_batch(generator)
     steps = (
-        lambda: update_group_fast(group, batch, generator),
         lambda: update_group(group, batch, generator),
         lambda: naive_update(naive, profile, batch, generator),
     )
@@ -195,25 +194,66 @@ def update_rates(
     for _ in range(chunks):
         for rate, step in zip(rates, steps, strict=True):
             rate.append(_rate(step, seconds / (chunks * len(steps))))
-    fast, autograd, naive_rate = (float(np.median(r)) for r in rates)
-    return fast, autograd, naive_rate
+    batched, naive_rate = (float(np.median(r)) for r in rates)
+    return batched, naive_rate
 
 
-def train_rate(
-    rounds: int = 3, warmup_rounds: int = 4, num_envs: int = 64, task: str = "spread_mid"
-) -> float:
-    """Real env steps per second of MH-DDPG training (collection + updates), `paper` profile."""
+def train_rates(
+    runs: dict[str, tuple[str, str, int]],
+    rounds: int = 3,
+    warmup_rounds: int = 4,
+    num_envs: int = 64,
+    task: str = "spread_mid",
+) -> dict[str, float]:
+    """Real env steps per second of training (collection + updates) for each named
+    `(algo, profile, learner_threads)`, its rounds alternating with the others'.
+
+    Each run plays `warmup_rounds` rounds of B episodes first (to fill its buffers past
+    `learning_starts`), then `rounds` timed rounds; its figure is its steps over its time."""
     from mh_mujoco.learn.trainer import Run
     from mh_mujoco.task import load_task
 
     spec = load_task(task)
-    run = Run(spec, "mhddpg", PROFILES["paper"], seed=0, num_envs=num_envs)
-    for _ in range(warmup_rounds):
-        run.play_round()
-    steps_before, start = run.learning.env_steps, time.perf_counter()
-    for _ in range(rounds):
-        run.play_round()
-    return (run.learning.env_steps - steps_before) / (time.perf_counter() - start)
+    live = {
+        name: Run(spec, algo, PROFILES[profile], 0, num_envs, threads)
+        for name, (algo, profile, threads) in runs.items()
+    }
+    try:
+        for run in live.values():
+            for _ in range(warmup_rounds):
+                run.play_round()
+        steps = dict.fromkeys(live, 0)
+        seconds = dict.fromkeys(live, 0.0)
+        for _ in range(rounds):
+            for name, run in live.items():
+                before, start = run.learning.env_steps, time.perf_counter()
+                run.play_round()
+                seconds[name] += time.perf_counter() - start
+                steps[name] += run.learning.env_steps - before
+    finally:
+        for run in live.values():
+            run.learner.close()
+    return {name: steps[name] / seconds[name] for name in live}
+
+
+def train_rate(
+    rounds: int = 3,
+    warmup_rounds: int = 4,
+    num_envs: int = 64,
+    task: str = "spread_mid",
+    learner_threads: int = 2,
+) -> float:
+    """Real env steps per second of MH-DDPG training (collection + updates), `paper` profile."""
+    runs = {"mhddpg": ("mhddpg", "paper", learner_threads)}
+    return train_rates(runs, rounds, warmup_rounds, num_envs, task)["mhddpg"]
+
+
+TRAIN_RUNS = {
+    "train_env_steps_per_s_mhddpg_paper": ("mhddpg", "paper", 2),
+    "train_env_steps_per_s_mhddpg_paper_1_thread": ("mhddpg", "paper", 1),
+    "train_env_steps_per_s_maddpg_paper": ("maddpg", "paper", 2),
+}
+"""The training figures of `bench_learners` (algo, profile, learner_threads)."""
 
 
 def bench_learners(quick: bool = False) -> dict:
@@ -221,19 +261,20 @@ def bench_learners(quick: bool = False) -> dict:
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
-        batched, autograd, naive = update_rates(seconds=0.5 if quick else 4.5)
-        train_steps = train_rate(rounds=1 if quick else 4, warmup_rounds=4)
+        batched, naive = update_rates(seconds=0.5 if quick else 4.5)
+        train = train_rates(TRAIN_RUNS, rounds=1 if quick else 3, warmup_rounds=4)
     finally:
         torch.set_num_threads(threads)
     return {
         "learner_updates_per_s": batched,
         "naive_learner_updates_per_s": naive,
-        "autograd_learner_updates_per_s": autograd,
         "learner_speedup": batched / naive,
-        "train_env_steps_per_s": train_steps,
+        "train_env_steps_per_s": train["train_env_steps_per_s_mhddpg_paper"],
+        **train,
         "learner_batch": BATCH,
         "learner_agents": NUM_AGENTS,
         "torch_threads": 1,
+        "learner_threads": 2,
     }
 
 

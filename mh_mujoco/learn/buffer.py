@@ -89,9 +89,16 @@ class ReplayBuffer:
             dict with `obs (S, N, D)`, `action (S, N, 5)`, `reward (S, N)`, `next_obs (S, N, D)`
             float32 tensors (S = batch_size).
         """
+        return self.rows(self.sample_indices(batch_size, rng))
+
+    def sample_indices(self, batch_size: int, rng: np.random.Generator) -> np.ndarray:
+        """The row indices `sample` draws, `(S,)`: uniform with replacement over the filled rows."""
         if self.size == 0:
             raise ValueError("cannot sample from an empty buffer")
-        index = rng.integers(0, self.size, size=batch_size)
+        return rng.integers(0, self.size, size=batch_size)
+
+    def rows(self, index: np.ndarray) -> dict[str, torch.Tensor]:
+        """The rows `index` `(S,)` as `sample` returns them."""
         return {name: torch.from_numpy(getattr(self, name)[index]) for name in FIELDS}
 
     def state_dict(self) -> dict:

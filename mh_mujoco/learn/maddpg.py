@@ -15,11 +15,14 @@ evaluates the critic at a Gumbel-softmax sample (the reference, `maddpg-referenc
 deterministic action softmax(logits) (Algorithm 1 line 23, the `paper` profile). The critic target is `y_i = r_i + gamma * Q'_i(x', a'_1..a'_N)` with
 `a'_j = pi'_j(o'_j)`; bootstrapping never stops at the time limit (done = False throughout).
 
-Two implementations of the same update: `update_group` through autograd (the readable
-reference) and `update_group_fast` with hand-written batched backpropagation and a fused Adam
-(the trainer's; a test checks that both give the same parameters). Within an update round all
-N agents share one minibatch; the critic is stepped first, then the actor against the updated
-critic, then the targets (the MADDPG reference order).
+The update, `update_group`, runs through autograd with a fused Adam (`nets.FusedAdam`). Within
+an update round all N agents share one minibatch; the critic is stepped first, then the actor
+against the updated critic, then the targets (the MADDPG reference order). Its random numbers
+can be drawn before it runs (`update_draws`), which lets MH-DDPG run the upper levels' rounds
+on a helper thread with the same result (`mhddpg`). A hand-written backward beside autograd
+was removed: it was 1-10 % faster for the paper's networks and the 2 x 128 ones, and did not
+implement twin critics, the tanh head or sharing (`tools/bench_update_implementations.py` at
+commit 3bf4351; docs/BENCHMARKS.md, "Training throughput").
 
 The hyper-parameter profiles live in `learn/profiles.py` (`Profile`, `PROFILES`; re-exported here).
 """
@@ -27,6 +30,7 @@ The hyper-parameter profiles live in `learn/profiles.py` (`Profile`, `PROFILES`;
 from __future__ import annotations
 
 import copy
+from dataclasses import dataclass
 
 import torch
 from torch import nn
@@ -118,10 +122,18 @@ class ActorCriticGroup(nn.Module):
         return torch.softmax(logits, dim=1)
 
     def noisy_action(
-        self, logits: torch.Tensor, std: float, clip: float | None, generator
+        self,
+        logits: torch.Tensor,
+        std: float,
+        clip: float | None,
+        generator,
+        normal: torch.Tensor | None = None,
     ) -> torch.Tensor:
-        """The tanh head's action with N(0, std) (clipped to +-clip) on u, `(N, 5, S)`."""
-        noise = std * torch.randn(logits.shape, generator=generator, dtype=logits.dtype)
+        """The tanh head's action with N(0, std) (clipped to +-clip) on u, `(N, 5, S)`; the
+        standard normals `normal` (shaped as logits) or drawn from `generator`."""
+        if normal is None:
+            normal = torch.randn(logits.shape, generator=generator, dtype=logits.dtype)
+        noise = std * normal
         if clip is not None:
             noise = noise.clamp(-clip, clip)
         return tanh_action((torch.tanh(logits) + noise).clamp(-1.0, 1.0))
@@ -219,21 +231,25 @@ def feature_major(x: torch.Tensor) -> torch.Tensor:
 
 
 def critic_targets(
-    group: ActorCriticGroup, batch: dict[str, torch.Tensor], generator: torch.Generator | None
+    group: ActorCriticGroup,
+    batch: dict[str, torch.Tensor],
+    generator: torch.Generator | None,
+    noise: torch.Tensor | None = None,
 ) -> torch.Tensor:
     """`y_i = r_i + gamma * Q'_i(x', pi'_1(o'_1), .., pi'_N(o'_N))`, `(N, 1, S)`, no grad.
 
-    `batch` is `update_group`'s (row-major, as sampled)."""
+    `batch` is `update_group`'s (row-major, as sampled). `noise`: the target policy's random
+    draws `target_noise_draws` made for these rows (else drawn here from `generator`)."""
     profile = group.profile
     with torch.no_grad():
         next_obs = feature_major(batch["next_obs"])
         next_logits = group.logits(next_obs, target=True)
         if profile.target_noise > 0:
             next_action = group.noisy_action(
-                next_logits, profile.target_noise, profile.target_noise_clip, generator
+                next_logits, profile.target_noise, profile.target_noise_clip, generator, noise
             )
         elif profile.sample_target_actions and profile.action_head == "softmax":
-            next_action = gumbel_softmax(next_logits, generator, dim=1)
+            next_action = gumbel_softmax(next_logits, generator, dim=1, uniform=noise)
         else:
             next_action = group.policy_action(next_logits)
         next_q = group.q_values(group.target_critic, next_obs, next_action)
@@ -241,6 +257,32 @@ def critic_targets(
             twin = group.q_values(group.target_critic2, next_obs, next_action)
             next_q = torch.minimum(next_q, twin)
         return batch["reward"].T.unsqueeze(1) + profile.gamma * next_q
+
+
+def target_noise_draws(
+    group: ActorCriticGroup, samples: int, generator: torch.Generator | None
+) -> torch.Tensor | None:
+    """The random numbers `critic_targets` draws for a minibatch of `samples` rows, `(N, out,
+    S)` (standard normals for target smoothing, uniforms for Gumbel-sampled target actions), or
+    None when the profile's target is deterministic. Drawn in one call for all rows: the same
+    numbers `critic_targets` would draw from `generator` itself."""
+    profile = group.profile
+    shape = (group.num_agents, group.actor.out_dim, samples)
+    if profile.target_noise > 0:
+        return torch.randn(shape, generator=generator)
+    if profile.sample_target_actions and profile.action_head == "softmax":
+        return torch.rand(shape, generator=generator)
+    return None
+
+
+def actor_noise_draws(
+    group: ActorCriticGroup, samples: int, generator: torch.Generator | None
+) -> torch.Tensor | None:
+    """The uniforms of the Gumbel sample the actor loss evaluates the critic at, `(N, 5, S)`
+    (`Profile.actor_on_sample`), or None when it evaluates the deterministic action."""
+    if group.profile.actor_on_sample and group.profile.action_head == "softmax":
+        return torch.rand((group.num_agents, ACTION_DIM, samples), generator=generator)
+    return None
 
 
 def q_with_own_action(
@@ -296,13 +338,13 @@ def _own_action_parts(
 
 
 def _policy_action(
-    group: ActorCriticGroup, logits: torch.Tensor, generator: torch.Generator | None
+    group: ActorCriticGroup, logits: torch.Tensor, uniform: torch.Tensor | None
 ) -> torch.Tensor:
     """The action the actor loss evaluates the critic at, `(N, 5, S)`: a Gumbel-softmax sample
-    or softmax(logits) (`Profile.actor_on_sample`; both have the same backward to the logits,
-    the noise being additive, `own * (g - sum(own * g))`), or the tanh head's action."""
-    if group.profile.actor_on_sample and group.profile.action_head == "softmax":
-        return gumbel_softmax(logits, generator, dim=1)
+    with the given uniforms (`Profile.actor_on_sample`, `actor_noise_draws`) or softmax(logits),
+    or the tanh head's action."""
+    if uniform is not None:
+        return gumbel_softmax(logits, None, dim=1, uniform=uniform)
     return group.policy_action(logits)
 
 
@@ -314,28 +356,60 @@ def _finish_update(group, profile, critic_loss, actor_loss, q) -> dict[str, floa
         soft_update(group.target_critic2, group.critic2, profile.tau)
     n = group.num_agents
     return {
-        "loss/critic": critic_loss.item() / n,
-        "loss/actor": actor_loss.item() / n,
-        "q/mean": q.mean().item(),
+        "loss/critic": critic_loss / n,
+        "loss/actor": actor_loss / n,
+        "q/mean": q,
     }
 
 
+@dataclass(frozen=True)
+class UpdateDraws:
+    """The random numbers of one update round, drawn before it runs (`update_draws`)."""
+
+    target: torch.Tensor | None
+    """`target_noise_draws` of the round, or None."""
+    actor: torch.Tensor | None
+    """`actor_noise_draws` of the round (None also when TD3's delay skips its actor step)."""
+
+
+def update_draws(
+    group: ActorCriticGroup, samples: int, generator: torch.Generator | None, ahead: int = 0
+) -> UpdateDraws:
+    """What `update_group` draws from `generator` for the update round `ahead` rounds after the
+    next one of `group`, in the same order: drawing them for several rounds in a row, before
+    the rounds run, gives the same numbers as drawing them round by round."""
+    profile = group.profile
+    steps = 1 if profile.policy_delay == 1 else int(group.critic_steps) + ahead + 1
+    target = target_noise_draws(group, samples, generator)
+    actor = (
+        actor_noise_draws(group, samples, generator) if steps % profile.policy_delay == 0 else None
+    )
+    return UpdateDraws(target, actor)
+
+
 def update_group(
-    group: ActorCriticGroup, batch: dict[str, torch.Tensor], generator: torch.Generator | None
+    group: ActorCriticGroup,
+    batch: dict[str, torch.Tensor],
+    generator: torch.Generator | None,
+    draws: UpdateDraws | None = None,
 ) -> dict[str, float]:
     """One update round of all N agents of a group on one minibatch (critic, actor, targets).
 
     Args:
         group: the level's actor-critics.
         batch: `obs (S, N, D)`, `action (S, N, 5)`, `reward (S, N)`, `next_obs (S, N, D)`.
-        generator: torch generator for the Gumbel noise.
+        generator: torch generator for the update's noise (the profile's target smoothing or
+            Gumbel samples; the `paper` profile draws none), unless `draws` are given.
+        draws: the round's random numbers, drawn beforehand (`update_draws`).
 
     Returns:
         `loss/critic` (mean over agents of each critic's MSE, before the step), `loss/actor`
         (mean over agents of -Q + the logit regulariser), `q/mean` (mean Q of stored actions).
     """
     profile = group.profile
-    target = critic_targets(group, batch, generator)
+    if draws is None:
+        draws = update_draws(group, batch["obs"].shape[0], generator)
+    target = critic_targets(group, batch, None, draws.target)
     obs, action = feature_major(batch["obs"]), feature_major(batch["action"])
     q = group.q_values(group.critic, obs, action)  # (N, 1, S)
     # Sum over agents of each agent's mean loss: agent i's gradient is its own loss's gradient.
@@ -358,7 +432,7 @@ def update_group(
             return {"loss/critic": critic_loss.item() / n, "q/mean": q.mean().item()}
 
     logits = group.logits(obs)  # (N, 5 or 2, S)
-    own = _policy_action(group, logits, generator)
+    own = _policy_action(group, logits, draws.actor)
     if group.shared:
         q_pi = group.q_values(group.critic, obs, action, own)
     else:  # the same Q, with autograd through 5 of the first layer's inputs only
@@ -372,55 +446,7 @@ def update_group(
     if profile.grad_clip is not None:
         clip_grad_per_member(actor_params, profile.grad_clip)
     group.actor_optimizer.step()
-
-    return _finish_update(group, profile, critic_loss, actor_loss, q)
-
-
-@torch.no_grad()
-def update_group_fast(
-    group: ActorCriticGroup, batch: dict[str, torch.Tensor], generator: torch.Generator | None
-) -> dict[str, float]:
-    """`update_group` with hand-written backpropagation (no autograd graph): the same update
-    (a test checks equal parameters) in fewer, larger ops, for the profiles whose
-    `Profile.fast_update` holds (the trainer then uses this one)."""
-    profile = group.profile
-    if not profile.fast_update:
-        raise ValueError(f"profile {profile.name!r} needs the autograd update_group")
-    target = critic_targets(group, batch, generator)
-    obs, action = feature_major(batch["obs"]), feature_major(batch["action"])
-    samples = obs.shape[-1]
-    stored = group.critic_input(obs, action)
-    q, critic_cache = group.critic.forward_cached(stored)  # (N, 1, S)
-    error = q - target
-    critic_loss = error.pow(2).mean(dim=(1, 2)).sum()
-    weight_grad, bias_grad, _ = group.critic.backward(critic_cache, error * (2.0 / samples))
-    group.critic.set_grads(weight_grad, bias_grad)
-    if profile.grad_clip is not None:
-        clip_grad_per_member(list(group.critic.parameters()), profile.grad_clip)
-    group.critic_optimizer.step()
-
-    logits, actor_cache = group.actor.forward_cached(obs)  # (N, 5, S)
-    own = _policy_action(group, logits, generator)
-    base, own_weight = _own_action_parts(group, stored)
-    q_pi, q_cache = group.critic.after_first_layer_cached(
-        torch.baddbmm(base, own_weight, own - action)
-    )
-    _, _, grad_pre = group.critic.backward(
-        q_cache, torch.full_like(q_pi, -1.0 / samples), weight_grads=False
-    )
-    grad_own = torch.bmm(own_weight.transpose(1, 2), grad_pre)  # (N, 5, S)
-    grad_logits = own * (grad_own - (own * grad_own).sum(dim=1, keepdim=True))  # softmax backward
-    grad_logits.add_(logits, alpha=2.0 * profile.actor_logit_reg / (ACTION_DIM * samples))
-    actor_loss = (
-        -q_pi.mean(dim=(1, 2)) + profile.actor_logit_reg * logits.pow(2).mean(dim=(1, 2))
-    ).sum()
-    weight_grad, bias_grad, _ = group.actor.backward(actor_cache, grad_logits)
-    group.actor.set_grads(weight_grad, bias_grad)
-    if profile.grad_clip is not None:
-        clip_grad_per_member(list(group.actor.parameters()), profile.grad_clip)
-    group.actor_optimizer.step()
-
-    return _finish_update(group, profile, critic_loss, actor_loss, q)
+    return _finish_update(group, profile, critic_loss.item(), actor_loss.item(), q.mean().item())
 
 
 def make_maddpg(

@@ -16,6 +16,7 @@ group, one buffer, the real level runs the whole episode against the task goals.
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -27,9 +28,10 @@ from mh_mujoco.learn.ddpg import make_ddpg
 from mh_mujoco.learn.maddpg import (
     ActorCriticGroup,
     Profile,
+    UpdateDraws,
     make_maddpg,
+    update_draws,
     update_group,
-    update_group_fast,
 )
 from mh_mujoco.learn.nets import cartesian_dim, cartesian_features
 
@@ -42,13 +44,33 @@ class HierarchicalLearner(nn.Module):
     Args:
         algo: one of ALGORITHMS.
         groups: the level groups, level 0 first.
+        rays: R_k per level (see `make_learner`).
+        threads: 2: a helper thread runs the update rounds of the levels k > 0 while this
+            thread goes on with the levels below (`run_episode`; the same result as 1).
     """
 
     def __init__(
-        self, algo: str, groups: Sequence[ActorCriticGroup], rays: Sequence[int] = ()
+        self,
+        algo: str,
+        groups: Sequence[ActorCriticGroup],
+        rays: Sequence[int] = (),
+        threads: int = 1,
     ) -> None:
         super().__init__()
+        if threads not in (1, 2):
+            raise ValueError(f"learner threads must be 1 or 2, got {threads!r}")
         self.algo = algo
+        self.helper: ThreadPoolExecutor | None = None
+        """The upper levels' update thread (threads 2), with this thread's torch threads."""
+        self.jobs: dict[int, Future] = {}
+        """Per level, its update rounds running on the helper (their last round's stats)."""
+        if threads == 2:
+            self.helper = ThreadPoolExecutor(
+                max_workers=1,
+                thread_name_prefix="learner-helper",
+                initializer=torch.set_num_threads,
+                initargs=(torch.get_num_threads(),),
+            )
         self.rays = list(rays) or [0] * len(groups)
         """R_k, range readings that end level k's observation (`TaskSpec.sensing`)."""
         self.cartesian = bool(groups) and groups[0].profile.cartesian_inputs
@@ -73,6 +95,21 @@ class HierarchicalLearner(nn.Module):
         """Network inputs of level k's env observations `(..., N, D_k)` (identity without
         cartesian_inputs)."""
         return cartesian_features(obs, self.rays[level]) if self.cartesian else obs
+
+    def settle(self, level: int) -> dict[str, float]:
+        """Wait for level `level`'s update rounds on the helper; their last round's stats
+        (empty when none ran there)."""
+        job = self.jobs.pop(level, None)
+        return {} if job is None else job.result()
+
+    def close(self) -> None:
+        """Wait for the helper's rounds and stop it (the learner still acts and updates, on
+        this thread alone)."""
+        for level in list(self.jobs):
+            self.settle(level)
+        if self.helper is not None:
+            self.helper.shutdown()
+            self.helper = None
 
     def training_state(self) -> dict:
         """Weights (incl. targets) and optimiser states, tensors and primitives only."""
@@ -100,6 +137,7 @@ def make_learner(
     profile: Profile,
     generator: torch.Generator | None,
     rays: Sequence[int] = (),
+    threads: int = 1,
 ) -> HierarchicalLearner:
     """Build the learner of an algorithm.
 
@@ -112,6 +150,8 @@ def make_learner(
         generator: torch generator for the initial weights.
         rays: R_k per level, range readings at the end of D_k (the env's `ray_count(k)`;
             () for none).
+        threads: 1, or 2 for a helper thread for the upper levels' updates
+            (`HierarchicalLearner`).
     """
     if algo not in ALGORITHMS:
         raise ValueError(f"unknown algorithm {algo!r}; valid: {', '.join(ALGORITHMS)}")
@@ -127,7 +167,7 @@ def make_learner(
         )
         for d, r in zip(obs_dims, list(rays) or [0] * len(obs_dims), strict=True)
     ]
-    return HierarchicalLearner(algo, groups, rays)
+    return HierarchicalLearner(algo, groups, rays, threads)
 
 
 @dataclass
@@ -222,21 +262,34 @@ def run_episode(
     env.reset(seed=seed)
     num_envs = env.num_envs
     fixed_levels = fixed_levels or {}
-    while True:
-        level = env.acting_level
-        if level in fixed_levels:
-            action = fixed_levels[level](env.observe(level))
-        else:
-            action = learner.act(level, env.observe(level), explore, generator)
-        step = env.step(action)
-        if step.level == 0:
-            if learning is not None:
-                learning.env_steps += num_envs
-        if learning is not None and step.level not in fixed_levels:
-            learning.buffers[step.level].add(step.obs, step.action, step.reward, step.next_obs)
-            _maybe_update(learner, learning, step.level, num_envs, generator, sample_rng)
-        if step.episode_end:
-            return step.episode
+    try:
+        while True:
+            level = env.acting_level
+            if level in fixed_levels:
+                action = fixed_levels[level](env.observe(level))
+            else:
+                if learning is not None:  # its actor acts as updated by its due rounds
+                    _settle(learner, learning, level)
+                action = learner.act(level, env.observe(level), explore, generator)
+            step = env.step(action)
+            if step.level == 0:
+                if learning is not None:
+                    learning.env_steps += num_envs
+            if learning is not None and step.level not in fixed_levels:
+                learning.buffers[step.level].add(step.obs, step.action, step.reward, step.next_obs)
+                _maybe_update(learner, learning, step.level, num_envs, generator, sample_rng)
+            if step.episode_end:
+                return step.episode
+    finally:
+        if learning is not None:  # everything is updated when an episode's round returns
+            for k in range(learner.num_levels):
+                _settle(learner, learning, k)
+
+
+def _settle(learner: HierarchicalLearner, learning: LearningState, level: int) -> None:
+    """Wait for level `level`'s rounds on the helper thread and record their stats."""
+    stats = learner.settle(level)
+    learning.last_stats.update({f"level{level}/{k}": v for k, v in stats.items()})
 
 
 def _maybe_update(
@@ -259,13 +312,52 @@ def _maybe_update(
     if len(buffer) < max(learning.learning_starts, group.profile.batch_size):
         learning.pending[level] %= every
         return
-    while learning.pending[level] >= every:
-        learning.pending[level] -= every
-        batch = buffer.sample(group.profile.batch_size, sample_rng)
-        if learner.cartesian:
-            batch["obs"] = learner.inputs(batch["obs"], level)
-            batch["next_obs"] = learner.inputs(batch["next_obs"], level)
-        update = update_group_fast if group.profile.fast_update else update_group
-        stats = update(group, batch, generator)
-        learning.updates[level] += 1
+    rounds = learning.pending[level] // every
+    if rounds == 0:
+        return
+    learning.pending[level] -= rounds * every
+    _settle(learner, learning, level)  # its group's state, read by update_draws, is final
+    size = group.profile.batch_size
+    # The rounds' random numbers, drawn now in the order the rounds would draw them one by one
+    # (indices from sample_rng, noise from generator: two separate streams).
+    plans = [
+        (buffer.sample_indices(size, sample_rng), update_draws(group, size, generator, ahead=r))
+        for r in range(rounds)
+    ]
+    learning.updates[level] += rounds
+    if level > 0 and learner.helper is not None:
+        # Nothing reads this level's group or buffer before the level acts again (or the round
+        # of episodes ends), and each waits for these rounds then (`_settle`).
+        learner.jobs[level] = learner.helper.submit(_run_rounds, learner, level, buffer, plans)
+    else:
+        stats = _run_rounds(learner, level, buffer, plans)
         learning.last_stats.update({f"level{level}/{k}": v for k, v in stats.items()})
+
+
+def _run_rounds(
+    learner: HierarchicalLearner,
+    level: int,
+    buffer: ReplayBuffer,
+    plans: list[tuple[np.ndarray, UpdateDraws]],
+) -> dict[str, float]:
+    """Level `level`'s update rounds on the rows of `buffer` and the random numbers of
+    `plans`; the last round's stats."""
+    stats: dict[str, float] = {}
+    for index, draws in plans:
+        stats = update_round(learner, level, buffer.rows(index), None, draws)
+    return stats
+
+
+def update_round(
+    learner: HierarchicalLearner,
+    level: int,
+    batch: dict[str, torch.Tensor],
+    generator: torch.Generator | None,
+    draws: UpdateDraws | None = None,
+) -> dict[str, float]:
+    """One update round of level `level`'s group on a minibatch of env observations (as
+    `ReplayBuffer.sample` returns it), with the learner's input features."""
+    if learner.cartesian:
+        batch["obs"] = learner.inputs(batch["obs"], level)
+        batch["next_obs"] = learner.inputs(batch["next_obs"], level)
+    return update_group(learner.groups[level], batch, generator, draws)

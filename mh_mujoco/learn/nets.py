@@ -92,79 +92,6 @@ class BatchedMLP(nn.Module):
             x = torch.baddbmm(bias, weight, torch.relu(x))  # not in place: x may be a caller's
         return x
 
-    @torch.no_grad()
-    def forward_cached(self, x: torch.Tensor) -> tuple[torch.Tensor, list[torch.Tensor]]:
-        """`forward` without autograd, keeping each layer's input for `backward`.
-
-        Returns:
-            `(A, out, S)` and the inputs of layers 0..L-1 (x, then the ReLU outputs).
-        """
-        inputs: list[torch.Tensor] = []
-        last = len(self.weights) - 1
-        for index, (weight, bias) in enumerate(zip(self.weights, self.biases, strict=True)):
-            inputs.append(x)
-            if x.dim() == 2:
-                members, fan_out, fan_in = weight.shape
-                x = torch.addmm(bias.reshape(-1, 1), weight.reshape(-1, fan_in), x).view(
-                    members, fan_out, -1
-                )
-            else:
-                x = torch.baddbmm(bias, weight, x)
-            if index < last:
-                x = x.relu_()
-        return x, inputs
-
-    @torch.no_grad()
-    def after_first_layer_cached(self, pre_activation: torch.Tensor) -> tuple[torch.Tensor, list]:
-        """`after_first_layer` without autograd; the inputs list has None for layer 0."""
-        inputs: list = [None]
-        x = pre_activation
-        for weight, bias in zip(list(self.weights)[1:], list(self.biases)[1:], strict=True):
-            x = torch.relu(x)
-            inputs.append(x)
-            x = torch.baddbmm(bias, weight, x)
-        return x, inputs
-
-    @torch.no_grad()
-    def backward(
-        self, inputs: list, grad_out: torch.Tensor, *, weight_grads: bool = True
-    ) -> tuple[list[torch.Tensor], list[torch.Tensor], torch.Tensor]:
-        """Hand-written backpropagation of `grad_out` through the cached forward.
-
-        Args:
-            inputs: from `forward_cached` (or `after_first_layer_cached`, weight_grads=False).
-            grad_out: `(A, out, S)` gradient of the loss at the output.
-            weight_grads: compute the parameters' gradients (else only the returned one).
-
-        Returns:
-            weight gradients and bias gradients per layer (empty lists if not weight_grads), and
-            the gradient at the first layer's pre-activation `(A, h_1, S)`.
-        """
-        grad = grad_out
-        weight_grad: list[torch.Tensor] = []
-        bias_grad: list[torch.Tensor] = []
-        for index in range(len(self.weights) - 1, -1, -1):
-            weight = self.weights[index]
-            if weight_grads:
-                x = inputs[index]
-                if x.dim() == 2:  # shared input: one GEMM for all members
-                    weight_grad.append((grad.reshape(-1, grad.shape[-1]) @ x.T).view_as(weight))
-                else:
-                    weight_grad.append(torch.bmm(grad, x.transpose(1, 2)))
-                bias_grad.append(grad.sum(dim=2, keepdim=True))
-            if index > 0:
-                grad = torch.bmm(weight.transpose(1, 2), grad)
-                # ReLU backward in one pass (autograd's own kernel): grad where input > 0, else 0
-                grad = torch.ops.aten.threshold_backward(grad, inputs[index], 0.0)
-        return weight_grad[::-1], bias_grad[::-1], grad
-
-    def set_grads(self, weight_grad: list[torch.Tensor], bias_grad: list[torch.Tensor]) -> None:
-        """Store `backward`'s gradients in `.grad` for an optimiser."""
-        for param, grad in zip(self.weights, weight_grad, strict=True):
-            param.grad = grad
-        for param, grad in zip(self.biases, bias_grad, strict=True):
-            param.grad = grad
-
     def member_modules(self) -> list[nn.Sequential]:
         """The same networks as A separate `nn.Sequential` of `nn.Linear` (copies of the weights),
         for the naive-loop benchmark and equivalence tests."""
@@ -256,7 +183,10 @@ class FusedAdam:
 
 
 def gumbel_softmax(
-    logits: torch.Tensor, generator: torch.Generator | None, dim: int = -1
+    logits: torch.Tensor,
+    generator: torch.Generator | None,
+    dim: int = -1,
+    uniform: torch.Tensor | None = None,
 ) -> torch.Tensor:
     """Exploring action: `softmax(logits - log(-log(u)))`, u ~ U(0, 1); differentiable in logits.
 
@@ -264,11 +194,13 @@ def gumbel_softmax(
         logits: the 5 action logits along `dim`, e.g. `(A, 5, S)` with dim=1.
         generator: the torch generator for the noise.
         dim: the action dimension.
+        uniform: the draws u, shaped as logits (else drawn from `generator`).
 
     Returns:
         Same shape, in [0, 1], summing to 1 along `dim`.
     """
-    uniform = torch.rand(logits.shape, generator=generator, dtype=logits.dtype)
+    if uniform is None:
+        uniform = torch.rand(logits.shape, generator=generator, dtype=logits.dtype)
     noise = -torch.log(-torch.log(uniform + GUMBEL_EPS) + GUMBEL_EPS)
     return torch.softmax(logits + noise, dim=dim)
 

@@ -105,18 +105,6 @@ class Profile:
         if not (isinstance(self.policy_delay, int) and self.policy_delay >= 1):
             raise ValueError(f"policy_delay must be an integer >= 1, got {self.policy_delay!r}")
 
-    @property
-    def fast_update(self) -> bool:
-        """The hand-written update (`maddpg.update_group_fast`) implements this profile: the
-        paper's actor-critic shapes (softmax head, one critic, no smoothing, no delay, no
-        sharing). Other profiles run the autograd `maddpg.update_group`."""
-        return (
-            self.action_head == "softmax"
-            and not self.twin_critics
-            and self.policy_delay == 1
-            and not self.share_parameters
-        )
-
 
 PROFILES: dict[str, Profile] = {
     # Table I: 1 hidden layer of 64, lr 1e-2, gamma 0.97, minibatch 1024, tau 0.01. The rest is

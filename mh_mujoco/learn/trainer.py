@@ -105,6 +105,11 @@ class TrainConfig:
     holds the replay buffers (up to ~0.4 GB per full level-0 buffer of 3 robots)."""
     progress: bool = True
     """Show a tqdm bar on stderr."""
+    learner_threads: int = 2
+    """2: MH-DDPG's upper levels run their update rounds on a helper thread while this thread
+    plays and learns the levels below (`mhddpg.run_episode`); 1: this thread alone. The trained
+    result is the same; 2 is faster when a second core is free (docs/BENCHMARKS.md, "Training
+    throughput"). DDPG and MADDPG (one level) run on this thread either way."""
     num_threads: int = 1
     """torch.set_num_threads. 1: the minibatches are small, and OpenMP threads spinning
     against MuJoCo's batch threads on a 2-core machine made MH-DDPG training 17-31x slower
@@ -138,6 +143,8 @@ def _validate(config: TrainConfig) -> None:
         raise UserError(
             f"--checkpoint-every must be a positive integer, got {config.checkpoint_every!r}"
         )
+    if config.learner_threads not in (1, 2):
+        raise UserError(f"learner_threads must be 1 or 2, got {config.learner_threads!r}")
     if not config.checkpoint_seconds > 0:
         raise UserError(f"checkpoint_seconds must be > 0, got {config.checkpoint_seconds!r}")
 
@@ -167,10 +174,17 @@ def _versions() -> dict[str, str]:
 
 
 class Run:
-    """Everything live in a training run: env, learner, buffers, random states."""
+    """Everything live in a training run: env, learner, buffers, random states
+    (`learner_threads`: see `TrainConfig`)."""
 
     def __init__(
-        self, task: TaskSpec, algo: str, profile: Profile, seed: int, num_envs: int
+        self,
+        task: TaskSpec,
+        algo: str,
+        profile: Profile,
+        seed: int,
+        num_envs: int,
+        learner_threads: int = 1,
     ) -> None:
         import mh_mujoco
 
@@ -187,6 +201,7 @@ class Run:
             profile=profile,
             generator=torch.Generator().manual_seed(int(init_seed)),
             rays=[self.env.ray_count(k) for k in range(self.env.num_levels)],
+            threads=learner_threads,
         )
         self.noise = torch.Generator().manual_seed(int(noise_seed))
         self.sample_rng = np.random.default_rng(int(sample_seed))
@@ -300,7 +315,7 @@ def _train_locked(config: TrainConfig, task: TaskSpec, run_dir: Path, stored: di
         num_envs = config.num_envs if config.num_envs is not None else min(64, config.episodes)
 
     torch.set_num_threads(config.num_threads)
-    run = Run(task, config.algo, profile, config.seed, num_envs)
+    run = Run(task, config.algo, profile, config.seed, num_envs, config.learner_threads)
     metrics_path = run_dir / "metrics.csv"
     if checkpoint_state is not None:
         run.load(checkpoint_state)  # UserError when it does not fit the config
@@ -323,7 +338,10 @@ def _train_locked(config: TrainConfig, task: TaskSpec, run_dir: Path, stored: di
         atomic_write_text(run_dir / "config.json", json.dumps(stored, indent=2) + "\n")
         atomic_write_text(metrics_path, ",".join(METRIC_COLUMNS) + "\n")
         (run_dir / "checkpoints").mkdir(exist_ok=True)
-    _train_loop(run, config, run_dir, metrics_path)
+    try:
+        _train_loop(run, config, run_dir, metrics_path)
+    finally:
+        run.learner.close()
     return run_dir
 
 

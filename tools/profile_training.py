@@ -1,0 +1,125 @@
+"""Where a training run's time goes: env stepping, acting, storing, minibatch sampling, the
+learner's input features, the update rounds of each level, and the rest of the loop (Python),
+for `Run.play_round` (`mh_mujoco.learn.trainer`) after a warm-up that fills the buffers past
+`learning_starts`.
+
+    python tools/profile_training.py [--task spread_mid] [--algo mhddpg] [--profile paper]
+                                     [--envs 64] [--warmup-rounds 4] [--rounds 3]
+                                     [--learner-threads 1] [--ops]
+
+Each part is timed by wrapping the functions the loop calls (`env.step`, `learner.act`,
+`ReplayBuffer.add`/`sample`, `mhddpg.update_round` per level, `HierarchicalLearner.inputs`);
+"other" is the round's wall time minus env, act, add, sample and the update rounds. The input
+features are computed inside `learner.act` and inside the update rounds, so their row is a part
+of those rows, not an addition. `--ops` adds a `torch.profiler` table of the top level's update
+rounds (operators by their own CPU time).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+from collections import defaultdict
+
+import torch
+
+import mh_mujoco.learn.mhddpg as mhddpg
+from mh_mujoco.learn.buffer import ReplayBuffer
+from mh_mujoco.learn.profiles import PROFILES
+from mh_mujoco.learn.trainer import Run
+from mh_mujoco.task import load_task
+
+
+def _timed(totals: dict, counts: dict, key, function):
+    def wrapper(*args, **kwargs):
+        start = time.perf_counter()
+        try:
+            return function(*args, **kwargs)
+        finally:
+            totals[key(*args) if callable(key) else key] += time.perf_counter() - start
+            counts[key(*args) if callable(key) else key] += 1
+
+    return wrapper
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--task", default="spread_mid")
+    parser.add_argument("--algo", default="mhddpg")
+    parser.add_argument("--profile", default="paper")
+    parser.add_argument("--envs", type=int, default=64)
+    parser.add_argument("--warmup-rounds", type=int, default=4)
+    parser.add_argument("--rounds", type=int, default=3, help="rounds of B episodes timed")
+    parser.add_argument("--learner-threads", type=int, default=1, help="1, or 2 (a helper)")
+    parser.add_argument("--ops", action="store_true", help="also a torch.profiler table")
+    args = parser.parse_args()
+    torch.set_num_threads(1)  # as the trainer (TrainConfig.num_threads)
+    profile = PROFILES[args.profile]
+    run = Run(load_task(args.task), args.algo, profile, 0, args.envs, args.learner_threads)
+    for _ in range(args.warmup_rounds):
+        run.play_round()
+
+    totals: dict = defaultdict(float)
+    counts: dict = defaultdict(int)
+    run.env.step = _timed(totals, counts, "env.step", run.env.step)
+    run.learner.act = _timed(totals, counts, "learner.act", run.learner.act)
+    run.learner.inputs = _timed(  # inside act and the update rounds
+        totals, counts, "inputs (cartesian features)", run.learner.inputs
+    )
+    add, sample = ReplayBuffer.add, ReplayBuffer.sample
+    ReplayBuffer.add = _timed(totals, counts, "buffer.add", add)
+    ReplayBuffer.sample = _timed(totals, counts, "buffer.sample", sample)
+    update_round = mhddpg.update_round
+    mhddpg.update_round = _timed(
+        totals, counts, lambda _, level, *rest: f"update rounds, level {level}", update_round
+    )
+    steps_before, start = run.learning.env_steps, time.perf_counter()
+    for _ in range(args.rounds):
+        run.play_round()
+    wall = time.perf_counter() - start
+    ReplayBuffer.add, ReplayBuffer.sample = add, sample
+    mhddpg.update_round = update_round
+
+    env_steps = run.learning.env_steps - steps_before
+    inputs_key = "inputs (cartesian features)"
+    other = wall - sum(v for k, v in totals.items() if k != inputs_key)
+    rows = {k: {"s": v, "share": v / wall, "calls": counts[k]} for k, v in sorted(totals.items())}
+    rows["other (loop, Python)"] = {"s": other, "share": other / wall, "calls": 0}
+    print(
+        json.dumps(
+            {
+                "task": args.task,
+                "algo": args.algo,
+                "profile": profile.name,
+                "learner_threads": args.learner_threads,
+                "num_envs": args.envs,
+                "rounds": args.rounds,
+                "wall_s": wall,
+                "train_env_steps_per_s": env_steps / wall,
+                "load_average": os.getloadavg(),
+                "parts": rows,
+            },
+            indent=2,
+        )
+    )
+    if args.ops:
+        _ops_table(run)
+    return 0
+
+
+def _ops_table(run: Run) -> None:
+    from torch.profiler import ProfilerActivity, profile
+
+    level = run.learner.num_levels - 1
+    group, buffer = run.learner.groups[level], run.learning.buffers[level]
+    with profile(activities=[ProfilerActivity.CPU]) as prof:
+        for _ in range(20):
+            batch = buffer.sample(group.profile.batch_size, run.sample_rng)
+            mhddpg.update_round(run.learner, level, batch, None)
+    print(prof.key_averages().table(sort_by="self_cpu_time_total", row_limit=25))
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
