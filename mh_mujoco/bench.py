@@ -145,7 +145,7 @@ def run_bench(quick: bool = False, num_envs: int = 64, nthread: int = 0) -> dict
         return result
     result.update(bench_learners(quick=quick))
     # the env again after the training runs: their ratio to the env uses the mean of both
-    real_after, _ = bench_real_env(num_envs, steps, repeats, nthread)
+    real_after = bench_real_env(num_envs, steps, repeats, nthread)[0]
     env_rate = (real + real_after) / 2
     result["real_env_steps_per_s_after_training"] = real_after
     result["train_over_env"] = result["train_env_steps_per_s"] / env_rate
