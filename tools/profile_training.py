@@ -8,10 +8,12 @@ for `Run.play_round` (`mh_mujoco.learn.trainer`) after a warm-up that fills the 
                                      [--learner-threads 1] [--ops]
 
 Each part is timed by wrapping the functions the loop calls (`env.step`, `learner.act`,
-`ReplayBuffer.add`/`sample`, `mhddpg.update_round` per level, `HierarchicalLearner.inputs`);
-"other" is the round's wall time minus env, act, add, sample and the update rounds. The input
-features are computed inside `learner.act` and inside the update rounds, so their row is a part
-of those rows, not an addition. `--ops` adds a `torch.profiler` table of the top level's update
+`ReplayBuffer.add`/`sample_indices`/`rows`, `mhddpg.update_round` per level, `HierarchicalLearner.inputs`,
+`HierarchicalLearner.settle`); "other" is the round's wall time minus the main thread's parts.
+The input features (and, with a helper, the upper levels' row gathers) are computed inside
+`learner.act` and the update rounds, so their rows are parts of those rows, not additions. With `--learner-threads 2` the upper levels' rounds run
+on the helper thread beside the main thread's rows, and "waiting for the helper" is the main
+thread's idle time at the points where it needs their result. `--ops` adds a `torch.profiler` table of the top level's update
 rounds (operators by their own CPU time).
 """
 
@@ -20,6 +22,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import threading
 import time
 from collections import defaultdict
 
@@ -44,6 +47,13 @@ def _timed(totals: dict, counts: dict, key, function):
     return wrapper
 
 
+def _gather_key(_buffer, *_, helper: bool | None = None) -> str:
+    """The row of a buffer gather: on the helper thread (beside the main thread) or not."""
+    if helper is None:
+        helper = threading.current_thread() is not threading.main_thread()
+    return "buffer.rows (gather), helper thread" if helper else "buffer.rows (gather)"
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--task", default="spread_mid")
@@ -65,12 +75,14 @@ def main() -> int:
     counts: dict = defaultdict(int)
     run.env.step = _timed(totals, counts, "env.step", run.env.step)
     run.learner.act = _timed(totals, counts, "learner.act", run.learner.act)
+    run.learner.settle = _timed(totals, counts, "waiting for the helper", run.learner.settle)
     run.learner.inputs = _timed(  # inside act and the update rounds
         totals, counts, "inputs (cartesian features)", run.learner.inputs
     )
-    add, sample = ReplayBuffer.add, ReplayBuffer.sample
+    add, indices, rows_of = ReplayBuffer.add, ReplayBuffer.sample_indices, ReplayBuffer.rows
     ReplayBuffer.add = _timed(totals, counts, "buffer.add", add)
-    ReplayBuffer.sample = _timed(totals, counts, "buffer.sample", sample)
+    ReplayBuffer.sample_indices = _timed(totals, counts, "buffer.sample_indices", indices)
+    ReplayBuffer.rows = _timed(totals, counts, _gather_key, rows_of)
     update_round = mhddpg.update_round
     mhddpg.update_round = _timed(
         totals, counts, lambda _, level, *rest: f"update rounds, level {level}", update_round
@@ -79,12 +91,18 @@ def main() -> int:
     for _ in range(args.rounds):
         run.play_round()
     wall = time.perf_counter() - start
-    ReplayBuffer.add, ReplayBuffer.sample = add, sample
+    ReplayBuffer.add, ReplayBuffer.sample_indices, ReplayBuffer.rows = add, indices, rows_of
     mhddpg.update_round = update_round
 
     env_steps = run.learning.env_steps - steps_before
     inputs_key = "inputs (cartesian features)"
-    other = wall - sum(v for k, v in totals.items() if k != inputs_key)
+    # on the helper thread (learner_threads 2) the upper levels' rounds run beside this thread:
+    # this thread's own time is its parts plus its waits for the helper
+    beside = [
+        k for k in totals if args.learner_threads == 2 and k.startswith("update rounds, level")
+    ]
+    beside = [k for k in beside if not k.endswith("level 0")] + [_gather_key(None, helper=True)]
+    other = wall - sum(v for k, v in totals.items() if k != inputs_key and k not in beside)
     rows = {k: {"s": v, "share": v / wall, "calls": counts[k]} for k, v in sorted(totals.items())}
     rows["other (loop, Python)"] = {"s": other, "share": other / wall, "calls": 0}
     print(
