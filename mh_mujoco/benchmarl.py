@@ -206,7 +206,7 @@ def main(argv: list[str] | None = None) -> None:
     """BenchMARL's hydra entry point with this family registered (argv: hydra overrides)."""
     args = list(sys.argv[1:] if argv is None else argv)
     if not any(arg.split("=")[0].lstrip("+") == "experiment.loggers" for arg in args):
-        args.append("experiment.loggers=[csv]")
+        args.insert(0, "experiment.loggers=[csv]")
     register()
     from benchmarl.run import hydra_experiment
 
