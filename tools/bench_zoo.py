@@ -207,7 +207,7 @@ def cmd_train(args: argparse.Namespace) -> dict:
         "benchmarl_version": benchmarl.__version__,
         "seed": args.seed,
         "env_steps": experiment.total_frames,
-        "episodes": experiment.total_frames // env.episode_steps,
+        "train_episodes": experiment.total_frames // env.episode_steps,
         "train_wall_s": wall,
         "num_envs": args.num_envs,
         "frames_per_batch": args.frames_per_batch,
