@@ -7,14 +7,14 @@ for `Run.play_round` (`mh_mujoco.learn.trainer`) after a warm-up that fills the 
                                      [--envs 64] [--warmup-rounds 4] [--rounds 3]
                                      [--learner-threads 1] [--ops]
 
-Each part is timed by wrapping the functions the loop calls (`env.step`, `learner.act`,
-`ReplayBuffer.add`/`sample_indices`/`rows`, `mhddpg.update_round` per level, `HierarchicalLearner.inputs`,
-`HierarchicalLearner.settle`); "other" is the round's wall time minus the main thread's parts.
-The input features (and, with a helper, the upper levels' row gathers) are computed inside
-`learner.act` and the update rounds, so their rows are parts of those rows, not additions. With `--learner-threads 2` the upper levels' rounds run
-on the helper thread beside the main thread's rows, and "waiting for the helper" is the main
-thread's idle time at the points where it needs their result. `--ops` adds a `torch.profiler` table of the top level's update
-rounds (operators by their own CPU time).
+Each part is timed by wrapping the functions the loop calls (`env.step`, `learner.act` with
+its input features, `ReplayBuffer.add`/`sample_indices`/`rows`, `mhddpg.network_batch` (the
+minibatches' input features), `maddpg.update_group` per level, `HierarchicalLearner.settle`);
+"other" is the round's wall time minus the main thread's parts. With `--learner-threads 2` the
+upper levels' update rounds run on the helper thread beside the main thread's parts, and
+"waiting for the helper" is the main thread's idle time where it needs their result. `--ops`
+adds a `torch.profiler` table of the top level's update rounds (operators by their own CPU
+time).
 """
 
 from __future__ import annotations
@@ -22,7 +22,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import threading
 import time
 from collections import defaultdict
 
@@ -47,13 +46,6 @@ def _timed(totals: dict, counts: dict, key, function):
     return wrapper
 
 
-def _gather_key(_buffer, *_, helper: bool | None = None) -> str:
-    """The row of a buffer gather: on the helper thread (beside the main thread) or not."""
-    if helper is None:
-        helper = threading.current_thread() is not threading.main_thread()
-    return "buffer.rows (gather), helper thread" if helper else "buffer.rows (gather)"
-
-
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--task", default="spread_mid")
@@ -76,33 +68,31 @@ def main() -> int:
     run.env.step = _timed(totals, counts, "env.step", run.env.step)
     run.learner.act = _timed(totals, counts, "learner.act", run.learner.act)
     run.learner.settle = _timed(totals, counts, "waiting for the helper", run.learner.settle)
-    run.learner.inputs = _timed(  # inside act and the update rounds
-        totals, counts, "inputs (cartesian features)", run.learner.inputs
-    )
+    network_batch = mhddpg.network_batch  # the minibatches' input features (main thread)
+    mhddpg.network_batch = _timed(totals, counts, "minibatch input features", network_batch)
     add, indices, rows_of = ReplayBuffer.add, ReplayBuffer.sample_indices, ReplayBuffer.rows
     ReplayBuffer.add = _timed(totals, counts, "buffer.add", add)
     ReplayBuffer.sample_indices = _timed(totals, counts, "buffer.sample_indices", indices)
-    ReplayBuffer.rows = _timed(totals, counts, _gather_key, rows_of)
-    update_round = mhddpg.update_round
-    mhddpg.update_round = _timed(
-        totals, counts, lambda _, level, *rest: f"update rounds, level {level}", update_round
+    ReplayBuffer.rows = _timed(totals, counts, "buffer.rows (gather)", rows_of)
+    level_of = {id(group): k for k, group in enumerate(run.learner.groups)}
+    update_group = mhddpg.update_group  # called by the rounds, on the helper thread too
+    mhddpg.update_group = _timed(
+        totals, counts, lambda g, *_: f"update rounds, level {level_of[id(g)]}", update_group
     )
     steps_before, start = run.learning.env_steps, time.perf_counter()
     for _ in range(args.rounds):
         run.play_round()
     wall = time.perf_counter() - start
     ReplayBuffer.add, ReplayBuffer.sample_indices, ReplayBuffer.rows = add, indices, rows_of
-    mhddpg.update_round = update_round
+    mhddpg.update_group, mhddpg.network_batch = update_group, network_batch
 
     env_steps = run.learning.env_steps - steps_before
-    inputs_key = "inputs (cartesian features)"
-    # on the helper thread (learner_threads 2) the upper levels' rounds run beside this thread:
-    # this thread's own time is its parts plus its waits for the helper
-    beside = [
-        k for k in totals if args.learner_threads == 2 and k.startswith("update rounds, level")
-    ]
-    beside = [k for k in beside if not k.endswith("level 0")] + [_gather_key(None, helper=True)]
-    other = wall - sum(v for k, v in totals.items() if k != inputs_key and k not in beside)
+    # with a helper (learner_threads 2) the upper levels' rounds run beside this thread, whose
+    # own time is its other parts plus its waits for the helper
+    beside = {f"update rounds, level {k}" for k in range(1, run.learner.num_levels)}
+    if args.learner_threads == 1:
+        beside = set()
+    other = wall - sum(v for k, v in totals.items() if k not in beside)
     rows = {k: {"s": v, "share": v / wall, "calls": counts[k]} for k, v in sorted(totals.items())}
     rows["other (loop, Python)"] = {"s": other, "share": other / wall, "calls": 0}
     print(

@@ -62,8 +62,8 @@ class HierarchicalLearner(nn.Module):
         self.algo = algo
         self.helper: ThreadPoolExecutor | None = None
         """The upper levels' update thread (threads 2), with this thread's torch threads."""
-        self.jobs: dict[int, Future] = {}
-        """Per level, its update rounds running on the helper (their last round's stats)."""
+        self.jobs: dict[int, list[Future]] = {}
+        """Per level, its update rounds queued on the helper (each returns its stats)."""
         if threads == 2:
             self.helper = ThreadPoolExecutor(
                 max_workers=1,
@@ -99,8 +99,10 @@ class HierarchicalLearner(nn.Module):
     def settle(self, level: int) -> dict[str, float]:
         """Wait for level `level`'s update rounds on the helper; their last round's stats
         (empty when none ran there)."""
-        job = self.jobs.pop(level, None)
-        return {} if job is None else job.result()
+        stats: dict[str, float] = {}
+        for job in self.jobs.pop(level, []):
+            stats = job.result()
+        return stats
 
     def close(self) -> None:
         """Wait for the helper's rounds and stop it (the learner still acts and updates, on
@@ -327,25 +329,29 @@ def _maybe_update(
     learning.updates[level] += rounds
     if level > 0 and learner.helper is not None:
         # Nothing reads this level's group or buffer before the level acts again (or the round
-        # of episodes ends), and each waits for these rounds then (`_settle`).
-        learner.jobs[level] = learner.helper.submit(_run_rounds, learner, level, buffer, plans)
+        # of episodes ends), and each waits for these rounds then (`_settle`). This thread
+        # gathers each round's minibatch and its input features, the helper updates: round r
+        # runs there while this thread prepares round r + 1, then goes on with the levels below.
+        jobs = learner.jobs.setdefault(level, [])
+        for index, draws in plans:
+            batch = network_batch(learner, level, buffer.rows(index))
+            jobs.append(learner.helper.submit(update_group, group, batch, None, draws))
     else:
-        stats = _run_rounds(learner, level, buffer, plans)
+        stats: dict[str, float] = {}
+        for index, draws in plans:
+            stats = update_round(learner, level, buffer.rows(index), None, draws)
         learning.last_stats.update({f"level{level}/{k}": v for k, v in stats.items()})
 
 
-def _run_rounds(
-    learner: HierarchicalLearner,
-    level: int,
-    buffer: ReplayBuffer,
-    plans: list[tuple[np.ndarray, UpdateDraws]],
-) -> dict[str, float]:
-    """Level `level`'s update rounds on the rows of `buffer` and the random numbers of
-    `plans`; the last round's stats."""
-    stats: dict[str, float] = {}
-    for index, draws in plans:
-        stats = update_round(learner, level, buffer.rows(index), None, draws)
-    return stats
+def network_batch(
+    learner: HierarchicalLearner, level: int, batch: dict[str, torch.Tensor]
+) -> dict[str, torch.Tensor]:
+    """A minibatch of level `level`'s env observations (as `ReplayBuffer.sample` returns it)
+    with the learner's input features in place of the observations."""
+    if learner.cartesian:
+        batch["obs"] = learner.inputs(batch["obs"], level)
+        batch["next_obs"] = learner.inputs(batch["next_obs"], level)
+    return batch
 
 
 def update_round(
@@ -357,7 +363,5 @@ def update_round(
 ) -> dict[str, float]:
     """One update round of level `level`'s group on a minibatch of env observations (as
     `ReplayBuffer.sample` returns it), with the learner's input features."""
-    if learner.cartesian:
-        batch["obs"] = learner.inputs(batch["obs"], level)
-        batch["next_obs"] = learner.inputs(batch["next_obs"], level)
+    batch = network_batch(learner, level, batch)
     return update_group(learner.groups[level], batch, generator, draws)
