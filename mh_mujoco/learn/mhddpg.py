@@ -11,6 +11,12 @@ all its agents.
 
 DDPG and MADDPG are the K = 1 case of the same loop on the flat task (`TaskSpec.flat()`): one
 group, one buffer, the real level runs the whole episode against the task goals.
+
+With a helper thread (`make_learner(threads=2)`, the trainer's default) the update rounds of a
+level k > 0 run there while this thread plays on with the levels below, which do not read that
+level's networks or buffer: the rounds' minibatch indices and random numbers are drawn here, in
+the order the rounds would draw them, and the level waits for its rounds before it acts again.
+The trained result is bit-identical to one thread's.
 """
 
 from __future__ import annotations
