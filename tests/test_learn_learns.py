@@ -5,7 +5,8 @@ With the `paper` profile the trained deterministic policy must beat the random p
 0.1 m success radius at the last real step) in a good share of the episodes, where the random
 policy never does. Measured (64 eval episodes, seeds 0 / 1): DDPG and MADDPG after 1280
 episodes (~6 s) -47 return, 97 / 100 % success; MH-DDPG after 2560 episodes (~25 s) -49 return,
-91 / 78 % success; random -130, 0 %. Before the `paper` profile's update schedule was tuned
+91 / 78 % success (66 / 89 % since the `paper` profile runs the autograd update, the same update
+up to rounding; docs/BENCHMARKS.md, "Same results"); random -130, 0 %. Before the `paper` profile's update schedule was tuned
 (one update round per 512 transitions, actor loss on a Gumbel sample, polar inputs only)
 MH-DDPG reached 0 %.
 """
