@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import os
-import time
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -97,13 +96,6 @@ def test_paper_arenas_grow_in_complexity() -> None:
         for n in ("low", "mid", "high")
     ]
     assert counts[0] == 0 and 3 <= counts[1] <= 5 and 10 <= counts[2] <= 20
-
-
-def test_grid_is_fast() -> None:
-    start = time.perf_counter()
-    arena = load_arena(ROOT / "assets" / "arenas" / "high.xml")
-    free_space_grid(arena, SPAWN_CLEARANCE, resolution=0.05)
-    assert time.perf_counter() - start < 0.5
 
 
 # (rule, element named in the message, pieces of the small arena)

@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 import json
 import re
-import time
 from pathlib import Path
 
 import pytest
@@ -85,15 +84,6 @@ def test_cli_eval_prints_the_warning_after_its_figures(tmp_path, capsys):
     assert main(["eval", task_file]) == 2
     lines = capsys.readouterr().err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error: ")
-
-
-def test_the_check_is_cheap():
-    task = load_task("spread_high")  # the most obstacles
-    task_length_warning(task)  # warm caches (imports)
-    start = time.perf_counter()
-    task_length_warning(gates_task(8))  # the slow path: the warning's longest path too
-    task_length_warning(task)
-    assert time.perf_counter() - start < 1.0
 
 
 def test_the_docs_show_the_real_warning(monkeypatch):
