@@ -190,3 +190,22 @@ def test_evaluate_unknown_run_dir(tmp_path):
         evaluate(tmp_path / "nope", episodes=2, seed=0)
     with pytest.raises(UserError, match="--episodes"):
         evaluate(tmp_path, episodes=0, seed=0)
+
+
+def test_physics_threads_do_not_change_the_run(tmp_path):
+    """`train --threads N` sets MuJoCo's batch threads (a sweep's cell caps them); each env is
+    stepped on one thread, so the trained run is the same; a negative count is refused."""
+    from mh_mujoco.cli import main
+
+    runs = {}
+    for threads in (1, 2):
+        out = tmp_path / f"t{threads}"
+        argv = ["train", "spread_low", "--algo", "maddpg", "--episodes", "16", "--num-envs", "8"]
+        assert main(argv + ["--out", str(out), "--threads", str(threads), "--no-progress"]) == 0
+        runs[threads] = (out / "metrics.csv").read_text().splitlines()
+    strip = [[",".join(row.split(",")[:-1]) for row in runs[t]] for t in (1, 2)]  # wall_s aside
+    assert strip[0] == strip[1] and len(strip[0]) == 1 + 16  # header + one row per episode
+    bad = tmp_path / "bad"
+    argv = ["train", "spread_low", "--algo", "maddpg", "--episodes", "8", "--threads", "-1"]
+    assert main(argv + ["--out", str(bad)]) == 2
+    assert not bad.exists()  # refused before anything is written

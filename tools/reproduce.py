@@ -89,7 +89,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         "--cpus-per-cell",
         type=int,
         default=1,
-        help="CPUs a cell reserves on Ray and threads its OpenMP/BLAS may use (default 1)",
+        help="CPUs a cell reserves on Ray and threads its OpenMP/BLAS and MuJoCo batch may use "
+        "(train --threads; default 1)",
     )
     parser.add_argument(
         "--retries",
@@ -263,6 +264,8 @@ def run_cell(args: argparse.Namespace, task: str, algo: str, seed: int) -> float
         "--no-progress",
         *(["--update-every", str(args.update_every)] if args.update_every else []),
         *(["--checkpoint-every", str(args.checkpoint_every)] if args.checkpoint_every else []),
+        "--threads",
+        str(args.cpus_per_cell),
         *resume,
         log=log,
         threads=args.cpus_per_cell,

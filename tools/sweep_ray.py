@@ -3,8 +3,8 @@
 Each cell (task, algorithm, seed under the protocol's profile and budget) is one Ray task that
 runs `reproduce.run_cell` on a worker: `mh-mujoco train ... [--resume]` into its own run dir under
 `--out`, then `mh-mujoco eval` on the fixed evaluation episodes. A task reserves
-`--cpus-per-cell` CPUs and caps its OpenMP/BLAS threads to them (torch trains on one thread), so a
-node runs CPUs / cpus-per-cell cells at a time. A cell whose worker or trainer died (a kill, the
+`--cpus-per-cell` CPUs and caps its OpenMP/BLAS and MuJoCo threads to them (torch trains on one
+thread), so a node runs CPUs / cpus-per-cell cells at a time. A cell whose worker or trainer died (a kill, the
 OOM killer, a lost node) is rerun up to `--retries` times and resumes from its latest checkpoint;
 the driver hands Ray only the cells without a finished eval.json, so finished cells are never
 redone, and rerunning the same command after the driver itself was killed picks up the rest.

@@ -34,6 +34,7 @@ def cmd_train(args: argparse.Namespace) -> int:
         update_every=args.update_every,
         checkpoint_every=args.checkpoint_every,
         progress=not args.no_progress,
+        physics_threads=args.threads,
     )
     run_dir = train(config)
     print(run_dir)
@@ -135,6 +136,13 @@ def register(subparsers) -> None:
         metavar="EPISODES",
         help="checkpoint after the round that crosses each multiple of this many episodes, at "
         "the end and at least every 5 minutes (default 10000); a kill loses at most this much",
+    )
+    p.add_argument(
+        "--threads",
+        type=int,
+        default=0,
+        metavar="N",
+        help="threads of MuJoCo's batch (default 0: one per CPU); the results do not depend on it",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     p.set_defaults(func=cmd_train)

@@ -110,6 +110,10 @@ class TrainConfig:
     plays and learns the levels below (`mhddpg.run_episode`); 1: this thread alone. The trained
     result is the same; 2 is faster when a second core is free (docs/BENCHMARKS.md, "Training
     throughput"). DDPG and MADDPG (one level) run on this thread either way."""
+    physics_threads: int = 0
+    """Threads of MuJoCo's batch stepping the B envs (0: one per CPU). Results do not depend
+    on it (each env is stepped on one thread); a sweep running several cells on one node
+    caps it (`tools/reproduce.py --cpus-per-cell`)."""
     num_threads: int = 1
     """torch.set_num_threads. 1: the minibatches are small, and OpenMP threads spinning
     against MuJoCo's batch threads on a 2-core machine made MH-DDPG training 17-31x slower
@@ -142,6 +146,10 @@ def _validate(config: TrainConfig) -> None:
     if not (isinstance(config.checkpoint_every, int) and config.checkpoint_every >= 1):
         raise UserError(
             f"--checkpoint-every must be a positive integer, got {config.checkpoint_every!r}"
+        )
+    if not (isinstance(config.physics_threads, int) and config.physics_threads >= 0):
+        raise UserError(
+            f"--threads must be an integer >= 0 (0: one per CPU), got {config.physics_threads!r}"
         )
     if config.learner_threads not in (1, 2):
         raise UserError(f"learner_threads must be 1 or 2, got {config.learner_threads!r}")
@@ -185,11 +193,14 @@ class Run:
         seed: int,
         num_envs: int,
         learner_threads: int = 1,
+        physics_threads: int = 0,
     ) -> None:
         import mh_mujoco
 
         self.task, self.algo, self.profile, self.seed = task, algo, profile, seed
-        self.env = mh_mujoco.make_env(task, num_envs=num_envs, seed=seed, flat=algo != "mhddpg")
+        self.env = mh_mujoco.make_env(
+            task, num_envs=num_envs, seed=seed, flat=algo != "mhddpg", nthread=physics_threads
+        )
         obs_dims = [self.env.obs_dim(k) for k in range(self.env.num_levels)]
         init_seed, noise_seed, sample_seed = np.random.SeedSequence(seed).generate_state(
             3, np.uint64
@@ -315,7 +326,15 @@ def _train_locked(config: TrainConfig, task: TaskSpec, run_dir: Path, stored: di
         num_envs = config.num_envs if config.num_envs is not None else min(64, config.episodes)
 
     torch.set_num_threads(config.num_threads)
-    run = Run(task, config.algo, profile, config.seed, num_envs, config.learner_threads)
+    run = Run(
+        task,
+        config.algo,
+        profile,
+        config.seed,
+        num_envs,
+        config.learner_threads,
+        config.physics_threads,
+    )
     metrics_path = run_dir / "metrics.csv"
     if checkpoint_state is not None:
         run.load(checkpoint_state)  # UserError when it does not fit the config
