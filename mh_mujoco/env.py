@@ -156,8 +156,7 @@ class HierarchyEnv:
     def obs_dim(self, level: int) -> int:
         """D_k, the observation size of level k."""
         targets = self.num_goals if level == self.num_levels - 1 else self.num_robots
-        rays = self.task.sensing.num_rays if level in self.sensing_levels else 0
-        return 4 + 2 * targets + 2 * (self.num_robots - 1) + rays
+        return 4 + 2 * targets + 2 * (self.num_robots - 1) + self.ray_count(level)
 
     def obs_bounds(self, level: int) -> tuple[np.ndarray, np.ndarray]:
         """(D_k,) low and high of level k's observation: positions within the arena bounds
@@ -167,11 +166,10 @@ class HierarchyEnv:
         low, high = self.arena.bounds
         slack = 1.0 if level == 0 else 0.0
         reach = float(np.linalg.norm(high - low)) + 2 * slack
-        pairs = (self.obs_dim(level) - 4 - self.ray_count(level)) // 2
-        lows = [low - slack, [-np.inf, -np.inf], np.tile([0.0, -np.pi], pairs)]
-        highs = [high + slack, [np.inf, np.inf], np.tile([reach, np.pi], pairs)]
-        lows.append(np.zeros(self.ray_count(level)))
-        highs.append(np.ones(self.ray_count(level)))
+        rays = self.ray_count(level)
+        pairs = (self.obs_dim(level) - 4 - rays) // 2
+        lows = [low - slack, [-np.inf, -np.inf], np.tile([0.0, -np.pi], pairs), np.zeros(rays)]
+        highs = [high + slack, [np.inf, np.inf], np.tile([reach, np.pi], pairs), np.ones(rays)]
         return (
             np.concatenate(lows).astype(np.float32),
             np.concatenate(highs).astype(np.float32),
