@@ -51,22 +51,10 @@ def resolve_seed(seed: int | None) -> int:
 
 
 def observation_bounds(env: HierarchyEnv) -> tuple[np.ndarray, np.ndarray]:
-    """(D,) float32 low and high of the real level's observation (docs/MODEL.md layout):
-    positions within the arena bounds give or take FAULT_SLACK, velocities unbounded,
-    distances in [0, the bounds' diagonal + 2 FAULT_SLACK], angles in [-pi, pi]; entries past
-    the documented layout (range readings) are [0, 1]. Uses `env.obs_bounds` where it exists."""
-    if hasattr(env, "obs_bounds"):
-        return env.obs_bounds(0)
-    low, high = env.arena.bounds
-    dim = env.obs_dim(0)
-    pairs = (env.num_goals if env.num_levels == 1 else env.num_robots) + env.num_robots - 1
-    reach = float(np.linalg.norm(high - low)) + 2 * FAULT_SLACK
-    lows = [low - FAULT_SLACK, [-np.inf, -np.inf], np.tile([0.0, -np.pi], pairs)]
-    highs = [high + FAULT_SLACK, [np.inf, np.inf], np.tile([reach, np.pi], pairs)]
-    extra = dim - 4 - 2 * pairs
-    lows.append(np.zeros(extra))
-    highs.append(np.ones(extra))
-    return np.concatenate(lows).astype(np.float32), np.concatenate(highs).astype(np.float32)
+    """(D,) float32 low and high of the real level's observation (`HierarchyEnv.obs_bounds`):
+    positions within the arena bounds give or take the fault slack, velocities unbounded,
+    distances and angles bounded, range readings in [0, 1]."""
+    return env.obs_bounds(0)
 
 
 def state_size(env: HierarchyEnv) -> int:
