@@ -101,7 +101,8 @@ def bench_train(
 
     torch.set_num_threads(1)  # as the trainer
     config = TrainConfig(task=task, algo=algo, buffer_capacity=capacity, progress=False)
-    run = Run(load_task(task), algo, resolve_profile(config), seed, num_envs)
+    profile, spec = resolve_profile(config, load_task(task))
+    run = Run(spec, algo, profile, seed, num_envs)
 
     def filled_bytes() -> int:
         return sum(

@@ -12,6 +12,10 @@ algorithm), then evaluates the deterministic policy with `mh-mujoco eval` on the
 interrupted protocol resumes: a cell with its eval.json is kept, a cell with a checkpoint is
 resumed (`--resume`), the rest start over. Results go to `docs/results.json`, learning curves to
 `docs/curves_<task>.png`.
+
+An ablation cell is `--ablation TASK:ALGO` or `--ablation TASK:ALGO:FIELD=VALUE,FIELD=VALUE`:
+the protocol's profile with `mh-mujoco train --set` changes (a Profile field, or `reward.FIELD`
+of the task's reward), reported under its variant name `ALGO:FIELD=VALUE,...`.
 """
 
 from __future__ import annotations
@@ -102,8 +106,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         "--ablation",
         action="append",
         default=[],
-        metavar="TASK:ALGO",
-        help="an extra cell (repeatable), reported under 'ablations' (e.g. spread_mid_anchor:mhddpg)",
+        metavar="TASK:ALGO[:FIELD=VALUE,...]",
+        help="an extra cell (repeatable), reported under 'ablations' (e.g. spread_mid_anchor:mhddpg, "
+        "or spread_low_matched:maddpg:twin_critics=False for the profile with train --set changes)",
     )
     parser.add_argument(
         "--ablation-seeds", default="0,1", help="comma-separated training seeds of the ablations"
@@ -123,14 +128,19 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
             fail(f"unknown algorithm {algo!r}; valid: {', '.join(ALGORITHMS)}")
     ablations = []
     for item in args.ablation:
-        task, _, algo = item.partition(":")
+        task, _, variant = item.partition(":")
         if task not in known:
             fail(f"unknown ablation task {task!r}; known tasks: {', '.join(known)}")
+        algo, sets = variant_parts(variant)
         if algo not in ALGORITHMS:
             fail(
-                f"unknown ablation algorithm in {item!r}; use TASK:ALGO, ALGO one of {', '.join(ALGORITHMS)}"
+                f"unknown ablation algorithm in {item!r}; use TASK:ALGO[:FIELD=VALUE,...], ALGO one of {', '.join(ALGORITHMS)}"
             )
-        ablations.append((task, algo))
+        if any("=" not in pair for pair in sets) or (":" in variant and not sets):
+            fail(
+                f"bad ablation {item!r}: the changes after ALGO: are FIELD=VALUE pairs, comma-separated"
+            )
+        ablations.append((task, variant))
     args.ablation = ablations
     if args.profile not in PROFILE_NAMES:
         fail(f"unknown profile {args.profile!r}; valid: {', '.join(PROFILE_NAMES)}")
@@ -205,8 +215,15 @@ def mh(*args: str, log: Path, threads: int = 1) -> str:
     return result.stdout
 
 
+def variant_parts(variant: str) -> tuple[str, list[str]]:
+    """'maddpg:twin_critics=False,reward.credit=shared' -> ('maddpg', ['twin_critics=False',
+    'reward.credit=shared']); a plain algorithm has no changes."""
+    algo, _, changes = variant.partition(":")
+    return algo, [pair for pair in changes.split(",") if pair]
+
+
 def cell_dir(args: argparse.Namespace, task: str, algo: str, seed: int) -> Path:
-    return Path(args.out) / task / algo / f"s{seed}"
+    return Path(args.out) / task / algo.replace(":", "+") / f"s{seed}"
 
 
 def cell_done(args: argparse.Namespace, run_dir: Path) -> bool:
@@ -242,7 +259,8 @@ def run_cell(args: argparse.Namespace, task: str, algo: str, seed: int) -> float
     run_dir = cell_dir(args, task, algo, seed)
     if cell_done(args, run_dir):
         return None
-    log = Path(args.out) / "logs" / f"{task}_{algo}_s{seed}.log"
+    log = Path(args.out) / "logs" / f"{task}_{run_dir.parent.name}_s{seed}.log"
+    algo, sets = variant_parts(algo)
     log.parent.mkdir(parents=True, exist_ok=True)
     start = time.time()
     resume = resume_flags(run_dir)
@@ -262,6 +280,7 @@ def run_cell(args: argparse.Namespace, task: str, algo: str, seed: int) -> float
         "--out",
         str(run_dir),
         "--no-progress",
+        *[flag for pair in sets for flag in ("--set", pair)],
         *(["--update-every", str(args.update_every)] if args.update_every else []),
         *(["--checkpoint-every", str(args.checkpoint_every)] if args.checkpoint_every else []),
         "--threads",
@@ -381,7 +400,7 @@ COST = {"mhddpg": 3.0, "maddpg": 1.1, "ddpg": 1.0}
 
 
 def cell_cost(job: tuple[str, str, int]) -> float:
-    return COST[job[1]] * (1.5 if "diffdrive" in job[0] else 1.0)
+    return COST[variant_parts(job[1])[0]] * (1.5 if "diffdrive" in job[0] else 1.0)
 
 
 def run_on_ray(args: argparse.Namespace, jobs: list[tuple[str, str, int]]) -> int:

@@ -25,6 +25,14 @@ PAPER_SUCCESS = {  # Fig. 8, average success during learning (%), 150,000 episod
 ALGO_NAMES = {"ddpg": "DDPG", "maddpg": "MADDPG", "mhddpg": "MH-DDPG"}
 
 
+def algo_name(variant: str) -> str:
+    """'maddpg' -> 'MADDPG'; an ablation variant 'maddpg:twin_critics=False' ->
+    'MADDPG (`twin_critics=False`)' (reproduce.py --ablation TASK:ALGO:FIELD=VALUE,...)."""
+    algo, _, changes = variant.partition(":")
+    name = ALGO_NAMES[algo]
+    return f"{name} (`{changes.replace(',', ', ')}`)" if changes else name
+
+
 def pct(value: float) -> str:
     return f"{100 * value:.1f}"
 
@@ -77,14 +85,14 @@ def assigned_table(results: dict, assigned: dict) -> None:
             cell = assigned[task][algo]
             reference = results.get(base, {}).get(algo)
             if reference is not None:
-                print(row(f"{base} (coverage reward)", ALGO_NAMES[algo], *cells(reference, False)))
+                print(row(f"{base} (coverage reward)", algo_name(algo), *cells(reference, False)))
             # bold: the assigned cell succeeds at 0.1 m by more than 5 points above its base
             better = reference is not None and (
                 cell["success_mean"] > reference["success_mean"] + 0.05
             )
-            print(row(task, ALGO_NAMES[algo], *cells(cell, better)))
+            print(row(task, algo_name(algo), *cells(cell, better)))
             notes.append(
-                f"{ALGO_NAMES[algo]}'s success is {per_seed(cell['success_per_seed'], 100, 1)} % "
+                f"{algo_name(algo)}'s success is {per_seed(cell['success_per_seed'], 100, 1)} % "
                 f"and its coverage {per_seed(cell['coverage_per_seed'], 100, 1)} %"
             )
     print(f"\n(Per seed, {'; '.join(notes)}.)")
@@ -146,7 +154,7 @@ def strong_table(results: dict) -> None:
         print(
             row(
                 task,
-                ALGO_NAMES[algo],
+                algo_name(algo),
                 str(len(cell["success_per_seed"])),
                 f"{pct(cell['success_mean'])} [{pct(low)}, {pct(high)}]",
                 pct(cell["success_rate_at_0.2m_mean"]),
@@ -200,7 +208,7 @@ def main() -> int:
             print(
                 row(
                     task,
-                    ALGO_NAMES[algo],
+                    algo_name(algo),
                     PAPER_SUCCESS[task][algo],
                     pct(cell["learning_success_last10pct_mean"]),
                     pm(cell, "success"),
@@ -225,7 +233,7 @@ def main() -> int:
     def detail(task: str, algo: str, cell: dict) -> str:
         return row(
             task,
-            ALGO_NAMES[algo],
+            algo_name(algo),
             pct(cell["coverage_mean"]),
             f"{cell['worst_goal_distance_median_m_mean']:.2f}",
             f"{cell['return_mean']:.1f}",
@@ -273,7 +281,7 @@ def main() -> int:
                 print(
                     row(
                         task,
-                        ALGO_NAMES[algo],
+                        algo_name(algo),
                         pm(cell, "success"),
                         pct(cell["success_rate_at_0.3m_mean"]),
                         pct(cell["coverage_mean"]),

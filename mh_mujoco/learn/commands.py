@@ -20,6 +20,7 @@ PROFILE_NAMES = ("paper", "strong", "maddpg-reference")
 
 def cmd_train(args: argparse.Namespace) -> int:
     """`mh-mujoco train TASK --algo ...`: train (or resume) a run; prints its run dir."""
+    from mh_mujoco.learn.overrides import parse_overrides
     from mh_mujoco.learn.trainer import TrainConfig, train
 
     config = TrainConfig(
@@ -32,6 +33,7 @@ def cmd_train(args: argparse.Namespace) -> int:
         resume=args.resume,
         profile=args.profile,
         update_every=args.update_every,
+        overrides=parse_overrides(args.set),
         checkpoint_every=args.checkpoint_every,
         progress=not args.no_progress,
         physics_threads=args.threads,
@@ -128,6 +130,14 @@ def register(subparsers) -> None:
         type=int,
         default=None,
         help="transitions of a level between its update rounds (default: the profile's)",
+    )
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="FIELD=VALUE",
+        help="change one field of the profile (twin_critics=False) or, as reward.FIELD, of the "
+        "task's reward (reward.credit=shared), for this run (repeatable; kept in config.json)",
     )
     p.add_argument(
         "--checkpoint-every",

@@ -11,6 +11,7 @@ from pathlib import Path
 
 from mh_mujoco.errors import UserError
 from mh_mujoco.learn.maddpg import Profile
+from mh_mujoco.learn.overrides import stored_mismatch
 from mh_mujoco.task import TaskSpec
 
 
@@ -67,6 +68,9 @@ def prepare_run_dir(config, task: TaskSpec) -> tuple[Path, dict | None]:
             raise UserError(
                 f"cannot resume: {run_dir} was trained with {name}={stored['profile'].get(name)}, not {value}"
             )
+    mismatch = stored_mismatch(stored, config.overrides)
+    if mismatch is not None:
+        raise UserError(f"cannot resume: {run_dir} was trained with --set {mismatch}")
     if config.num_envs is not None and config.num_envs != stored["num_envs"]:
         raise UserError(
             f"cannot resume: {run_dir} was trained with --num-envs {stored['num_envs']}, not {config.num_envs}"

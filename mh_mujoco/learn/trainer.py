@@ -28,7 +28,7 @@ import json
 import os
 import platform
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -44,6 +44,7 @@ from mh_mujoco.learn.mhddpg import (
     make_learning_state,
     run_episode,
 )
+from mh_mujoco.learn.overrides import apply_overrides
 from mh_mujoco.learn.run_checks import exclusive, prepare_run_dir
 from mh_mujoco.learn.rundir import (
     CHECKPOINT_FORMAT,
@@ -98,6 +99,9 @@ class TrainConfig:
     """Override the profile's replay rows per level."""
     batch_size: int | None = None
     """Override the profile's minibatch rows."""
+    overrides: dict = field(default_factory=dict)
+    """`--set FIELD=VALUE`: Profile fields by name, the task's RewardSpec fields as
+    `reward.NAME` (`learn.overrides`), applied after the fields above; kept in config.json."""
     checkpoint_every: int = 10_000
     """Checkpoint after the round that crosses each multiple of this many episodes (and at the end)."""
     checkpoint_seconds: float = 300.0
@@ -157,14 +161,16 @@ def _validate(config: TrainConfig) -> None:
         raise UserError(f"checkpoint_seconds must be > 0, got {config.checkpoint_seconds!r}")
 
 
-def resolve_profile(config: TrainConfig) -> Profile:
-    """The profile with the config's overrides applied."""
+def resolve_profile(config: TrainConfig, task: TaskSpec) -> tuple[Profile, TaskSpec]:
+    """The profile and task with the config's overrides applied (UserError when one does
+    not fit)."""
     overrides = {
         name: getattr(config, name)
         for name in ("update_every", "learning_starts", "buffer_capacity", "batch_size")
         if getattr(config, name) is not None
     }
-    return dataclasses.replace(PROFILES[config.profile], **overrides)
+    profile = dataclasses.replace(PROFILES[config.profile], **overrides)
+    return apply_overrides(profile, task, config.overrides)
 
 
 def _versions() -> dict[str, str]:
@@ -282,6 +288,7 @@ def train(config: TrainConfig) -> Path:
     """Train (or resume) a run; returns its run dir. Raises UserError for a user's mistake."""
     _validate(config)
     task = load_task(config.task)
+    resolve_profile(config, task)  # a bad --set is refused before the run dir is touched
     run_dir, stored = prepare_run_dir(config, task)
     created = stored is None and not run_dir.exists()
     if stored is None:  # nothing in it yet (checked); the lock needs the directory
@@ -322,7 +329,7 @@ def _train_locked(config: TrainConfig, task: TaskSpec, run_dir: Path, stored: di
                 f"{run_dir} already has; give a larger total"
             )
     else:
-        profile = resolve_profile(config)
+        profile, task = resolve_profile(config, task)
         num_envs = config.num_envs if config.num_envs is not None else min(64, config.episodes)
 
     torch.set_num_threads(config.num_threads)
@@ -348,6 +355,7 @@ def _train_locked(config: TrainConfig, task: TaskSpec, run_dir: Path, stored: di
             "task": task.to_dict(),
             "algo": config.algo,
             "profile": dataclasses.asdict(profile),
+            "overrides": dict(config.overrides),
             "seed": config.seed,
             "num_envs": num_envs,
             "versions": _versions(),
