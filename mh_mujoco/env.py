@@ -24,6 +24,7 @@ import numpy as np
 from mh_mujoco import rewards
 from mh_mujoco.abstract import AbstractLevel
 from mh_mujoco.sim.arena import load_arena
+from mh_mujoco.sim.geodesic import GoalDistance
 from mh_mujoco.sim.grid import free_space_grid
 from mh_mujoco.sim.rays import SENSOR_HEIGHT, RaySensor
 from mh_mujoco.sim.real import RealLevel, RealStep
@@ -110,9 +111,13 @@ class HierarchyEnv:
         )
         top_speed = self.scene.robot.top_speed(mu0)
         free_space = None
-        if task.abstract_moves == "slide":
+        geodesic = task.reward.goal_distance == "geodesic"
+        if task.abstract_moves == "slide" or geodesic:
             clearance = self.scene.robot.radius + SLIDE_CLEARANCE_MARGIN
-            free_space = free_space_grid(self.arena, clearance=clearance)
+            grid = free_space_grid(self.arena, clearance=clearance)
+            free_space = grid if task.abstract_moves == "slide" else None
+        # RewardSpec.goal_distance "geodesic": path-length robot-goal distances of the top level
+        self._goal_distance = GoalDistance(grid) if geodesic else None
         self.abstract = [
             AbstractLevel(
                 num_envs=num_envs,
@@ -216,7 +221,8 @@ class HierarchyEnv:
         if level < self.num_levels - 1:
             targets = targets[:, self._own_first]  # (B, N, N, 2), own subgoal first
         elif self.task.goal_order == "matched":
-            owner_goal = rewards.matching(positions, targets)[:, self._own_first]  # (B, N, N)
+            match = rewards.matching(positions, targets, self._top_distances(positions))
+            owner_goal = match[:, self._own_first]  # (B, N, N)
             targets = np.take_along_axis(
                 targets[:, None], owner_goal[..., None], axis=2
             )  # (B, N, N, 2): robot i's matched goal first, then those of i+1, ..., i-1
@@ -249,6 +255,8 @@ class HierarchyEnv:
             else None
         )
         self.real.reset(every, spawns, self.goals, headings)
+        if self._goal_distance is not None:
+            self._goal_distance.set_goals(self.goals)
         self._real_velocities = np.zeros_like(spawns)
         for abstract in self.abstract:
             abstract.reset(every, spawns)
@@ -372,7 +380,13 @@ class HierarchyEnv:
         matching of the end positions would switch under exploration noise), else None."""
         if level != self.num_levels - 1 or self.task.reward.goal_term != "matched":
             return None
-        return rewards.matching(self.level_state(level)[0], self.goals)
+        positions = self.level_state(level)[0]
+        return rewards.matching(positions, self.goals, self._top_distances(positions))
+
+    def _top_distances(self, positions: np.ndarray) -> np.ndarray | None:
+        """(B, N, M) the top level's robot-goal distances under RewardSpec.goal_distance, or
+        None for straight lines (the reward functions' default)."""
+        return None if self._goal_distance is None else self._goal_distance(positions)
 
     def _goal_reward(
         self, level: int, positions: np.ndarray, match: np.ndarray | None = None
@@ -382,7 +396,8 @@ class HierarchyEnv:
         `match`: the step's matching (`_step_matching`)."""
         spec, top, targets = self.task.reward, level == self.num_levels - 1, self.targets(level)
         if top:
-            reward = rewards.top_goal_reward(positions, targets, spec, match)
+            distances = self._top_distances(positions)
+            reward = rewards.top_goal_reward(positions, targets, spec, match, distances)
         else:
             reward = rewards.lower_goal_reward(positions, targets, spec)
         reward = spec.goal_weight * reward

@@ -27,13 +27,17 @@ def assigned_term(positions: np.ndarray, goals: np.ndarray) -> np.ndarray:
     return -np.linalg.norm(positions - goals, axis=-1).sum(axis=1)
 
 
-def matching(positions: np.ndarray, goals: np.ndarray) -> np.ndarray:
+def matching(
+    positions: np.ndarray, goals: np.ndarray, distances: np.ndarray | None = None
+) -> np.ndarray:
     """(B, N) int: the goal of each robot under the assignment of robots to goals with the least
     total distance (N == M; the minimum over all N! permutations, batched over B, so meant
-    for small N: 3 robots are 6 permutations)."""
+    for small N: 3 robots are 6 permutations). `distances`: the (B, N, M) robot-goal distances
+    to use (default: the straight-line ones; the "geodesic" goal distance passes its own)."""
     num = positions.shape[1]
     perms = _permutations(num)  # (P, N)
-    distances = goal_distances(positions, goals)  # (B, N, M)
+    if distances is None:
+        distances = goal_distances(positions, goals)  # (B, N, M)
     costs = distances[:, np.arange(num)[None, :], perms].sum(axis=-1)  # (B, P)
     return perms[costs.argmin(axis=1)]
 
@@ -48,19 +52,25 @@ _PERMUTATIONS: dict[int, np.ndarray] = {}
 
 
 def own_goal_distances(
-    positions: np.ndarray, goals: np.ndarray, spec: RewardSpec, match: np.ndarray | None = None
+    positions: np.ndarray,
+    goals: np.ndarray,
+    spec: RewardSpec,
+    match: np.ndarray | None = None,
+    distances: np.ndarray | None = None,
 ) -> np.ndarray:
     """(B, N) d(robot_i, its own goal): goal i ("assigned") or its matched goal ("matched":
-    `match` (B, N), by default the matching of `positions` themselves)."""
+    `match` (B, N), by default the matching of `positions` themselves). `distances`: (B, N, M)
+    robot-goal distances to read them from (default: straight lines)."""
     if spec.goal_term == "assigned":
-        own = goals
+        own_index = np.broadcast_to(np.arange(positions.shape[1]), positions.shape[:2])
     elif spec.goal_term == "matched":
-        if match is None:
-            match = matching(positions, goals)
-        own = np.take_along_axis(goals, match[..., None], axis=1)
+        own_index = matching(positions, goals, distances) if match is None else match
     else:
         raise ValueError(f"goal_term {spec.goal_term!r} gives no robot an own goal")
-    return np.linalg.norm(positions - own, axis=-1)
+    if distances is None:
+        own = np.take_along_axis(goals, own_index[..., None], axis=1)
+        return np.linalg.norm(positions - own, axis=-1)
+    return np.take_along_axis(distances, own_index[..., None], axis=2)[..., 0]
 
 
 def task_goal_term(positions: np.ndarray, goals: np.ndarray, spec: RewardSpec) -> np.ndarray:
@@ -72,19 +82,26 @@ def task_goal_term(positions: np.ndarray, goals: np.ndarray, spec: RewardSpec) -
 
 
 def top_goal_reward(
-    positions: np.ndarray, goals: np.ndarray, spec: RewardSpec, match: np.ndarray | None = None
+    positions: np.ndarray,
+    goals: np.ndarray,
+    spec: RewardSpec,
+    match: np.ndarray | None = None,
+    distances: np.ndarray | None = None,
 ) -> np.ndarray:
     """(B, N) the goal term each robot of the top level learns from (RewardSpec.goal_term and
     .credit): shared, the level's sum (coverage, assigned or matched) for every robot;
     per-robot, -d(robot_i, own goal) ("coverage" has no owner per goal and stays shared).
-    `match`: the matching that "matched" pairs robots with goals by (see `own_goal_distances`)."""
+    `match`: the matching that "matched" pairs robots with goals by (see `own_goal_distances`);
+    `distances`: the (B, N, M) robot-goal distances d (default: straight lines)."""
     num = positions.shape[1]
     if spec.credit == "per_robot" and spec.goal_term != "coverage":
-        return -own_goal_distances(positions, goals, spec, match)
+        return -own_goal_distances(positions, goals, spec, match, distances)
     if spec.goal_term == "coverage":
-        term = coverage_term(positions, goals)
+        if distances is None:
+            distances = goal_distances(positions, goals)
+        term = -distances.min(axis=1).sum(axis=1)
     else:
-        term = -own_goal_distances(positions, goals, spec, match).sum(axis=1)
+        term = -own_goal_distances(positions, goals, spec, match, distances).sum(axis=1)
     return np.repeat(term[:, None], num, axis=1)
 
 

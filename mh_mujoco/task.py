@@ -55,6 +55,7 @@ ABSTRACT_MOVES = ("free", "slide")
 GOAL_TERMS = ("coverage", "assigned", "matched")
 CREDITS = ("shared", "per_robot")
 GOAL_ORDERS = ("fixed", "matched")
+GOAL_DISTANCES = ("euclidean", "geodesic")
 MAX_MATCHED_ROBOTS = 8
 """The matched options enumerate all N! assignments of robots to goals: 40,320 at N = 8."""
 
@@ -89,6 +90,13 @@ class RewardSpec:
     """Added to a robot's reward at every level in a step that ends with it within the task's
     success radius of its own target (its subgoal below the top; at the top its assigned or
     matched goal, or with "coverage" its nearest goal). 0: the paper's reward."""
+    goal_distance: str = "euclidean"
+    """How the top level's goal term (and the "matched" assignment, for the reward and the
+    goal order) measures robot-goal distances: "euclidean" (the paper: straight lines) or
+    "geodesic": the straight line plus the detour the obstacles force, a path length through
+    the arena's free space (`sim.geodesic`; the same as "euclidean" wherever the straight line
+    is free). Subgoal terms, the target bonus, the reported return and the success test stay
+    Euclidean."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -185,6 +193,11 @@ class TaskSpec:
         if self.reward.credit not in CREDITS:
             raise TaskError(
                 f"unknown reward credit {self.reward.credit!r}; valid: {', '.join(CREDITS)}"
+            )
+        if self.reward.goal_distance not in GOAL_DISTANCES:
+            raise TaskError(
+                f"unknown reward goal_distance {self.reward.goal_distance!r}; valid: "
+                f"{', '.join(GOAL_DISTANCES)}"
             )
         if self.abstract_moves not in ABSTRACT_MOVES:
             raise TaskError(

@@ -1,0 +1,116 @@
+"""Path-length (geodesic) robot-goal distances for the "geodesic" goal distance of the reward
+(`RewardSpec.goal_distance`, docs/MODEL.md).
+
+A robot's distance to a goal is its straight-line distance plus the detour that obstacles force
+on it:  d = |p - g| + detour(p),  detour = max(0, G(c) - OCTILE_BOUND |c - s|),  G the shortest
+8-connected path length through the free-space grid's cells from the goal's cell s to the
+robot's cell c (cell centres). Where the
+straight line is free, G is at most OCTILE_BOUND times the straight-line distance (the worst
+ratio of an 8-connected path to the straight line), so d is then exactly the Euclidean distance:
+precise near the goal and the same reward as the paper's where nothing is in the way. Behind
+an obstacle d grows with the way round it, so the reward falls along the path a robot must take.
+The detour is interpolated bilinearly between cell centres, so d is continuous, and fades out
+within NEAR_GOAL of the goal, so d is 0 exactly there.
+
+Fields G are computed once per goal cell with scipy's Dijkstra (about 1-2 ms each on the
+80 x 80 grid of a 4 x 4 m arena) and cached for the env's lifetime (25.6 KB each, float32), so
+after the first resets a reset costs a table lookup. Cells that the clearance blocks (a robot
+grazing a wall is in one) take the value of their nearest free cell plus the way to it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.ndimage import distance_transform_edt
+from scipy.sparse.csgraph import dijkstra
+
+from mh_mujoco.sim.grid import FreeSpaceGrid, free_graph
+
+OCTILE_BOUND = float(np.sqrt(4.0 - 2.0 * np.sqrt(2.0)))
+"""max over directions of (8-connected path length) / (straight-line length): 1.0824."""
+NEAR_GOAL = 0.25
+"""m: within this straight-line distance of a goal the detour fades out linearly (weight
+|p - g| / NEAR_GOAL), so d is 0 exactly at the goal and the success radius sees a Euclidean
+bowl; the grid's cells near a goal that lies by an obstacle would otherwise add up to a few cm."""
+
+
+class GoalDistance:
+    """Batched geodesic robot-goal distances on one free-space grid (see the module docstring)."""
+
+    def __init__(self, grid: FreeSpaceGrid):
+        self.grid = grid
+        height, width = grid.free.shape
+        self._index, self._graph = free_graph(grid)
+        # each cell's nearest free cell (itself when free) and the metres to it
+        gap, nearest = distance_transform_edt(~grid.free, return_indices=True)
+        self._nearest_free = self._index[nearest[0], nearest[1]].reshape(-1)  # node per cell
+        self._cell_of_node = np.flatnonzero(grid.free.reshape(-1))  # free_graph's node order
+        self._gap = (gap * grid.resolution).reshape(-1).astype(np.float32)
+        centres = grid.centre_of(
+            np.stack(np.meshgrid(np.arange(height), np.arange(width), indexing="ij"), -1)
+        )
+        self._centres = centres.reshape(-1, 2)  # (H*W, 2)
+        diagonal = float(np.hypot(height, width) * grid.resolution)
+        self._unreachable = 2.0 * diagonal  # the path length given where no path exists
+        self._row_of_node = np.full(int(grid.free.sum()), -1, dtype=np.int64)
+        self._fields = np.zeros((0, height * width), np.float32)
+        self._goal_rows: np.ndarray | None = None
+        self._goals: np.ndarray | None = None
+
+    def _field_rows(self, nodes: np.ndarray) -> np.ndarray:
+        """Rows of the cache for free-graph source nodes, computing the missing fields."""
+        missing = np.unique(nodes[self._row_of_node[nodes] < 0])
+        if len(missing):
+            along = dijkstra(self._graph, directed=False, indices=missing)  # (k, free nodes)
+            along = np.where(np.isfinite(along), along, self._unreachable)
+            # every cell: its nearest free cell's path length plus the gap to that cell
+            fields = along[:, self._nearest_free] + self._gap[None, :]
+            self._row_of_node[missing] = len(self._fields) + np.arange(len(missing))
+            self._fields = np.concatenate((self._fields, fields.astype(np.float32)))
+        return self._row_of_node[nodes]
+
+    def set_goals(self, goals: np.ndarray) -> None:
+        """(B, M, 2) the goals of the episodes that start (call at every reset)."""
+        cells = self.grid.cell_of(goals)  # (B, M, 2)
+        flat = cells[..., 0] * self.grid.free.shape[1] + cells[..., 1]
+        nodes = self._nearest_free[flat]  # a goal in a blocked cell: its nearest free cell
+        self._goal_rows = self._field_rows(nodes.reshape(-1)).reshape(nodes.shape)
+        self._goals = np.asarray(goals, dtype=np.float64).copy()
+        self._sources = self._centres[self._cell_of_node[nodes]]  # (B, M, 2) source cell centres
+
+    def __call__(self, positions: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
+        """(B, N, 2) robot positions -> (B, N, M) distances to the goals of `set_goals`
+        (`rows`: the envs of `positions` when they are a subset)."""
+        if self._goals is None:
+            raise RuntimeError("call set_goals() before asking for distances")
+        goals, goal_rows, sources = self._goals, self._goal_rows, self._sources
+        if rows is not None:
+            goals, goal_rows, sources = goals[rows], goal_rows[rows], sources[rows]
+        grid = self.grid
+        height, width = grid.free.shape
+        scaled = (np.asarray(positions, dtype=np.float64) - grid.origin) / grid.resolution
+        scaled = np.clip(scaled, 0.0, np.array([width - 1, height - 1], dtype=np.float64))
+        low = np.minimum(np.floor(scaled).astype(np.int64), [width - 2, height - 2])
+        low = np.maximum(low, 0)
+        frac = scaled - low  # (B, N, 2) in [0, 1]
+        detour = 0.0
+        for dx, dy in ((0, 0), (1, 0), (0, 1), (1, 1)):
+            ix, iy = low[..., 0] + dx, low[..., 1] + dy  # (B, N)
+            cell = iy * width + ix
+            along = self._fields[goal_rows[:, None, :], cell[..., None]]  # (B, N, M)
+            # the grid path and the straight line between the same two cell centres
+            straight = np.linalg.norm(
+                self._centres[cell][:, :, None, :] - sources[:, None, :, :], axis=-1
+            )
+            corner = np.maximum(0.0, along - OCTILE_BOUND * straight)
+            weight = (frac[..., 0] if dx else 1 - frac[..., 0]) * (
+                frac[..., 1] if dy else 1 - frac[..., 1]
+            )
+            detour = detour + weight[..., None] * corner
+        euclid = np.linalg.norm(positions[:, :, None, :] - goals[:, None, :, :], axis=-1)
+        return euclid + detour * np.minimum(1.0, euclid / NEAR_GOAL)
+
+    @property
+    def cached_fields(self) -> int:
+        """Goal cells whose field is cached."""
+        return len(self._fields)
