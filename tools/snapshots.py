@@ -1,8 +1,11 @@
 """The paper's Fig. 7 analogue: one episode of each algorithm at steps 0, 10 and 40, one row each.
 
     python tools/snapshots.py --runs runs/reproduce --task spread_mid --out docs/snapshots_spread_mid.png
+    python tools/snapshots.py --bundled --task spread_low_matched --algos maddpg,mhddpg \
+        --out docs/strong/snapshots_spread_low_matched.png
 
-For each algorithm it takes the seed-0 run dir `RUNS/TASK/ALGO/s0`, records one evaluation
+For each algorithm it takes the seed-0 run dir `RUNS/TASK/ALGO/s0` (with `--bundled` the shipped
+policy `assets/checkpoints/TASK_ALGO`), records one evaluation
 episode (`mh-mujoco rollout`, seed 100000: the first episode of the protocol's evaluation),
 renders the frames (`mh-mujoco render --frames`) and stacks the strips with a label per row. A
 last row shows the scripted heuristic on the same episode. The intermediate files go to a
@@ -43,13 +46,19 @@ def main() -> int:
     parser.add_argument("--task", default="spread_mid")
     parser.add_argument("--algos", default="ddpg,maddpg,mhddpg")
     parser.add_argument("--frames", default="0,10,40")
+    parser.add_argument(
+        "--bundled", action="store_true", help="the shipped policies assets/checkpoints/TASK_ALGO"
+    )
     parser.add_argument("--out", type=Path, required=True)
     args = parser.parse_args()
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
-        sources = [
-            (algo, str(args.runs / args.task / algo / "s0"), []) for algo in args.algos.split(",")
-        ]
+        def run_dir(algo: str) -> Path:
+            if args.bundled:
+                return ROOT / "assets" / "checkpoints" / f"{args.task}_{algo}"
+            return args.runs / args.task / algo / "s0"
+
+        sources = [(algo, str(run_dir(algo)), []) for algo in args.algos.split(",")]
         sources.append(("heuristic (scripted)", args.task, ["--policy", "heuristic"]))
         for index, (label, target, extra) in enumerate(sources):
             rollout, png = Path(tmp) / f"{index}.rollout.npz", Path(tmp) / f"{index}.png"
