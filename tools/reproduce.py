@@ -215,6 +215,21 @@ def mh(*args: str, log: Path, threads: int = 1) -> str:
     return result.stdout
 
 
+def check_changes(item: str, task: str, profile: str, sets: list[str]) -> None:
+    """Refuse (exit 2) an ablation's `train --set` changes that train would refuse."""
+    from mh_mujoco.errors import UserError
+    from mh_mujoco.learn.overrides import apply_overrides, parse_overrides
+    from mh_mujoco.learn.profiles import PROFILES
+    from mh_mujoco.task import load_task
+
+    if not sets or profile not in PROFILES:
+        return
+    try:
+        apply_overrides(PROFILES[profile], load_task(task), parse_overrides(sets))
+    except UserError as exc:
+        fail(f"bad ablation {item!r}: {exc}")
+
+
 def variant_parts(variant: str) -> tuple[str, list[str]]:
     """'maddpg:twin_critics=False,reward.credit=shared' -> ('maddpg', ['twin_critics=False',
     'reward.credit=shared']); a plain algorithm has no changes."""

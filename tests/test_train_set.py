@@ -1,0 +1,91 @@
+"""`mh-mujoco train --set FIELD=VALUE`: one run's changes of the profile and of the task's
+reward, kept in config.json, refused with one line when they do not fit, checked on resume."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from mh_mujoco.learn.overrides import apply_overrides, parse_overrides
+from mh_mujoco.learn.profiles import PROFILES
+from mh_mujoco.task import load_task
+
+
+def train(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "mh_mujoco.cli", "train", "spread_low_matched", "--algo", "maddpg",
+         "--profile", "strong", "--no-progress", *args],
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+
+
+def one_line_error(result: subprocess.CompletedProcess, fragment: str) -> None:
+    assert result.returncode == 2, result.stderr
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: ") and fragment in lines[0], lines
+
+
+def test_changes_reach_the_run_and_its_config(tmp_path):
+    run = tmp_path / "run"
+    result = train("--episodes", "64", "--out", str(run),
+                   "--set", "twin_critics=False", "--set", "hidden_units=32",
+                   "--set", "reward.credit=shared", "--set", "reward.goal_distance=geodesic")  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    config = json.loads((run / "config.json").read_text())
+    assert config["overrides"] == {
+        "twin_critics": False,
+        "hidden_units": 32,
+        "reward.credit": "shared",
+        "reward.goal_distance": "geodesic",
+    }
+    assert config["profile"]["twin_critics"] is False and config["profile"]["hidden_units"] == 32
+    assert config["profile"]["policy_delay"] == PROFILES["strong"].policy_delay  # untouched
+    assert config["task"]["reward"]["credit"] == "shared"
+    assert config["task"]["reward"]["goal_distance"] == "geodesic"
+    assert config["task"]["reward"]["goal_term"] == "matched"  # the task file's own
+    # resume: the same changes (or none) continue the run; a different one is refused and
+    # leaves the run dir as it was
+    before = (run / "metrics.csv").read_text()
+    one_line_error(
+        train("--episodes", "128", "--out", str(run), "--resume", "--set", "twin_critics=True"),
+        "was trained with --set twin_critics=False",
+    )
+    assert (run / "metrics.csv").read_text() == before
+    result = train("--episodes", "128", "--out", str(run), "--resume", "--set", "hidden_units=32")
+    assert result.returncode == 0, result.stderr
+    assert len((run / "metrics.csv").read_text().splitlines()) == 1 + 128
+
+
+@pytest.mark.parametrize(
+    ("change", "fragment"),
+    [
+        ("bogus=1", "Profile has no field 'bogus'; valid: hidden_layers"),
+        ("name=x", "Profile has no field 'name'"),
+        ("twin_critics=3", "twin_critics: expected a value of type bool"),
+        ("hidden_units=1.5", "hidden_units: expected a value of type int"),
+        ("lr=fast", "lr: expected a value of type float"),
+        ("action_head=softmax", "target_noise must be >= 0, and > 0 only with action_head 'tanh'"),
+        ("reward.credit=nope", "unknown reward credit 'nope'; valid: shared, per_robot"),
+        ("reward.zzz=1", "RewardSpec has no field 'zzz'; valid: robot_collision"),
+        ("noequals", "--set takes FIELD=VALUE"),
+    ],
+)
+def test_bad_changes_are_refused_before_anything_is_written(tmp_path, change, fragment):
+    one_line_error(
+        train("--episodes", "64", "--out", str(tmp_path / "run"), "--set", change), fragment
+    )
+    assert not (tmp_path / "run").exists()
+
+
+def test_values_are_parsed_to_the_fields_types():
+    profile, task = apply_overrides(
+        PROFILES["strong"],
+        load_task("spread_low"),
+        parse_overrides(["lr=1", "grad_clip=None", "grad_clip=0.5", "reward.target_bonus=2"]),
+    )
+    assert profile.lr == 1.0 and isinstance(profile.lr, float)
+    assert profile.grad_clip == 0.5  # the last of repeated keys wins
+    assert task.reward.target_bonus == 2.0 and isinstance(task.reward.target_bonus, float)
+    profile, _ = apply_overrides(PROFILES["paper"], load_task("spread_low"), {"grad_clip": None})
+    assert profile.grad_clip is None
