@@ -226,6 +226,12 @@ class HierarchyEnv:
             targets = np.take_along_axis(
                 targets[:, None], owner_goal[..., None], axis=2
             )  # (B, N, N, 2): robot i's matched goal first, then those of i+1, ..., i-1
+        elif self.task.goal_order == "nearest":
+            distances = self._top_distances(positions)
+            if distances is None:
+                distances = rewards.goal_distances(positions, targets)
+            order = np.argsort(distances, axis=2, kind="stable")  # (B, N, M), nearest first
+            targets = np.take_along_axis(targets[:, None], order[..., None], axis=2)
         else:
             targets = np.broadcast_to(
                 targets[:, None], (self.num_envs, self.num_robots) + targets.shape[1:]

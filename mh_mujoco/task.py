@@ -54,7 +54,7 @@ steps give the paper's 40-step episode."""
 ABSTRACT_MOVES = ("free", "slide")
 GOAL_TERMS = ("coverage", "assigned", "matched")
 CREDITS = ("shared", "per_robot")
-GOAL_ORDERS = ("fixed", "matched")
+GOAL_ORDERS = ("fixed", "matched", "nearest")
 GOAL_DISTANCES = ("euclidean", "geodesic")
 MAX_MATCHED_ROBOTS = 8
 """The matched options enumerate all N! assignments of robots to goals: 40,320 at N = 8."""
@@ -163,7 +163,10 @@ class TaskSpec:
     paper: the goals' own order, the same for every robot) or "matched": robot i sees first
     the goal the least-total-distance assignment gives it, then those of robots i+1, ...,
     i-1 (needs N == M <= MAX_MATCHED_ROBOTS). "matched" hands the robots the assignment
-    (the env solves the coordination); results that use it name it."""
+    (the env solves the coordination); results that use it name it. "nearest": robot i sees
+    the goals sorted by its own distance to them, nearest first (an egocentric order, as
+    permutation-invariant inputs use: no assignment, each robot's order is its own;
+    distances as the top level's goal term measures them, `RewardSpec.goal_distance`)."""
     sensing: RangeSensing = field(default_factory=RangeSensing)
     """Range sensing of obstacles and walls (off by default: the paper's observation)."""
     abstract_moves: str = "free"

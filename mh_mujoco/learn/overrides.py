@@ -2,8 +2,9 @@
 fields, for ablations ("the strong profile without twin critics") without a new profile or
 task file. `config.json` keeps them (key "overrides") beside the resolved profile and task.
 
-A key names a `Profile` field (`twin_critics=False`) or, with the prefix `reward.`, a
-`RewardSpec` field (`reward.credit=shared`). A value is parsed as None, True/False, an integer,
+A key names a `Profile` field (`twin_critics=False`), with the prefix `reward.` a
+`RewardSpec` field (`reward.credit=shared`), or with the prefix `task.` a plain (number, text,
+flag) `TaskSpec` field (`task.goal_order=nearest`). A value is parsed as None, True/False, an integer,
 a float, else text, and must have the type of the field it replaces.
 """
 
@@ -16,6 +17,7 @@ from mh_mujoco.learn.profiles import Profile
 from mh_mujoco.task import TaskSpec
 
 REWARD_PREFIX = "reward."
+TASK_PREFIX = "task."
 
 
 def parse_value(text: str):
@@ -78,16 +80,20 @@ def _checked(owner, name: str, value, what: str):
 def apply_overrides(profile: Profile, task: TaskSpec, overrides: dict) -> tuple[Profile, TaskSpec]:
     """The profile and task with `overrides` applied; UserError for an unknown field, a value
     of the wrong type or a combination the dataclasses refuse."""
-    profile_changes, reward_changes = {}, {}
+    profile_changes, reward_changes, task_changes = {}, {}, {}
     for key, value in overrides.items():
         if key.startswith(REWARD_PREFIX):
             name = key[len(REWARD_PREFIX) :]
             reward_changes[name] = _checked(task.reward, name, value, "the task's RewardSpec")
+        elif key.startswith(TASK_PREFIX):
+            name = key[len(TASK_PREFIX) :]
+            task_changes[name] = _checked(task, name, value, "TaskSpec")
         else:
             profile_changes[key] = _checked(profile, key, value, "Profile")
     try:
         profile = dataclasses.replace(profile, **profile_changes)
-        task = dataclasses.replace(task, reward=dataclasses.replace(task.reward, **reward_changes))
+        reward = dataclasses.replace(task.reward, **reward_changes)
+        task = dataclasses.replace(task, reward=reward, **task_changes)
     except ValueError as exc:  # the dataclasses' own checks (TaskError is a ValueError too)
         raise UserError(f"--set: {exc}") from None
     return profile, task
@@ -99,6 +105,8 @@ def stored_mismatch(stored: dict, overrides: dict) -> str | None:
     for key, value in overrides.items():
         if key.startswith(REWARD_PREFIX):
             have = stored["task"].get("reward", {}).get(key[len(REWARD_PREFIX) :])
+        elif key.startswith(TASK_PREFIX):
+            have = stored["task"].get(key[len(TASK_PREFIX) :])
         else:
             have = stored["profile"].get(key)
         if have != value and not (isinstance(have, float) and have == value):
