@@ -103,6 +103,26 @@ def test_matched_goal_order_puts_each_robots_matched_goal_first():
             np.testing.assert_allclose(a, np.arctan2(delta[:, 1], delta[:, 0]), atol=1e-5)
 
 
+def test_nearest_goal_order_sorts_each_robots_goals_by_its_own_distance():
+    env = _env("spread_low", goal_order="nearest")
+    obs = env.reset(seed=4)
+    positions = env.abstract[0].positions
+    distances = rewards.goal_distances(positions, env.goals)  # (B, N, M)
+    for i in range(3):
+        order = np.argsort(distances[:, i], axis=1)  # robot i's own order, nearest first
+        for slot in range(3):
+            goal = env.goals[np.arange(4), order[:, slot]]
+            delta = goal - positions[:, i]
+            np.testing.assert_allclose(
+                obs[:, i, 4 + 2 * slot], np.linalg.norm(delta, axis=-1), rtol=1e-5
+            )
+            np.testing.assert_allclose(
+                obs[:, i, 5 + 2 * slot], np.arctan2(delta[:, 1], delta[:, 0]), atol=1e-5
+            )
+    # the robots' orders differ (it is no shared assignment)
+    assert (np.argsort(distances[:, 0], 1) != np.argsort(distances[:, 1], 1)).any()
+
+
 def test_defaults_keep_the_papers_reward():
     env = _env("spread_low")
     env.reset(seed=1)

@@ -69,6 +69,9 @@ def test_changes_reach_the_run_and_its_config(tmp_path):
         ("reward.credit=nope", "unknown reward credit 'nope'; valid: shared, per_robot"),
         ("reward.zzz=1", "RewardSpec has no field 'zzz'; valid: robot_collision"),
         ("noequals", "--set takes FIELD=VALUE"),
+        ("task.goal_order=sorted", "unknown goal_order 'sorted'; valid: fixed, matched, nearest"),
+        ("task.levels=3", "cannot change TaskSpec field 'levels'"),
+        ("task.name=x", "TaskSpec has no field 'name'"),
     ],
 )
 def test_bad_changes_are_refused_before_anything_is_written(tmp_path, change, fragment):
@@ -82,8 +85,12 @@ def test_values_are_parsed_to_the_fields_types():
     profile, task = apply_overrides(
         PROFILES["strong"],
         load_task("spread_low"),
-        parse_overrides(["lr=1", "grad_clip=None", "grad_clip=0.5", "reward.target_bonus=2"]),
-    )
+        parse_overrides(
+            ["lr=1", "grad_clip=None", "grad_clip=0.5", "reward.target_bonus=2",
+             "task.goal_order=nearest", "task.success_radius=0.2"]
+        ),
+    )  # fmt: skip
+    assert task.goal_order == "nearest" and task.success_radius == 0.2
     assert profile.lr == 1.0 and isinstance(profile.lr, float)
     assert profile.grad_clip == 0.5  # the last of repeated keys wins
     assert task.reward.target_bonus == 2.0 and isinstance(task.reward.target_bonus, float)
