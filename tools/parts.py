@@ -39,10 +39,9 @@ import torch
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tools"))
 
-from tune_learn import parse_value  # noqa: E402
-
 import mh_mujoco  # noqa: E402,F401  (sets MUJOCO_GL)
 from mh_mujoco.learn.mhddpg import run_episode  # noqa: E402
+from mh_mujoco.learn.overrides import parse_value  # noqa: E402
 from mh_mujoco.learn.profiles import PROFILES  # noqa: E402
 from mh_mujoco.learn.trainer import Run, episode_seed  # noqa: E402
 from mh_mujoco.rewards import goal_distances  # noqa: E402

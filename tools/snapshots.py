@@ -53,6 +53,7 @@ def main() -> int:
     args = parser.parse_args()
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
+
         def run_dir(algo: str) -> Path:
             if args.bundled:
                 return ROOT / "assets" / "checkpoints" / f"{args.task}_{algo}"

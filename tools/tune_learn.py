@@ -23,25 +23,11 @@ from pathlib import Path
 import mh_mujoco  # noqa: F401  (sets MUJOCO_GL)
 from mh_mujoco.learn.commands import evaluate
 from mh_mujoco.learn.maddpg import PROFILES
+from mh_mujoco.learn.overrides import parse_value
 from mh_mujoco.learn.trainer import TrainConfig, train
 from mh_mujoco.task import TaskSpec, load_task
 
 EASY = TaskSpec(name="easy_one_robot", arena="low", num_robots=1, num_goals=1)
-
-
-def parse_value(text: str):
-    if text == "None":
-        return None
-    if text in ("True", "False"):
-        return text == "True"
-    try:
-        return int(text)
-    except ValueError:
-        pass
-    try:
-        return float(text)
-    except ValueError:
-        return text
 
 
 def main() -> None:
