@@ -140,6 +140,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
             fail(
                 f"bad ablation {item!r}: the changes after ALGO: are FIELD=VALUE pairs, comma-separated"
             )
+        check_changes(item, task, args.profile, sets)
         ablations.append((task, variant))
     args.ablation = ablations
     if args.profile not in PROFILE_NAMES:
