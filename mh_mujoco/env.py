@@ -110,13 +110,14 @@ class HierarchyEnv:
             nthread=nthread,
         )
         top_speed = self.scene.robot.top_speed(mu0)
-        free_space = None
+        # one free-space grid for "slide" abstract moves and the "geodesic" goal distance
+        slide = task.abstract_moves == "slide"
         geodesic = task.reward.goal_distance == "geodesic"
-        if task.abstract_moves == "slide" or geodesic:
+        grid = None
+        if slide or geodesic:
             clearance = self.scene.robot.radius + SLIDE_CLEARANCE_MARGIN
             grid = free_space_grid(self.arena, clearance=clearance)
-            free_space = grid if task.abstract_moves == "slide" else None
-        # RewardSpec.goal_distance "geodesic": path-length robot-goal distances of the top level
+        free_space = grid if slide else None
         self._goal_distance = GoalDistance(grid) if geodesic else None
         self.abstract = [
             AbstractLevel(

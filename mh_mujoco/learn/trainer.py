@@ -101,7 +101,8 @@ class TrainConfig:
     """Override the profile's minibatch rows."""
     overrides: dict = field(default_factory=dict)
     """`--set FIELD=VALUE`: Profile fields by name, the task's RewardSpec fields as
-    `reward.NAME` (`learn.overrides`), applied after the fields above; kept in config.json."""
+    `reward.NAME` and its plain TaskSpec fields as `task.NAME` (`learn.overrides`), applied
+    after the fields above; kept in config.json."""
     checkpoint_every: int = 10_000
     """Checkpoint after the round that crosses each multiple of this many episodes (and at the end)."""
     checkpoint_seconds: float = 300.0
