@@ -10,8 +10,18 @@ At the last real step of each evaluation episode (deterministic policy) it measu
 Over the whole episode it also measures
 - tracking_segments: d(real robot i, its subgoal) at the end of every level-0 segment (every
   robot, every segment), the tracking error of issue 11's comparison;
-- obstacle_hits and collisions: per episode, as `mh-mujoco eval` counts them.
-Prints one JSON object. For a flat run dir (DDPG, MADDPG) only `real` is printed.
+- obstacle_hits and collisions: per episode, as `mh-mujoco eval` counts them;
+- failures (`real_failures`, and `plan_failures` for the abstract robots): why an episode that
+  fails fails, judged at its last step by the minimax matching of robots to goals (each goal
+  its own robot, the largest distance as small as it can be):
+  - imprecise: every goal has its own robot within `--near` (0.3 m), just not within the
+    success radius;
+  - doubled: a goal has no robot within `--near` while another goal has two or more
+    (two robots went for one goal);
+  - stranded: a goal has no robot within `--near` and no goal has two (a robot stopped between
+    goals or behind an obstacle).
+  Fractions of all episodes; with `success` they sum to 1.
+Prints one JSON object. For a flat run dir (DDPG, MADDPG) only `real` and `real_failures` are printed.
 """
 
 from __future__ import annotations
@@ -28,7 +38,28 @@ sys.path.insert(0, str(ROOT))
 
 import mh_mujoco  # noqa: E402,F401  (sets MUJOCO_GL)
 from mh_mujoco.learn.policy import load_run_policy  # noqa: E402
+from mh_mujoco.policies import assign_goals  # noqa: E402
 from mh_mujoco.rewards import goal_distances  # noqa: E402
+
+
+def failure_modes(
+    distances: np.ndarray, radius: float, near: float = 0.3
+) -> dict[str, float]:
+    """(E, N, M) robot-goal distances at the last step -> fractions of the E episodes that
+    succeed or fail as imprecise / doubled / stranded (the module docstring says which is which)."""
+    success = distances.min(axis=1).max(axis=1) <= radius
+    goal_of = assign_goals(distances)  # (E, N) minimax matching, -1 for a spare robot
+    matched = np.take_along_axis(distances, np.maximum(goal_of, 0)[..., None], axis=2)[..., 0]
+    matched = np.where(goal_of >= 0, matched, 0.0)
+    imprecise = ~success & (matched.max(axis=1) <= near)
+    crowded = ((distances <= near).sum(axis=1) >= 2).any(axis=1)  # a goal with 2+ robots near
+    far = ~success & ~imprecise
+    return {
+        "success": float(success.mean()),
+        "imprecise": float(imprecise.mean()),
+        "doubled": float((far & crowded).mean()),
+        "stranded": float((far & ~crowded).mean()),
+    }
 
 
 def main() -> int:
@@ -36,11 +67,15 @@ def main() -> int:
     parser.add_argument("run_dir", type=Path)
     parser.add_argument("--episodes", type=int, default=200)
     parser.add_argument("--seed", type=int, default=100_000)
+    parser.add_argument(
+        "--near", type=float, default=0.3, help="the distance (m) the failure modes call near"
+    )
     args = parser.parse_args()
     loaded = load_run_policy(args.run_dir, num_envs=min(64, args.episodes), seed=args.seed)
     env, policy = loaded.env, loaded.policy
     radius = env.task.success_radius
     plan, tracking, real, segments, hits, collisions = [], [], [], [], [], []
+    real_pairs, plan_pairs = [], []  # (B, N, M) robot-goal distances at the last step
     rounds = -(-args.episodes // env.num_envs)
     for r in range(rounds):
         env.reset(seed=args.seed + r)
@@ -58,10 +93,12 @@ def main() -> int:
                 collisions.append(step.episode["collisions"])
                 break
         positions = env.real.positions()
-        real.append(goal_distances(positions, env.goals).min(axis=1).max(axis=1))
+        real_pairs.append(goal_distances(positions, env.goals))
+        real.append(real_pairs[-1].min(axis=1).max(axis=1))
         if before_end is not None:
             abstract, subgoal = before_end
-            plan.append(goal_distances(abstract, env.goals).min(axis=1).max(axis=1))
+            plan_pairs.append(goal_distances(abstract, env.goals))
+            plan.append(plan_pairs[-1].min(axis=1).max(axis=1))
             tracking.append(np.linalg.norm(positions - subgoal, axis=-1).mean(axis=1))
     result: dict = {"run_dir": str(args.run_dir), "task": loaded.task, "algo": loaded.algo}
 
@@ -70,10 +107,16 @@ def main() -> int:
         return {"median_m": float(np.median(v)), "within_radius": float((v <= radius).mean())}
 
     result["real_worst_goal"] = describe(real)
+    result["real_failures"] = failure_modes(
+        np.concatenate(real_pairs)[: args.episodes], radius, args.near
+    )
     result["obstacle_hits_mean"] = float(np.concatenate(hits)[: args.episodes].mean())
     result["collisions_mean"] = float(np.concatenate(collisions)[: args.episodes].mean())
     if plan:
         result["plan_worst_goal"] = describe(plan)
+        result["plan_failures"] = failure_modes(
+            np.concatenate(plan_pairs)[: args.episodes], radius, args.near
+        )
         result["tracking_mean"] = describe(tracking)
         # rounds x S segment ends of (B, N) -> (episodes, S, N), episodes in eval order
         per_segment = np.stack(segments).reshape(rounds, -1, env.num_envs, env.num_robots)
