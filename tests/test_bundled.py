@@ -18,6 +18,7 @@ in a band around the shipped one sized by its standard error (`band_misses`). Tw
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 
@@ -33,6 +34,7 @@ from mh_mujoco.learn.mhddpg import make_learner
 from mh_mujoco.learn.policy import GreedyPolicy, load_run_policy
 from mh_mujoco.policies import RandomPolicy
 from mh_mujoco.record import read_rollout
+from mh_mujoco.task import TaskSpec, load_task, task_names
 
 EXPECTED = [
     f"{task}_{algo}"
@@ -173,10 +175,22 @@ def test_every_paper_arena_has_maddpg_and_mhddpg():
     assert DEFAULT_POLICY in BUNDLED
 
 
+def _named_task(config: dict) -> str:
+    """The task a bundled run's name gives: the run's own task, or, for a run trained with
+    `--set` overrides, the task file whose TaskSpec the run's resolved task equals."""
+    trained = TaskSpec.from_dict(config["task"])
+    for task_name in task_names():
+        if dataclasses.replace(load_task(task_name), name=trained.name) == trained:
+            if task_name != trained.name and not config.get("overrides"):
+                continue  # two task files alike: a run without overrides is its own task's
+            return task_name
+    return trained.name
+
+
 @pytest.mark.parametrize("name", BUNDLED)
 def test_bundled_policy_reproduces_its_eval_on_the_shipped_episodes(name):
     config, shipped = _shipped(name)
-    assert f"{config['task']['name']}_{config['algo']}" == name
+    assert _named_task(config) + f"_{config['algo']}" == name
     assert shipped["episodes"] >= 200 and shipped["seed"] == 100_000
     n, seed = shipped["episodes"], shipped["seed"]
     loaded = load_run_policy(CHECKPOINTS_DIR / name, num_envs=min(64, n), seed=seed)
