@@ -90,6 +90,13 @@ def test_tiny_protocol_writes_results_and_resumes(tmp_path):
     assert metrics.read_bytes() == before
     assert json.loads((tmp_path / "results.json").read_text()) == results
 
+    # cells brought from elsewhere, with no logs/ beside them, are summarised and plotted
+    shutil.copytree(tmp_path / "runs", tmp_path / "moved", ignore=shutil.ignore_patterns("logs"))
+    (tmp_path / "curves_spread_low.png").unlink()
+    moved = reproduce(*[str(tmp_path / "moved") if a == str(tmp_path / "runs") else a for a in args])
+    assert moved.returncode == 0, moved.stderr
+    assert moved.stdout.count(" s\n") == 0 and (tmp_path / "curves_spread_low.png").is_file()
+
     # a cell killed before its first checkpoint (a config.json, nothing to resume) starts over
     run_dir = metrics.parent
     shutil.rmtree(run_dir / "checkpoints")

@@ -202,6 +202,7 @@ def mh(*args: str, log: Path, threads: int = 1) -> str:
         }
     )
     command = [sys.executable, "-m", "mh_mujoco.cli", *args]
+    log.parent.mkdir(parents=True, exist_ok=True)  # a sweep whose cells were all done has no logs/ yet
     if sys.platform.startswith("linux"):
         command = [sys.executable, "-c", DIE_WITH_PARENT, str(os.getpid()), *args]
     with log.open("a") as out:
