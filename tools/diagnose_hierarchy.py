@@ -71,6 +71,8 @@ def main() -> int:
         "--near", type=float, default=0.3, help="the distance (m) the failure modes call near"
     )
     args = parser.parse_args()
+    if not args.near > 0:
+        parser.error(f"--near must be a positive distance in metres, got {args.near}")
     loaded = load_run_policy(args.run_dir, num_envs=min(64, args.episodes), seed=args.seed)
     env, policy = loaded.env, loaded.policy
     radius = env.task.success_radius
