@@ -28,7 +28,7 @@ from mh_mujoco.sim.geodesic import GoalDistance
 from mh_mujoco.sim.grid import free_space_grid
 from mh_mujoco.sim.rays import SENSOR_HEIGHT, RaySensor
 from mh_mujoco.sim.real import RealLevel, RealStep
-from mh_mujoco.sim.robots import ACTION_DIM, check_actions
+from mh_mujoco.sim.robots import ACTION_DIM, action_from_command, check_actions
 from mh_mujoco.sim.scene import compose_scene
 from mh_mujoco.task import TaskSpec, load_task
 
@@ -276,7 +276,9 @@ class HierarchyEnv:
             other robots, range readings, a flat task's contact penalty) is kept.
         """
         if self._goal_distance is not None:
-            raise ValueError("relabel_goals needs straight-line goal distances (goal_distance 'euclidean')")
+            raise ValueError(
+                "relabel_goals needs straight-line goal distances (goal_distance 'euclidean')"
+            )
         top = self.num_levels - 1
         start = np.asarray(obs[..., :2], np.float64)
         end = np.asarray(next_obs[..., :2], np.float64)
@@ -293,8 +295,48 @@ class HierarchyEnv:
         new_obs, new_next = np.array(obs, np.float32), np.array(next_obs, np.float32)
         for out, positions in ((new_obs, start), (new_next, end)):
             ordered = self._ordered_goals(positions, new_goals, None)
-            out[..., columns] = polar(positions, ordered).reshape(len(positions), positions.shape[1], -1)
+            out[..., columns] = polar(positions, ordered).reshape(
+                len(positions), positions.shape[1], -1
+            )
         return new_obs, (kept + goal_reward(new_goals)).astype(np.float32), new_next
+
+    def achieved_transition(
+        self, level: int, start: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Level k > 0 re-synced now to where the level below got (as anchor mode re-syncs it
+        before its next step), for a step of it that started with its robots at `start`
+        (B, N, 2) (`Profile.upper_transitions`).
+
+        Returns:
+            (next_obs (B, N, D_k) float32, reward (B, N) float32, positions (B, N, 2)): the
+            re-synced level's observation, the reward of a step from `start` that ended there
+            (the "matched" term's matching at `start`, as `_step_matching`), and its robots'
+            positions. Call it while the level's targets are still those of that step (before
+            the level above steps again).
+        """
+        if not 0 < level < self.num_levels:
+            raise ValueError(
+                f"level must be an abstract level in [1, {self.num_levels - 1}], got {level}"
+            )
+        below, _ = self.level_state(level - 1)
+        self.abstract[level - 1].reset(np.arange(self.num_envs), below)
+        self._ray_cache.pop(level, None)
+        if self._cached_obs is not None and self._cached_obs[0] == level:
+            self._cached_obs = None
+        positions = self.abstract[level - 1].positions.copy()
+        reward = self._goal_reward(level, positions, self._matching_at(level, start))
+        return self.observe(level), reward.astype(np.float32), positions
+
+    def hindsight_action(self, level: int, start: np.ndarray, end: np.ndarray) -> np.ndarray:
+        """(B, N, 5) float32: the command of level k > 0 that moves its kinematic robots from
+        `start` to `end` (B, N, 2) in one free step, clipped to [-1, 1]^2, in the tanh head's
+        encoding (HAC's hindsight action)."""
+        if not 0 < level < self.num_levels:
+            raise ValueError(
+                f"level must be an abstract level in [1, {self.num_levels - 1}], got {level}"
+            )
+        u = (np.asarray(end) - np.asarray(start)) / self.abstract[level - 1].step_size
+        return action_from_command(u).astype(np.float32)
 
     # -- episode -------------------------------------------------------------------------------
     def reset(self, seed: int | None = None) -> np.ndarray:
@@ -433,9 +475,12 @@ class HierarchyEnv:
         """(B, N) the top level's matching of robots to goals at the start of a step, which the
         "matched" goal term rewards the step's end by (the assignment the robots observed; the
         matching of the end positions would switch under exploration noise), else None."""
+        return self._matching_at(level, self.level_state(level)[0])
+
+    def _matching_at(self, level: int, positions: np.ndarray) -> np.ndarray | None:
+        """(B, N) `_step_matching` for level k's robots at `positions`."""
         if level != self.num_levels - 1 or self.task.reward.goal_term != "matched":
             return None
-        positions = self.level_state(level)[0]
         return rewards.matching(positions, self.goals, self._top_distances(positions))
 
     def _top_distances(self, positions: np.ndarray) -> np.ndarray | None:

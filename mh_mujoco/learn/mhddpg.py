@@ -175,7 +175,9 @@ def make_learner(
             profile=profile if level == 0 else profile.upper_level(),
             generator=generator,
         )
-        for level, (d, r) in enumerate(zip(obs_dims, list(rays) or [0] * len(obs_dims), strict=True))
+        for level, (d, r) in enumerate(
+            zip(obs_dims, list(rays) or [0] * len(obs_dims), strict=True)
+        )
     ]
     return HierarchicalLearner(algo, groups, rays, threads)
 
@@ -279,9 +281,40 @@ def run_episode(
         and learner.groups[top].profile.hindsight_goals != "off"
     )
     top_steps: list = []  # the top level's transitions of this episode, for hindsight
+    # Abstract levels that store where the level below got (Profile.upper_transitions): their
+    # step waits here, (obs, action, start positions), until the level below has run its
+    # segment, i.e. until a level >= k is about to act or the episode ends.
+    achieving = {
+        k
+        for k in range(1, learner.num_levels)
+        if learning is not None
+        and k not in fixed_levels
+        and learner.groups[k].profile.upper_transitions != "plan"
+    }
+    waiting: dict[int, tuple] = {}
+
+    def store(level: int, obs, action, reward, next_obs) -> None:
+        learning.buffers[level].add(obs, action, reward, next_obs)
+        if hindsight and level == top:
+            top_steps.append((obs, action, reward, next_obs))
+        _maybe_update(learner, learning, level, num_envs, generator, sample_rng)
+
+    def store_achieved(up_to: int) -> None:  # bottom-up: level k re-syncs to k-1 first
+        for k in sorted(k for k in waiting if k <= up_to):
+            obs, action, start = waiting.pop(k)
+            next_obs, reward, end = env.achieved_transition(k, start)
+            kind = learner.groups[k].profile.upper_transitions
+            hindsight_action = env.hindsight_action(k, start, end) if kind != "achieved" else None
+            store(k, obs, action if kind != "hindsight" else hindsight_action, reward, next_obs)
+            if kind == "both":  # the extra rows do not count toward update_every
+                learning.buffers[k].add(obs, hindsight_action, reward, next_obs)
+
     try:
         while True:
             level = env.acting_level
+            if waiting:
+                store_achieved(level)
+            start = env.level_state(level)[0].copy() if level in achieving else None
             if level in fixed_levels:
                 action = fixed_levels[level](env.observe(level))
             else:
@@ -293,11 +326,13 @@ def run_episode(
                 if learning is not None:
                     learning.env_steps += num_envs
             if learning is not None and step.level not in fixed_levels:
-                learning.buffers[step.level].add(step.obs, step.action, step.reward, step.next_obs)
-                if hindsight and step.level == top:
-                    top_steps.append((step.obs, step.action, step.reward, step.next_obs))
-                _maybe_update(learner, learning, step.level, num_envs, generator, sample_rng)
+                if step.level in achieving:
+                    waiting[step.level] = (step.obs, step.action, start)
+                else:
+                    store(step.level, step.obs, step.action, step.reward, step.next_obs)
             if step.episode_end:
+                if waiting:
+                    store_achieved(top)
                 if hindsight:
                     add_hindsight_goals(env, learning.buffers[top], top_steps, sample_rng)
                 return step.episode

@@ -8,6 +8,7 @@ from dataclasses import dataclass, replace
 EXPLORATIONS = ("gumbel", "gaussian")
 ACTION_HEADS = ("softmax", "tanh")
 HINDSIGHT_GOALS = ("off", "final")
+UPPER_TRANSITIONS = ("plan", "achieved", "hindsight", "both")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -104,6 +105,19 @@ class Profile:
     the task's goals lie. The relabelled rows do not count toward `update_every`. Needs as
     many goals as robots and straight-line goal distances. "off": none (the paper)."""
 
+    upper_transitions: str = "plan"
+    """What MH-DDPG's abstract levels k > 0 store for each of their steps. "plan" (the paper):
+    the step of their own kinematic robots, the next state and reward where the abstract
+    robots moved. The others need `TaskSpec.anchor` (the level re-synced to the level below
+    before each of its steps) and store, once the level below has run its segment, where the
+    robots below actually got: "achieved": the action as taken, the next state and reward of
+    the re-synced level (its critic learns what a command does with the level below as it
+    is); "hindsight": the same next state and reward with the action replaced by the command
+    that would have moved the abstract robots there (HAC's hindsight action transitions,
+    Levy et al. 2019: the level learns as if the level below were perfect); "both": both
+    rows, only the first counting toward `update_every`. "hindsight" and "both" write the
+    command in the tanh head's encoding and need action_head "tanh"."""
+
     def upper_level(self) -> Profile:
         """The profile of an abstract level k > 0: the noise scaled by `upper_noise_scale`."""
         if self.upper_noise_scale == 1.0:
@@ -140,10 +154,22 @@ class Profile:
                 f"hindsight_goals must be one of {', '.join(HINDSIGHT_GOALS)}, "
                 f"got {self.hindsight_goals!r}"
             )
+        if self.upper_transitions not in UPPER_TRANSITIONS:
+            raise ValueError(
+                f"upper_transitions must be one of {', '.join(UPPER_TRANSITIONS)}, "
+                f"got {self.upper_transitions!r}"
+            )
+        if self.upper_transitions in ("hindsight", "both") and self.action_head != "tanh":
+            raise ValueError(
+                f"upper_transitions {self.upper_transitions!r} writes hindsight commands in "
+                "the tanh head's encoding: it needs action_head 'tanh'"
+            )
         if not self.upper_noise_scale > 0:
             raise ValueError(f"upper_noise_scale must be > 0, got {self.upper_noise_scale!r}")
         if self.upper_noise_scale != 1.0 and self.exploration != "gaussian":
-            raise ValueError("upper_noise_scale scales Gaussian noise: it needs exploration='gaussian'")
+            raise ValueError(
+                "upper_noise_scale scales Gaussian noise: it needs exploration='gaussian'"
+            )
 
 
 PROFILES: dict[str, Profile] = {

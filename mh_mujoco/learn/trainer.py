@@ -184,6 +184,18 @@ def resolve_profile(config: TrainConfig, task: TaskSpec) -> tuple[Profile, TaskS
                 f"hindsight_goals {profile.hindsight_goals!r} needs reward.goal_distance "
                 f"'euclidean', got {task.reward.goal_distance!r}"
             )
+    if profile.upper_transitions != "plan":
+        if config.algo != "mhddpg" or len(task.levels) < 2:
+            raise UserError(
+                f"upper_transitions {profile.upper_transitions!r} changes what MH-DDPG's "
+                f"abstract levels learn from: it needs --algo mhddpg on a task with 2 or more "
+                f"levels, got --algo {config.algo} with {len(task.levels)} level(s)"
+            )
+        if not task.anchor:
+            raise UserError(
+                f"upper_transitions {profile.upper_transitions!r} stores where the level below "
+                "got, which the level starts from only in anchor mode: add --set task.anchor=True"
+            )
     return profile, task
 
 

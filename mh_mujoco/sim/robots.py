@@ -84,18 +84,25 @@ def planar_command(actions: np.ndarray) -> np.ndarray:
     return np.stack((actions[..., 2] - actions[..., 1], actions[..., 4] - actions[..., 3]), axis=-1)
 
 
-def command_from_velocity(velocity: np.ndarray, top_speed: float) -> np.ndarray:
-    """Inverse of the command scale: a desired (..., 2) velocity -> (..., 5) action in [0, 1].
-
-    Used by scripted policies. Each axis is split into its positive and negative parts.
-    """
-    u = np.clip(velocity / top_speed, -1.0, 1.0)
-    actions = np.zeros(velocity.shape[:-1] + (ACTION_DIM,))
+def action_from_command(u: np.ndarray) -> np.ndarray:
+    """Inverse of `planar_command`: a (..., 2) command u, clipped to [-1, 1]^2, as (..., 5)
+    actions (0, max(-u_x, 0), max(u_x, 0), max(-u_y, 0), max(u_y, 0)): the tanh head's
+    encoding, which `planar_command` reads back as exactly u."""
+    u = np.clip(u, -1.0, 1.0)
+    actions = np.zeros(u.shape[:-1] + (ACTION_DIM,))
     actions[..., 1] = np.maximum(-u[..., 0], 0.0)
     actions[..., 2] = np.maximum(u[..., 0], 0.0)
     actions[..., 3] = np.maximum(-u[..., 1], 0.0)
     actions[..., 4] = np.maximum(u[..., 1], 0.0)
     return actions
+
+
+def command_from_velocity(velocity: np.ndarray, top_speed: float) -> np.ndarray:
+    """Inverse of the command scale: a desired (..., 2) velocity -> (..., 5) action in [0, 1].
+
+    Used by scripted policies. Each axis is split into its positive and negative parts.
+    """
+    return action_from_command(velocity / top_speed)
 
 
 def point_mass_controls(u: np.ndarray, mu0: float) -> np.ndarray:
