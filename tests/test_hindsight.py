@@ -8,15 +8,12 @@ import sys
 
 import numpy as np
 import pytest
-import torch
+from training_episode import one_training_episode
 
 import mh_mujoco
 from mh_mujoco.learn.buffer import ReplayBuffer
 from mh_mujoco.learn.mhddpg import (
     add_hindsight_goals,
-    make_learner,
-    make_learning_state,
-    run_episode,
 )
 from mh_mujoco.learn.profiles import PROFILES
 
@@ -123,22 +120,8 @@ def hindsight_profile(mode):
 def test_only_the_level_that_sees_the_task_goals_gets_the_relabelled_rows(algo):
     counts = {}
     for mode in ("off", "final"):
-        env = mh_mujoco.make_env("spread_low_nearest", num_envs=4, seed=0, flat=algo != "mhddpg")
-        dims = [env.obs_dim(k) for k in range(env.num_levels)]
-        profile = hindsight_profile(mode)
-        learner = make_learner(
-            algo, num_agents=3, obs_dims=dims, profile=profile,
-            generator=torch.Generator().manual_seed(0),
-        )  # fmt: skip
-        learning = make_learning_state(
-            capacity=10_000, num_agents=3, obs_dims=dims, update_every=64, learning_starts=64
-        )
-        run_episode(
-            env, learner, seed=5, explore=True, generator=torch.Generator().manual_seed(1),
-            learning=learning, sample_rng=np.random.default_rng(2),
-        )  # fmt: skip
+        _, learning = one_training_episode("spread_low_nearest", algo, hindsight_profile(mode))
         counts[mode] = ([len(b) for b in learning.buffers], list(learning.pending))
-        learner.close()
     (off_sizes, off_pending), (on_sizes, on_pending) = counts["off"], counts["final"]
     top = len(off_sizes) - 1
     assert on_sizes[:top] == off_sizes[:top]
@@ -158,8 +141,10 @@ def train(*args):
     ("changes", "fragment"),
     [
         (["hindsight_goals=future"], "hindsight_goals must be one of off, final, got 'future'"),
-        (["hindsight_goals=final", "reward.goal_term=coverage", "task.num_goals=2"],
-         "needs as many goals as robots"),
+        (
+            ["hindsight_goals=final", "reward.goal_term=coverage", "task.num_goals=2"],
+            "needs as many goals as robots",
+        ),
         (["hindsight_goals=final", "reward.goal_distance=geodesic"], "needs reward.goal_distance"),
     ],
 )

@@ -10,10 +10,9 @@ import sys
 
 import numpy as np
 import pytest
-import torch
+from training_episode import one_training_episode
 
 import mh_mujoco
-from mh_mujoco.learn.mhddpg import make_learner, make_learning_state, run_episode
 from mh_mujoco.learn.profiles import PROFILES
 from mh_mujoco.sim.robots import action_from_command, planar_command
 from mh_mujoco.task import load_task
@@ -72,21 +71,9 @@ def strong(kind):
 
 
 def one_episode(kind, *, num_envs=4):
-    env = mh_mujoco.make_env(anchored("spread_low_nearest"), num_envs=num_envs, seed=0)
-    dims = [env.obs_dim(k) for k in range(env.num_levels)]
-    learner = make_learner(
-        "mhddpg", num_agents=3, obs_dims=dims, profile=strong(kind),
-        generator=torch.Generator().manual_seed(0),
-    )  # fmt: skip
-    learning = make_learning_state(
-        capacity=10_000, num_agents=3, obs_dims=dims, update_every=64, learning_starts=64
+    return one_training_episode(
+        anchored("spread_low_nearest"), "mhddpg", strong(kind), num_envs=num_envs
     )
-    run_episode(
-        env, learner, seed=5, explore=True, generator=torch.Generator().manual_seed(1),
-        learning=learning, sample_rng=np.random.default_rng(2),
-    )  # fmt: skip
-    learner.close()
-    return env, learning
 
 
 def top_rows(buffer, num_envs):
