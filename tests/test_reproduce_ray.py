@@ -115,7 +115,9 @@ def trainers(run_dir: Path) -> list[tuple[int, list[str]]]:
     return found
 
 
-def wait_for(condition, what: str, driver: subprocess.Popen, timeout: float = 90.0):
+def wait_for(condition, what: str, driver: subprocess.Popen, timeout: float = 300.0):
+    # generous: Ray's start and a cell's first checkpoint took over 90 s on a loaded 2-core
+    # machine; the condition is polled every 10 ms, so a long limit costs nothing when quick
     end = time.monotonic() + timeout
     while time.monotonic() < end:
         value = condition()
