@@ -314,10 +314,7 @@ class HierarchyEnv:
             positions. Call it while the level's targets are still those of that step (before
             the level above steps again).
         """
-        if not 0 < level < self.num_levels:
-            raise ValueError(
-                f"level must be an abstract level in [1, {self.num_levels - 1}], got {level}"
-            )
+        self._check_abstract(level)
         below, _ = self.level_state(level - 1)
         self.abstract[level - 1].reset(np.arange(self.num_envs), below)
         self._ray_cache.pop(level, None)
@@ -331,12 +328,15 @@ class HierarchyEnv:
         """(B, N, 5) float32: the command of level k > 0 that moves its kinematic robots from
         `start` to `end` (B, N, 2) in one free step, clipped to [-1, 1]^2, in the tanh head's
         encoding (HAC's hindsight action)."""
+        self._check_abstract(level)
+        u = (np.asarray(end) - np.asarray(start)) / self.abstract[level - 1].step_size
+        return action_from_command(u).astype(np.float32)
+
+    def _check_abstract(self, level: int) -> None:
         if not 0 < level < self.num_levels:
             raise ValueError(
                 f"level must be an abstract level in [1, {self.num_levels - 1}], got {level}"
             )
-        u = (np.asarray(end) - np.asarray(start)) / self.abstract[level - 1].step_size
-        return action_from_command(u).astype(np.float32)
 
     # -- episode -------------------------------------------------------------------------------
     def reset(self, seed: int | None = None) -> np.ndarray:
