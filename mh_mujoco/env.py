@@ -110,15 +110,23 @@ class HierarchyEnv:
             nthread=nthread,
         )
         top_speed = self.scene.robot.top_speed(mu0)
-        # one free-space grid for "slide" abstract moves and the "geodesic" goal distance
+        # one free-space grid for "slide" abstract moves, the "geodesic" goal distance and
+        # the "path" goal view
         slide = task.abstract_moves == "slide"
-        geodesic = task.reward.goal_distance == "geodesic"
+        self._geodesic = task.reward.goal_distance == "geodesic"
+        self._path_view = task.goal_view == "path"
+        self._subgoal_geodesic = task.reward.subgoal_distance == "geodesic"
+        self._subgoal_path_view = task.subgoal_view == "path"
+        uses_paths = (
+            self._geodesic or self._path_view or self._subgoal_geodesic or self._subgoal_path_view
+        )
         grid = None
-        if slide or geodesic:
+        if slide or uses_paths:
             clearance = self.scene.robot.radius + SLIDE_CLEARANCE_MARGIN
             grid = free_space_grid(self.arena, clearance=clearance)
         free_space = grid if slide else None
-        self._goal_distance = GoalDistance(grid) if geodesic else None
+        # path lengths to goals and subgoals (their fields cached), for distances and views
+        self._paths = GoalDistance(grid) if uses_paths else None
         self.abstract = [
             AbstractLevel(
                 num_envs=num_envs,
@@ -167,15 +175,22 @@ class HierarchyEnv:
     def obs_bounds(self, level: int) -> tuple[np.ndarray, np.ndarray]:
         """(D_k,) low and high of level k's observation: positions within the arena bounds
         (a real robot up to 1 m beyond them, where the env counts a fault), distances up to
-        the bounds' diagonal plus that, angles in [-pi, pi], range readings in [0, 1];
-        velocities are unbounded."""
+        the bounds' diagonal plus that (3 times that for path lengths), angles in [-pi, pi],
+        range readings in [0, 1]; velocities are unbounded."""
         low, high = self.arena.bounds
         slack = 1.0 if level == 0 else 0.0
         reach = float(np.linalg.norm(high - low)) + 2 * slack
         rays = self.ray_count(level)
         pairs = (self.obs_dim(level) - 4 - rays) // 2
+        targets = self.num_goals if level == self.num_levels - 1 else self.num_robots
+        viewed = self._path_view if level == self.num_levels - 1 else self._subgoal_path_view
+        # a path length is at most twice the diagonal (where no path exists) plus the way
+        # from a blocked cell to the nearest free one
+        path_reach = 3 * reach if viewed else reach
+        distance_high = np.array([path_reach] * targets + [reach] * (pairs - targets))
         lows = [low - slack, [-np.inf, -np.inf], np.tile([0.0, -np.pi], pairs), np.zeros(rays)]
-        highs = [high + slack, [np.inf, np.inf], np.tile([reach, np.pi], pairs), np.ones(rays)]
+        pair_highs = np.stack((distance_high, np.full(pairs, np.pi)), axis=-1).reshape(-1)
+        highs = [high + slack, [np.inf, np.inf], pair_highs, np.ones(rays)]
         return (
             np.concatenate(lows).astype(np.float32),
             np.concatenate(highs).astype(np.float32),
@@ -218,38 +233,72 @@ class HierarchyEnv:
         if self._cached_obs is not None and self._cached_obs[0] == level:
             return self._cached_obs[1]
         positions, velocities = self.level_state(level)
-        targets = self.targets(level)
         if level < self.num_levels - 1:
-            targets = targets[:, self._own_first]  # (B, N, N, 2), own subgoal first
+            pairs = self._subgoal_pairs(positions, self.targets(level))
         else:
-            targets = self._ordered_goals(positions, targets, self._top_distances(positions))
+            pairs = self._goal_pairs(positions, self.goals, own_goals=True)
         others = positions[:, self._others]  # (B, N, N-1, 2)
         parts = [
             positions,
             velocities,
-            polar(positions, targets).reshape(self.num_envs, self.num_robots, -1),
+            pairs.reshape(self.num_envs, self.num_robots, -1),
             polar(positions, others).reshape(self.num_envs, self.num_robots, -1),
         ]
         if level in self.sensing_levels:
             parts.append(self.ray_readings(level))
         return np.concatenate(parts, axis=-1).astype(np.float32)
 
-    def _ordered_goals(
+    def _goal_pairs(self, positions: np.ndarray, goals: np.ndarray, own_goals: bool) -> np.ndarray:
+        """(B, N, M, 2): the goals' (distance, angle) pairs as each top-level robot at
+        `positions` (B, N, 2) observes `goals` (B, M, 2), in the order of TaskSpec.goal_order:
+        the straight line's, or with the "path" goal view the path length and the bearing of
+        the way along the shortest path (`sim.geodesic`). `own_goals`: they are the env's
+        goals (whose fields are set at reset), else any (a relabelled transition's)."""
+        lengths = None
+        if self._paths is not None:
+            lengths = self._paths(positions) if own_goals else self._paths.to(positions, goals)
+        order = self._goal_order(positions, goals, lengths if self._geodesic else None)
+        if self._path_view:
+            assert lengths is not None and self._paths is not None
+            way = self._paths.descent(positions, None if own_goals else goals)  # (B, N, M, 2)
+            pairs = np.stack((lengths, np.arctan2(way[..., 1], way[..., 0])), axis=-1)
+        else:
+            pairs = polar(positions, np.broadcast_to(goals[:, None], order.shape + (2,)))
+        return np.take_along_axis(pairs, order[..., None], axis=2)
+
+    def _subgoal_pairs(self, positions: np.ndarray, subgoals: np.ndarray) -> np.ndarray:
+        """(B, N, N, 2): the subgoals' (distance, angle) pairs as each robot of a lower level
+        at `positions` observes them, its own first (TaskSpec.subgoal_view)."""
+        if not self._subgoal_path_view:
+            return polar(positions, subgoals[:, self._own_first])
+        assert self._paths is not None
+        lengths = self._paths.to(positions, subgoals)  # (B, N robots, N subgoals)
+        way = self._paths.descent(positions, subgoals)
+        pairs = np.stack((lengths, np.arctan2(way[..., 1], way[..., 0])), axis=-1)
+        return np.take_along_axis(pairs, self._own_first[None, :, :, None], axis=2)
+
+    def _own_subgoal_lengths(self, positions: np.ndarray, subgoals: np.ndarray) -> np.ndarray:
+        """(B, N) each robot's path length to its own subgoal (the "geodesic" subgoal distance)."""
+        assert self._paths is not None
+        b, n = positions.shape[:2]
+        one = self._paths.to(positions.reshape(b * n, 1, 2), subgoals.reshape(b * n, 1, 2))
+        return one.reshape(b, n)
+
+    def _goal_order(
         self, positions: np.ndarray, goals: np.ndarray, distances: np.ndarray | None
     ) -> np.ndarray:
-        """(B, N, M, 2): the goals as each top-level robot observes them, in the order of
-        TaskSpec.goal_order. `distances`: the (B, N, M) robot-goal distances (None: straight)."""
+        """(B, N, M) int: the goals in the order each top-level robot observes them
+        (TaskSpec.goal_order). `distances`: the (B, N, M) robot-goal distances (None:
+        straight)."""
         if self.task.goal_order == "matched":
             match = rewards.matching(positions, goals, distances)
-            owner_goal = match[:, self._own_first]  # (B, N, N)
-            # robot i's matched goal first, then those of i+1, ..., i-1
-            return np.take_along_axis(goals[:, None], owner_goal[..., None], axis=2)
+            return match[:, self._own_first]  # robot i's matched goal, then i+1's, ..., i-1's
         if self.task.goal_order == "nearest":
             if distances is None:
                 distances = rewards.goal_distances(positions, goals)
-            order = np.argsort(distances, axis=2, kind="stable")  # (B, N, M), nearest first
-            return np.take_along_axis(goals[:, None], order[..., None], axis=2)
-        return np.broadcast_to(goals[:, None], (len(goals), positions.shape[1]) + goals.shape[1:])
+            return np.argsort(distances, axis=2, kind="stable")  # (B, N, M), nearest first
+        shape = (len(goals), positions.shape[1], goals.shape[1])
+        return np.broadcast_to(np.arange(goals.shape[1]), shape)
 
     def relabel_goals(
         self,
@@ -275,10 +324,6 @@ class HierarchyEnv:
             start) recomputed from the positions in the observations; the rest (velocities,
             other robots, range readings, a flat task's contact penalty) is kept.
         """
-        if self._goal_distance is not None:
-            raise ValueError(
-                "relabel_goals needs straight-line goal distances (goal_distance 'euclidean')"
-            )
         top = self.num_levels - 1
         start = np.asarray(obs[..., :2], np.float64)
         end = np.asarray(next_obs[..., :2], np.float64)
@@ -287,17 +332,15 @@ class HierarchyEnv:
         def goal_reward(targets: np.ndarray) -> np.ndarray:
             match = None
             if self.task.reward.goal_term == "matched":
-                match = rewards.matching(start, targets)
+                match = rewards.matching(start, targets, self._top_distances(start, targets))
             return self._goal_reward(top, end, match, targets)
 
         # the abstract top level's reward is its goal part; a flat task's also has the contacts
         kept = 0.0 if top > 0 else np.asarray(reward, np.float64) - goal_reward(goals)
         new_obs, new_next = np.array(obs, np.float32), np.array(next_obs, np.float32)
         for out, positions in ((new_obs, start), (new_next, end)):
-            ordered = self._ordered_goals(positions, new_goals, None)
-            out[..., columns] = polar(positions, ordered).reshape(
-                len(positions), positions.shape[1], -1
-            )
+            pairs = self._goal_pairs(positions, np.asarray(new_goals, np.float64), own_goals=False)
+            out[..., columns] = pairs.reshape(len(positions), positions.shape[1], -1)
         return new_obs, (kept + goal_reward(new_goals)).astype(np.float32), new_next
 
     def achieved_transition(
@@ -352,8 +395,8 @@ class HierarchyEnv:
             else None
         )
         self.real.reset(every, spawns, self.goals, headings)
-        if self._goal_distance is not None:
-            self._goal_distance.set_goals(self.goals)
+        if self._paths is not None:
+            self._paths.set_goals(self.goals)
         self._real_velocities = np.zeros_like(spawns)
         for abstract in self.abstract:
             abstract.reset(every, spawns)
@@ -483,10 +526,16 @@ class HierarchyEnv:
             return None
         return rewards.matching(positions, self.goals, self._top_distances(positions))
 
-    def _top_distances(self, positions: np.ndarray) -> np.ndarray | None:
+    def _top_distances(
+        self, positions: np.ndarray, goals: np.ndarray | None = None
+    ) -> np.ndarray | None:
         """(B, N, M) the top level's robot-goal distances under RewardSpec.goal_distance, or
-        None for straight lines (the reward functions' default)."""
-        return None if self._goal_distance is None else self._goal_distance(positions)
+        None for straight lines (the reward functions' default). `goals`: other goals than
+        the env's (B, M, 2)."""
+        if not self._geodesic:
+            return None
+        assert self._paths is not None
+        return self._paths(positions) if goals is None else self._paths.to(positions, goals)
 
     def _goal_reward(
         self,
@@ -498,15 +547,18 @@ class HierarchyEnv:
         """(B, N) what level k's robots at `positions` learn from, contacts aside: the goal term
         of RewardSpec.goal_term / .credit, weighted, plus the target bonus (docs/MODEL.md).
         `match`: the step's matching (`_step_matching`); `targets`: the level's targets
-        (default: the env's, `targets(level)`; others only with straight-line distances)."""
+        (default: the env's, `targets(level)`)."""
         spec, top = self.task.reward, level == self.num_levels - 1
         own_targets = targets is None
         targets = self.targets(level) if own_targets else targets
         if top:
-            distances = self._top_distances(positions) if own_targets else None
+            distances = self._top_distances(positions, None if own_targets else targets)
             reward = rewards.top_goal_reward(positions, targets, spec, match, distances)
         else:
-            reward = rewards.lower_goal_reward(positions, targets, spec)
+            lengths = None
+            if self._subgoal_geodesic:
+                lengths = self._own_subgoal_lengths(positions, targets)
+            reward = rewards.lower_goal_reward(positions, targets, spec, lengths)
         reward = spec.goal_weight * reward
         if spec.target_bonus:
             radius = self.task.success_radius

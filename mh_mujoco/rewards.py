@@ -105,12 +105,21 @@ def top_goal_reward(
     return np.repeat(term[:, None], num, axis=1)
 
 
-def lower_goal_reward(positions: np.ndarray, subgoals: np.ndarray, spec: RewardSpec) -> np.ndarray:
+def lower_goal_reward(
+    positions: np.ndarray,
+    subgoals: np.ndarray,
+    spec: RewardSpec,
+    distances: np.ndarray | None = None,
+) -> np.ndarray:
     """(B, N) the goal term each robot of a lower level learns from: shared, the level's
-    -sum_i d(robot_i, subgoal_i); per-robot, -d(robot_i, subgoal_i)."""
+    -sum_i d(robot_i, subgoal_i); per-robot, -d(robot_i, subgoal_i). `distances`: the (B, N)
+    robot-own-subgoal distances to use (default: straight lines; the "geodesic" subgoal
+    distance passes its own)."""
+    if distances is None:
+        distances = np.linalg.norm(positions - subgoals, axis=-1)
     if spec.credit == "per_robot":
-        return -np.linalg.norm(positions - subgoals, axis=-1)
-    return np.repeat(subgoal_term(positions, subgoals)[:, None], positions.shape[1], axis=1)
+        return -distances
+    return np.repeat(-distances.sum(axis=1, keepdims=True), positions.shape[1], axis=1)
 
 
 def target_bonus(

@@ -56,6 +56,7 @@ GOAL_TERMS = ("coverage", "assigned", "matched")
 CREDITS = ("shared", "per_robot")
 GOAL_ORDERS = ("fixed", "matched", "nearest")
 GOAL_DISTANCES = ("euclidean", "geodesic")
+GOAL_VIEWS = ("straight", "path")
 MAX_MATCHED_ROBOTS = 8
 """The matched options enumerate all N! assignments of robots to goals: 40,320 at N = 8."""
 
@@ -95,8 +96,12 @@ class RewardSpec:
     goal order) measures robot-goal distances: "euclidean" (the paper: straight lines) or
     "geodesic": the straight line plus the detour the obstacles force, a path length through
     the arena's free space (`sim.geodesic`; the same as "euclidean" wherever the straight line
-    is free). Subgoal terms, the target bonus, the reported return and the success test stay
-    Euclidean."""
+    is free). Subgoal terms (see `subgoal_distance`), the target bonus, the reported return
+    and the success test stay Euclidean."""
+    subgoal_distance: str = "euclidean"
+    """How the levels below the top measure a robot's distance to its subgoal in their goal
+    term: "euclidean" (the paper) or "geodesic", the same path length as `goal_distance`'s
+    (the way round obstacles a subgoal behind one needs). The target bonus stays Euclidean."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -174,6 +179,17 @@ class TaskSpec:
     or "slide": a move that would enter the clearance zone of an obstacle or a wall (the robot
     radius around it, on the arena's free-space grid) slides along it or stops there, so every
     abstract position, and so every subgoal, is a place a real robot fits."""
+    goal_view: str = "straight"
+    """How the top level (and the flat task's only level) observes each goal: "straight" (the
+    paper: the straight line's distance and angle) or "path": the length of the shortest path
+    through the arena's free space and the bearing of the way along it, the direction in
+    which that length falls fastest (`sim.geodesic`; the same pair as "straight" wherever the
+    straight line is free). The env then plans the way round obstacles, as a robot with a map
+    and a path planner would; results that use it name it."""
+    subgoal_view: str = "straight"
+    """How the levels below the top observe their subgoals (their own first, then the other
+    robots'): "straight" (the paper) or "path", as `goal_view`. With the paper's free abstract
+    moves a subgoal may lie behind an obstacle; "path" shows the robot the way round to it."""
 
     def __post_init__(self) -> None:
         if self.robot not in ROBOT_KINDS:
@@ -197,11 +213,12 @@ class TaskSpec:
             raise TaskError(
                 f"unknown reward credit {self.reward.credit!r}; valid: {', '.join(CREDITS)}"
             )
-        if self.reward.goal_distance not in GOAL_DISTANCES:
-            raise TaskError(
-                f"unknown reward goal_distance {self.reward.goal_distance!r}; valid: "
-                f"{', '.join(GOAL_DISTANCES)}"
-            )
+        for what in ("goal_distance", "subgoal_distance"):
+            if getattr(self.reward, what) not in GOAL_DISTANCES:
+                raise TaskError(
+                    f"unknown reward {what} {getattr(self.reward, what)!r}; valid: "
+                    f"{', '.join(GOAL_DISTANCES)}"
+                )
         if self.abstract_moves not in ABSTRACT_MOVES:
             raise TaskError(
                 f"unknown abstract_moves {self.abstract_moves!r}; valid: {', '.join(ABSTRACT_MOVES)}"
@@ -215,6 +232,11 @@ class TaskSpec:
             raise TaskError(
                 f"unknown goal_order {self.goal_order!r}; valid: {', '.join(GOAL_ORDERS)}"
             )
+        for what in ("goal_view", "subgoal_view"):
+            if getattr(self, what) not in GOAL_VIEWS:
+                raise TaskError(
+                    f"unknown {what} {getattr(self, what)!r}; valid: {', '.join(GOAL_VIEWS)}"
+                )
         if not math.isfinite(self.reward.target_bonus):
             raise TaskError(f"reward target_bonus must be finite, got {self.reward.target_bonus}")
         paired = [

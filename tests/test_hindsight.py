@@ -26,6 +26,8 @@ def top_transitions(task, *, flat=False, num_envs=8, seed=1, goals=None):
     if goals is not None:  # as if these had been sampled (observations are recomputed)
         env.goals = goals
         env.real.reset(np.arange(num_envs), env.real.positions(), goals, None)
+        if env._paths is not None:  # path lengths to these goals
+            env._paths.set_goals(goals)
         env._cached_obs = None
     rng = np.random.default_rng(seed)
     top, steps = env.num_levels - 1, []
@@ -41,12 +43,24 @@ def flat_rows(steps):
     return (np.concatenate(part) for part in zip(*steps, strict=True))
 
 
+def path_task(name, **reward):
+    """`name` with the path goal view and path-length goal distances (by default)."""
+    task = mh_mujoco.task.load_task(name)
+    reward = {"goal_distance": "geodesic", **reward}
+    return dataclasses.replace(
+        task, goal_view="path", reward=dataclasses.replace(task.reward, **reward)
+    )
+
+
 @pytest.mark.parametrize(
     ("task", "flat"),
     [("spread_low_nearest", False), ("spread_low_nearest", True), ("spread_mid_matched", False),
-     ("spread_low", False), ("spread_mid_matched_rays", False)],
+     ("spread_low", False), ("spread_mid_matched_rays", False),
+     ("path:spread_high_nearest_rays", True), ("path:spread_high_nearest_rays", False)],
 )  # fmt: skip
 def test_relabelling_with_the_episodes_own_goals_changes_nothing(task, flat):
+    if task.startswith("path:"):
+        task = path_task(task[5:])
     env, steps = top_transitions(task, flat=flat)
     obs, _, reward, next_obs = flat_rows(steps)
     goals = np.repeat(env.goals[None], len(steps), axis=0).reshape(-1, env.num_goals, 2)
@@ -57,12 +71,13 @@ def test_relabelling_with_the_episodes_own_goals_changes_nothing(task, flat):
     assert np.abs(reward).max() > 0.1  # the rewards were not trivially zero
 
 
-@pytest.mark.parametrize("flat", [False, True])
-def test_relabelled_rows_are_what_the_env_gives_with_those_goals(flat):
+@pytest.mark.parametrize(("flat", "path"), [(False, False), (True, False), (True, True)])
+def test_relabelled_rows_are_what_the_env_gives_with_those_goals(flat, path):
     """Two episodes with the same actions: one against goals A, one against goals B. The first
     episode's rows relabelled with B equal the second's (the env's own observation and reward,
-    contact penalty included), wherever the robots' paths do not depend on the goals."""
-    task = "spread_low_nearest"
+    contact penalty included), wherever the robots' paths do not depend on the goals; also
+    with path lengths and the path view (`path`), on the arena where they differ most."""
+    task = path_task("spread_high_nearest_rays") if path else "spread_low_nearest"
     env, _ = top_transitions(task, flat=flat, seed=3)
     other = np.random.default_rng(7).permutation(env.goals, axis=1)[:, ::-1] + 0.05
     env_a, steps_a = top_transitions(task, flat=flat, seed=3, goals=env.goals.copy())
@@ -145,7 +160,6 @@ def train(*args):
             ["hindsight_goals=final", "reward.goal_term=coverage", "task.num_goals=2"],
             "needs as many goals as robots",
         ),
-        (["hindsight_goals=final", "reward.goal_distance=geodesic"], "needs reward.goal_distance"),
     ],
 )
 def test_bad_hindsight_settings_are_refused_in_one_line(tmp_path, changes, fragment):

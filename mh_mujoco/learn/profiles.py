@@ -103,7 +103,7 @@ class Profile:
     (`HierarchyEnv.relabel_goals`), the new goals in random order ("assigned": goal i where
     robot i ended), and only for episodes whose robots ended `min_goal_separation` apart, as
     the task's goals lie. The relabelled rows do not count toward `update_every`. Needs as
-    many goals as robots and straight-line goal distances. "off": none (the paper)."""
+    many goals as robots. "off": none (the paper)."""
 
     upper_transitions: str = "plan"
     """What MH-DDPG's abstract levels k > 0 store for each of their steps. "plan" (the paper):

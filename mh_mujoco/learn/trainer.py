@@ -179,11 +179,6 @@ def resolve_profile(config: TrainConfig, task: TaskSpec) -> tuple[Profile, TaskS
                 f"robots ended: it needs as many goals as robots, got {task.num_goals} goals "
                 f"for {task.num_robots} robots"
             )
-        if task.reward.goal_distance != "euclidean":
-            raise UserError(
-                f"hindsight_goals {profile.hindsight_goals!r} needs reward.goal_distance "
-                f"'euclidean', got {task.reward.goal_distance!r}"
-            )
     if profile.upper_transitions != "plan":
         if config.algo != "mhddpg" or len(task.levels) < 2:
             raise UserError(

@@ -14,7 +14,9 @@ within NEAR_GOAL of the goal, so d is 0 exactly there.
 
 Fields G are computed once per goal cell with scipy's Dijkstra (about 1-2 ms each on the
 80 x 80 grid of a 4 x 4 m arena) and cached for the env's lifetime (25.6 KB each, float32), so
-after the first resets a reset costs a table lookup. Cells that the clearance blocks (a robot
+after the first resets a reset costs a table lookup. Any point can be a goal (`to`, `descent`:
+the subgoals of the "path" subgoal view and the "geodesic" subgoal distance); at most every
+free cell gets a field (about 100 MB for the shipped arenas). Cells that the clearance blocks (a robot
 grazing a wall is in one) take the value of their nearest free cell plus the way to it.
 """
 
@@ -53,7 +55,8 @@ class GoalDistance:
         diagonal = float(np.hypot(height, width) * grid.resolution)
         self._unreachable = 2.0 * diagonal  # the path length given where no path exists
         self._row_of_node = np.full(int(grid.free.sum()), -1, dtype=np.int64)
-        self._fields = np.zeros((0, height * width), np.float32)
+        self._fields = np.zeros((0, height * width), np.float32)  # rows [0, _cached) are used
+        self._cached = 0
         self._goal_rows: np.ndarray | None = None
         self._goals: np.ndarray | None = None
 
@@ -65,30 +68,96 @@ class GoalDistance:
             along = np.where(np.isfinite(along), along, self._unreachable)
             # every cell: its nearest free cell's path length plus the gap to that cell
             fields = along[:, self._nearest_free] + self._gap[None, :]
-            self._row_of_node[missing] = len(self._fields) + np.arange(len(missing))
-            self._fields = np.concatenate((self._fields, fields.astype(np.float32)))
+            needed = self._cached + len(missing)
+            if needed > len(
+                self._fields
+            ):  # grow by doubling: subgoal fields arrive a few at a time
+                grown = np.zeros(
+                    (max(needed, 2 * len(self._fields)), self._fields.shape[1]), np.float32
+                )
+                grown[: self._cached] = self._fields[: self._cached]
+                self._fields = grown
+            self._fields[self._cached : needed] = fields
+            self._row_of_node[missing] = self._cached + np.arange(len(missing))
+            self._cached = needed
         return self._row_of_node[nodes]
+
+    def _goal_fields(self, goals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(T, M, 2) goals -> (T, M) cache rows of their fields and (T, M, 2) the centres of
+        their source cells (a goal in a blocked cell: its nearest free cell)."""
+        cells = self.grid.cell_of(goals)  # (T, M, 2)
+        flat = cells[..., 0] * self.grid.free.shape[1] + cells[..., 1]
+        nodes = self._nearest_free[flat]
+        rows = self._field_rows(nodes.reshape(-1)).reshape(nodes.shape)
+        return rows, self._centres[self._cell_of_node[nodes]]
 
     def set_goals(self, goals: np.ndarray) -> None:
         """(B, M, 2) the goals of the episodes that start (call at every reset)."""
-        cells = self.grid.cell_of(goals)  # (B, M, 2)
-        flat = cells[..., 0] * self.grid.free.shape[1] + cells[..., 1]
-        nodes = self._nearest_free[flat]  # a goal in a blocked cell: its nearest free cell
-        self._goal_rows = self._field_rows(nodes.reshape(-1)).reshape(nodes.shape)
         self._goals = np.asarray(goals, dtype=np.float64).copy()
-        self._sources = self._centres[self._cell_of_node[nodes]]  # (B, M, 2) source cell centres
+        self._goal_rows, self._sources = self._goal_fields(self._goals)
 
-    def __call__(self, positions: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
-        """(B, N, 2) robot positions -> (B, N, M) distances to the goals of `set_goals`
-        (`rows`: the envs of `positions` when they are a subset)."""
+    def _set(self, rows: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         if self._goals is None:
             raise RuntimeError("call set_goals() before asking for distances")
         goals, goal_rows, sources = self._goals, self._goal_rows, self._sources
         if rows is not None:
             goals, goal_rows, sources = goals[rows], goal_rows[rows], sources[rows]
+        return goals, goal_rows, sources
+
+    def __call__(self, positions: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
+        """(B, N, 2) robot positions -> (B, N, M) distances to the goals of `set_goals`
+        (`rows`: the envs of `positions` when they are a subset)."""
+        goals, goal_rows, sources = self._set(rows)
+        positions = np.asarray(positions, dtype=np.float64)
+        euclid = np.linalg.norm(positions[:, :, None, :] - goals[:, None, :, :], axis=-1)
+        return euclid + self._detour(positions, euclid, goal_rows, sources)
+
+    def to(self, positions: np.ndarray, goals: np.ndarray) -> np.ndarray:
+        """(T, N, 2) positions, (T, M, 2) any goals -> (T, N, M) distances (the fields of new
+        goal cells are computed and cached; the goals of `set_goals` stay)."""
+        positions, goals = np.asarray(positions, np.float64), np.asarray(goals, np.float64)
+        goal_rows, sources = self._goal_fields(goals)
+        euclid = np.linalg.norm(positions[:, :, None, :] - goals[:, None, :, :], axis=-1)
+        return euclid + self._detour(positions, euclid, goal_rows, sources)
+
+    def descent(self, positions: np.ndarray, goals: np.ndarray | None = None) -> np.ndarray:
+        """(B, N, 2) positions -> (B, N, M, 2) unit directions in which the distance to each
+        goal falls fastest: the way along the shortest path. Exactly the straight direction
+        to the goal where the detour is 0 (the straight line is free); behind an obstacle the
+        detour's slope (central differences over half a cell) turns it round the obstacle.
+        `goals`: (B, M, 2) other goals than those of `set_goals`."""
+        positions = np.asarray(positions, dtype=np.float64)
+        if goals is None:
+            goals, goal_rows, sources = self._set(None)
+        else:
+            goals = np.asarray(goals, np.float64)
+            goal_rows, sources = self._goal_fields(goals)
+        delta = goals[:, None, :, :] - positions[:, :, None, :]  # (B, N, M, 2)
+        euclid = np.linalg.norm(delta, axis=-1)
+        straight = delta / np.maximum(euclid, 1e-12)[..., None]
+        h = self.grid.resolution / 2
+        slope = []
+        for axis in (0, 1):
+            shift = np.zeros(2)
+            shift[axis] = h
+            ahead, back = positions + shift, positions - shift
+            parts = []
+            for probe in (ahead, back):
+                d = np.linalg.norm(probe[:, :, None, :] - goals[:, None, :, :], axis=-1)
+                parts.append(self._detour(probe, d, goal_rows, sources))
+            slope.append((parts[0] - parts[1]) / (2 * h))
+        direction = straight - np.stack(slope, axis=-1)
+        norm = np.linalg.norm(direction, axis=-1, keepdims=True)
+        # on a ridge (two ways round of equal length) the slopes cancel the straight line
+        return np.where(norm > 1e-9, direction / np.maximum(norm, 1e-12), straight)
+
+    def _detour(
+        self, positions: np.ndarray, euclid: np.ndarray, goal_rows: np.ndarray, sources: np.ndarray
+    ) -> np.ndarray:
+        """(B, N, M) the detour part of d (the module docstring) at `positions` (B, N, 2)."""
         grid = self.grid
         height, width = grid.free.shape
-        scaled = (np.asarray(positions, dtype=np.float64) - grid.origin) / grid.resolution
+        scaled = (positions - grid.origin) / grid.resolution
         scaled = np.clip(scaled, 0.0, np.array([width - 1, height - 1], dtype=np.float64))
         low = np.minimum(np.floor(scaled).astype(np.int64), [width - 2, height - 2])
         low = np.maximum(low, 0)
@@ -107,10 +176,9 @@ class GoalDistance:
                 frac[..., 1] if dy else 1 - frac[..., 1]
             )
             detour = detour + weight[..., None] * corner
-        euclid = np.linalg.norm(positions[:, :, None, :] - goals[:, None, :, :], axis=-1)
-        return euclid + detour * np.minimum(1.0, euclid / NEAR_GOAL)
+        return detour * np.minimum(1.0, euclid / NEAR_GOAL)
 
     @property
     def cached_fields(self) -> int:
         """Goal cells whose field is cached."""
-        return len(self._fields)
+        return self._cached

@@ -1,0 +1,187 @@
+"""The "path" goal and subgoal views and the "geodesic" subgoal distance (TaskSpec.goal_view,
+TaskSpec.subgoal_view, RewardSpec.subgoal_distance): a robot is shown the path length and the
+way round obstacles, the same pair as the straight line's where that line is free, and a
+level 0 that steers along what it is shown reaches subgoals behind barriers."""
+
+import dataclasses
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from test_geodesic import walled_grid
+
+import mh_mujoco
+from mh_mujoco.env import polar
+from mh_mujoco.sim.geodesic import GoalDistance
+from mh_mujoco.sim.robots import action_from_command, command_from_velocity
+from mh_mujoco.task import TaskError, load_task
+
+
+def test_the_way_is_the_straight_direction_in_the_open_and_round_a_wall_behind_it():
+    distance = GoalDistance(walled_grid())  # wall along x = 0 from the bottom up to y = 0.5
+    goals = np.array([[[0.5, -0.5]]])
+    distance.set_goals(goals)
+    robots = np.array([[[0.6, 0.3], [-0.5, -0.5]]])  # in the open; behind the wall
+    way = distance.descent(robots)[0, :, 0]
+    straight = (goals[0, 0] - robots[0, 0]) / np.linalg.norm(goals[0, 0] - robots[0, 0])
+    np.testing.assert_allclose(way[0], straight, atol=1e-12)
+    # behind the wall the way leads up round its top end (0, 0.5), not straight into it
+    assert way[1, 1] > 0.7 and abs(way[1, 0]) < 0.7
+    np.testing.assert_allclose(np.linalg.norm(way, axis=-1), 1.0, atol=1e-9)
+
+
+def test_walking_the_way_gets_round_the_wall_to_the_goal():
+    distance = GoalDistance(walled_grid())
+    goal = np.array([[[0.5, -0.5]]])
+    position = np.array([[[-0.5, -0.5]]])
+    walked = 0.0
+    for _ in range(400):  # 1 cm steps along the way
+        step = 0.01 * distance.descent(position, goal)[:, :, 0]
+        assert walled_grid().is_free(position + step).all()  # never into the wall
+        position = position + step
+        walked += 0.01
+        if np.linalg.norm(position - goal) < 0.02:
+            break
+    assert np.linalg.norm(position - goal) < 0.02
+    # the way round the wall's top corners is 2 x hypot(0.4, 1.0) + 0.2 = 2.35 m
+    assert 2.3 < walked < 2.6
+
+
+def test_any_goals_give_the_same_lengths_as_the_reset_goals_and_the_cache_keeps_its_fields():
+    distance = GoalDistance(walled_grid())
+    rng = np.random.default_rng(0)
+    goals = rng.uniform(-0.9, 0.9, (4, 3, 2))
+    robots = rng.uniform(-0.9, 0.9, (4, 2, 2))
+    distance.set_goals(goals)
+    before = distance(robots)
+    np.testing.assert_allclose(distance.to(robots, goals), before, atol=1e-12)
+    many = rng.uniform(-0.9, 0.9, (50, 6, 2))  # grows the cache several times over
+    distance.to(rng.uniform(-0.9, 0.9, (50, 2, 2)), many)
+    assert distance.cached_fields > 100
+    np.testing.assert_allclose(distance(robots), before, atol=1e-12)  # earlier rows intact
+
+
+def with_options(name, **task_fields):
+    task = load_task(name)
+    reward = task_fields.pop("reward", {})
+    return dataclasses.replace(
+        task, reward=dataclasses.replace(task.reward, **reward), **task_fields
+    )
+
+
+def test_level_0_sees_the_path_to_its_subgoal_and_is_paid_by_its_length():
+    task = with_options(
+        "spread_high_nearest_rays", subgoal_view="path", reward={"subgoal_distance": "geodesic"}
+    )
+    env = mh_mujoco.make_env(task, num_envs=4, seed=0)
+    env.reset(seed=0)
+    env.step(np.zeros((4, 3, 5)))  # the top level's step sets the subgoals
+    assert env.acting_level == 0
+    positions = env.real.positions()
+    # subgoals: robot 0's straight above it behind the upper barrier (y = 0.3), the others'
+    # just beside them in the open
+    subgoals = positions + np.array([0.0, 0.05])
+    subgoals[:, 0] = [-0.5, 0.8]
+    positions[:, 0] = [-0.5, -0.1]  # between the barrier rows, under the upper one
+    env.real.reset(np.arange(4), positions, env.goals, None)
+    env.subgoals[0][:] = subgoals
+    env._cached_obs = None
+    obs = env.observe(0)
+    straight = polar(positions, subgoals[:, env._own_first])
+    # the others' subgoals are in the open: the pairs are the straight line's
+    np.testing.assert_allclose(obs[:, 1:, 4:6], straight[:, 1:, 0], atol=1e-5)
+    # robot 0's is behind the barrier: a longer way that does not lead straight up into it
+    assert (obs[:, 0, 4] > straight[:, 0, 0, 0] + 0.5).all()
+    assert (np.abs(np.cos(obs[:, 0, 5])) > 0.5).all()  # sideways to an end of the barrier
+    # the reward is the path length to the subgoal after the step (robot 0 touches nothing)
+    step = env.step(np.zeros((4, 3, 5)))
+    paths = GoalDistance(env._paths.grid)
+    after = env.real.positions()
+    expected = paths.to(after[:, :1], subgoals[:, :1])[:, 0, 0]
+    np.testing.assert_allclose(step.reward[:, 0], -expected, atol=1e-4)
+
+
+def test_the_top_level_sees_the_path_to_the_goals_in_the_goal_order():
+    task = with_options("spread_high_nearest_rays", goal_view="path", goal_order="fixed")
+    env = mh_mujoco.make_env(task, num_envs=3, seed=1, flat=True)
+    obs = env.reset(seed=1)
+    paths = GoalDistance(env._paths.grid)
+    paths.set_goals(env.goals)
+    positions = env.real.positions()
+    way = paths.descent(positions)
+    np.testing.assert_allclose(obs[..., 4:10:2], paths(positions), atol=1e-4)
+    np.testing.assert_allclose(obs[..., 5:10:2], np.arctan2(way[..., 1], way[..., 0]), atol=1e-4)
+    # from the spawn side every goal is behind a barrier: longer than the straight line
+    straight = polar(positions, np.broadcast_to(env.goals[:, None], (3, 3, 3, 2)))[..., 0]
+    assert (obs[..., 4:10:2] > straight + 0.2).any()
+
+
+def scripted_success(task, episodes=64, seed=100000):
+    """A scripted stack: each abstract robot moves straight at its own goal (goal order
+    "matched": the first pair), each real robot steers along the pair of its own subgoal
+    with a PD law. Returns the success rate."""
+    env = mh_mujoco.make_env(task, num_envs=episodes, seed=seed)
+    env.reset(seed=seed)
+    top_speed = env.scene.robot.top_speed(env.task.levels[0].sensitivity)
+    while True:
+        level = env.acting_level
+        obs = env.observe(level).astype(np.float64)
+        way = np.stack((np.cos(obs[..., 5]), np.sin(obs[..., 5])), -1) * obs[..., 4:5]
+        if level > 0:
+            u = way / env.abstract[level - 1].step_size
+            action = action_from_command(u / np.maximum(1.0, np.abs(u).max(-1, keepdims=True)))
+        else:
+            _, velocity = env.level_state(0)
+            desired = 3.0 * way - 0.3 * velocity
+            speed = np.linalg.norm(desired, axis=-1, keepdims=True)
+            desired *= np.minimum(1.0, 0.75 * top_speed / np.maximum(speed, 1e-9))
+            action = command_from_velocity(desired + 1.5 * (desired - velocity), top_speed)
+        step = env.step(action)
+        if step.episode_end:
+            return float(step.episode["success"].mean())
+
+
+def test_a_level_0_that_follows_the_path_view_reaches_subgoals_behind_the_barriers():
+    straight = with_options("spread_high_nearest_rays", goal_order="matched")
+    path = dataclasses.replace(straight, subgoal_view="path")
+    assert scripted_success(straight) <= 0.05  # straight at the subgoal: stuck on the barriers
+    assert scripted_success(path) >= 0.8  # measured 0.915 on 200 episodes
+
+
+@pytest.mark.parametrize(
+    "change", [{"goal_view": "map"}, {"subgoal_view": "geodesic"}, {"reward": {"subgoal_distance": "path"}}]
+)  # fmt: skip
+def test_unknown_values_are_refused(change):
+    with pytest.raises(TaskError, match="valid: "):
+        with_options("spread_low", **change)
+
+
+def test_a_bad_view_on_the_command_line_exits_2_in_one_line(tmp_path):
+    result = subprocess.run(
+        [sys.executable, "-m", "mh_mujoco.cli", "train", "spread_low", "--algo", "mhddpg", "--episodes", "8",
+         "--no-progress", "--set", "task.subgoal_view=map", "--out", str(tmp_path / "run")],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert result.returncode == 2
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and "subgoal_view" in lines[0] and "straight, path" in lines[0]
+    assert not (tmp_path / "run").exists()
+
+
+def test_a_path_view_env_passes_pettingzoos_api_checks_and_stays_in_its_space():
+    from pettingzoo.test import parallel_api_test
+
+    task = with_options(
+        "spread_high_nearest_rays", goal_view="path", reward={"goal_distance": "geodesic"}
+    )
+    parallel_api_test(mh_mujoco.parallel_env(task), num_cycles=40)
+    env = mh_mujoco.make_env(dataclasses.replace(task, subgoal_view="path"), num_envs=8, seed=2)
+    env.reset(seed=2)
+    rng = np.random.default_rng(2)
+    for _ in range(12):
+        level = env.acting_level
+        low, high = env.obs_bounds(level)
+        obs = env.observe(level)
+        assert ((obs >= low) & (obs <= high)).all()
+        env.step(rng.uniform(0, 1, (8, 3, 5)))
