@@ -4,6 +4,7 @@
         [--reward-set key=value ...] [--episodes 3200] [--seed 0] [--num-envs 64]
         [--eval-episodes 200] [--eval-every 0]
     python tools/parts.py level0 TASK [the same flags]
+    python tools/parts.py stack TASK [--task-set key=value ...] [--eval-episodes 200]
 
 - `top`: only the top level learns; the levels below act with zero actions. In paper mode
   (`anchor=False`) the top level's MDP is kinematic and does not depend on them. Figure: *plan
@@ -15,6 +16,12 @@
   radius of its subgoal; the median tracking error there; obstacle contacts per episode.
   `--oracle` evaluates a scripted PD tracker at level 0 instead (no training): a reference
   for how many of these random subgoals a robot can reach in H_0 steps at all.
+- `stack`: no training; a scripted stack on the task's own episodes, the ceiling of what its
+  observations allow: each abstract robot moves straight at the first goal of its observation
+  (with `--task-set goal_order=matched` its matched goal: the plan a perfect top level makes),
+  and level 0 runs the PD tracker toward the first subgoal pair of its observation (with
+  `--task-set subgoal_view=path` along the way round obstacles). Figures: success, plan
+  success, segment success (each robot at the end of each segment), obstacle contacts.
 
 `--set` overrides Profile fields, `--task-set` TaskSpec fields and `--reward-set` RewardSpec
 fields (values parsed as int, float, None, True/False, else text). Evaluation is
@@ -45,6 +52,7 @@ from mh_mujoco.learn.overrides import parse_value  # noqa: E402
 from mh_mujoco.learn.profiles import PROFILES  # noqa: E402
 from mh_mujoco.learn.trainer import Run, episode_seed  # noqa: E402
 from mh_mujoco.rewards import goal_distances  # noqa: E402
+from mh_mujoco.sim.robots import action_from_command  # noqa: E402
 from mh_mujoco.task import load_task  # noqa: E402
 
 EVAL_SEED = 100_000
@@ -85,29 +93,49 @@ def pd_tracker(obs: np.ndarray, gain: float = 4.0, damping: float = 0.8) -> np.n
     return np.stack(parts, axis=-1).astype(np.float32)
 
 
+def straight_planner(step_size: float):
+    """A scripted abstract level: each robot moves straight at the first goal (or subgoal) of
+    its observation, as far as a step allows (a full step along the larger axis)."""
+
+    def act(obs: np.ndarray) -> np.ndarray:
+        distance, angle = obs[..., 4], obs[..., 5]
+        u = np.stack((np.cos(angle), np.sin(angle)), axis=-1) * (distance / step_size)[..., None]
+        return action_from_command(u / np.maximum(1.0, np.abs(u).max(-1, keepdims=True)))
+
+    return act
+
+
 def evaluate(run: Run, part: str, episodes: int, oracle: bool = False) -> dict:
     """The part's figure on `episodes` deterministic evaluation episodes."""
     env, learner = run.env, run.learner
     radius = env.task.success_radius
     rounds = -(-episodes // env.num_envs)
-    plan, segment, contacts = [], [], []
+    plan, segment, contacts, success = [], [], [], []
     for r in range(rounds):
         rng = np.random.default_rng(EVAL_SEED + r)
         fixed = fixed_levels(part, env.num_levels, rng)
-        if oracle:
+        if oracle or part == "stack":
             fixed[0] = pd_tracker
+        if part == "stack":
+            fixed.update(
+                {
+                    k: straight_planner(env.abstract[k - 1].step_size)
+                    for k in range(1, env.num_levels)
+                }
+            )
         env.reset(seed=EVAL_SEED + r)
         while True:
             level = env.acting_level
             obs = env.observe(level)
             action = fixed[level](obs) if level in fixed else learner.act(level, obs, False, None)
             step = env.step(action)
-            if step.level == 0 and step.segment_end and part == "level0":
+            if step.level == 0 and step.segment_end and part in ("level0", "stack"):
                 error = np.linalg.norm(env.real.positions() - env.subgoals[0], axis=-1)
                 segment.append(error.ravel())
             if step.episode_end:
                 contacts.append(step.episode["obstacle_hits"])
-                if part == "top":
+                success.append(step.episode["success"])
+                if part in ("top", "stack"):
                     top = env.abstract[-1].positions
                     plan.append(goal_distances(top, env.goals).min(axis=1).max(axis=1))
                 break
@@ -118,6 +146,14 @@ def evaluate(run: Run, part: str, episodes: int, oracle: bool = False) -> dict:
             "plan_worst_goal_median_m": float(np.median(worst)),
         }
     errors = np.concatenate(segment)
+    if part == "stack":
+        worst = np.concatenate(plan)[:episodes]
+        return {
+            "success": float(np.concatenate(success)[:episodes].mean()),
+            "plan_success": float((worst <= radius).mean()),
+            "segment_success": float((errors <= radius).mean()),
+            "obstacle_hits_mean": float(np.concatenate(contacts)[:episodes].mean()),
+        }
     return {
         "segment_success": float((errors <= radius).mean()),
         "tracking_error_median_m": float(np.median(errors)),
@@ -127,7 +163,7 @@ def evaluate(run: Run, part: str, episodes: int, oracle: bool = False) -> dict:
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("part", choices=("top", "level0"))
+    parser.add_argument("part", choices=("top", "level0", "stack"))
     parser.add_argument("task")
     parser.add_argument("--profile", default="paper", choices=sorted(PROFILES))
     parser.add_argument("--set", dest="profile_set", action="append", default=[])
@@ -146,7 +182,7 @@ def main() -> int:
     args = parser.parse_args()
     if args.oracle and args.part != "level0":
         parser.error("--oracle is for the level0 part")
-    if args.oracle:
+    if args.oracle or args.part == "stack":
         args.episodes, args.eval_every = 0, 0
     torch.set_num_threads(1)
 
