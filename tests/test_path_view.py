@@ -4,8 +4,10 @@ way round obstacles, the same pair as the straight line's where that line is fre
 level 0 that steers along what it is shown reaches subgoals behind barriers."""
 
 import dataclasses
+import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,6 +18,8 @@ from mh_mujoco.env import polar
 from mh_mujoco.sim.geodesic import GoalDistance
 from mh_mujoco.sim.robots import action_from_command, command_from_velocity
 from mh_mujoco.task import TaskError, load_task
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_the_way_is_the_straight_direction_in_the_open_and_round_a_wall_behind_it():
@@ -185,3 +189,20 @@ def test_a_path_view_env_passes_pettingzoos_api_checks_and_stays_in_its_space():
         obs = env.observe(level)
         assert ((obs >= low) & (obs <= high)).all()
         env.step(rng.uniform(0, 1, (8, 3, 5)))
+
+
+def stack_figures(*task_set):
+    args = [part for pair in task_set for part in ("--task-set", pair)]
+    result = subprocess.run(
+        [sys.executable, str(ROOT / "tools" / "parts.py"), "stack", "spread_mid_nearest_rays", "--num-envs", "32",
+         "--eval-episodes", "32", "--task-set", "goal_order=matched", *args],
+        capture_output=True, text=True, timeout=300, check=True,
+    )  # fmt: skip
+    return json.loads(result.stdout)
+
+
+def test_the_scripted_stack_of_tools_parts_covers_mid_with_the_path_view_only():
+    straight, path = stack_figures(), stack_figures("subgoal_view=path")
+    assert straight["plan_success"] == path["plan_success"] == 1.0  # a perfect free plan
+    assert straight["success"] <= 0.35 and path["success"] >= 0.85  # 15.5 / 98.5 % on 200
+    assert path["obstacle_hits_mean"] < straight["obstacle_hits_mean"] / 5
