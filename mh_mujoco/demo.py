@@ -25,10 +25,11 @@ from mh_mujoco.errors import UserError
 from mh_mujoco.task import ASSETS_DIR
 
 CHECKPOINTS_DIR = ASSETS_DIR / "checkpoints"
-DEFAULT_POLICY = "spread_low_matched_mhddpg"
-"""A bundled MH-DDPG policy that covers the goals: the `strong` profile with 4x the level-0
-update rounds on spread_low_matched, seed 0 (98.5 % success at 0.1 m on the 200 shipped
-evaluation episodes)."""
+DEFAULT_POLICY = "spread_low_nearest_mhddpg"
+"""A bundled MH-DDPG policy that covers the goals without being told which is whose: the
+`strong` profile on spread_low_nearest (goals nearest-first, a bonus at the goal) with 4x the
+level-0 update rounds, its top level's noise scaled down and hindsight goals, seed 0, 15,000
+episodes (97.5 % success at 0.1 m on the 200 shipped evaluation episodes)."""
 DEMO_SEED = 7  # not the bundled eval's seed (100000): the re-evaluation sees other episodes
 
 
