@@ -255,7 +255,8 @@ class HierarchyEnv:
         the way along the shortest path (`sim.geodesic`). `own_goals`: they are the env's
         goals (whose fields are set at reset), else any (a relabelled transition's)."""
         lengths = None
-        if self._paths is not None:
+        if self._geodesic or self._path_view:
+            assert self._paths is not None
             lengths = self._paths(positions) if own_goals else self._paths.to(positions, goals)
         order = self._goal_order(positions, goals, lengths if self._geodesic else None)
         if self._path_view:
