@@ -84,14 +84,14 @@ def test_env_reward_follows_the_path_length_in_the_obstacle_arena():
     env = mh_mujoco.make_env(task, num_envs=32, seed=0, flat=True)
     env.reset(seed=5)
     positions = env.real.positions()
-    path = env._goal_distance(positions)
+    path = env._paths(positions)
     straight = rewards.goal_distances(positions, env.goals)
     assert (path >= straight - 1e-9).all()
     assert (path > straight + 0.3).any()  # the high arena's barriers force detours
     step = env.step(np.full((32, 3, 5), 0.0))
     after = env.real.positions()
     match = rewards.matching(positions, env.goals, path)  # the step's start, by path length
-    own = np.take_along_axis(env._goal_distance(after), match[..., None], axis=2)[..., 0]
+    own = np.take_along_axis(env._paths(after), match[..., None], axis=2)[..., 0]
     # per-robot matched credit: each robot's reward is minus its own path length (no contacts
     # with zero actions from the spawn)
     contact = task.reward.obstacle_hit * 0  # zero actions touch nothing
