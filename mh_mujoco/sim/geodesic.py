@@ -69,12 +69,9 @@ class GoalDistance:
             # every cell: its nearest free cell's path length plus the gap to that cell
             fields = along[:, self._nearest_free] + self._gap[None, :]
             needed = self._cached + len(missing)
-            if needed > len(
-                self._fields
-            ):  # grow by doubling: subgoal fields arrive a few at a time
-                grown = np.zeros(
-                    (max(needed, 2 * len(self._fields)), self._fields.shape[1]), np.float32
-                )
+            if needed > len(self._fields):  # grow by doubling: subgoal fields come a few at a time
+                size = (max(needed, 2 * len(self._fields)), self._fields.shape[1])
+                grown = np.zeros(size, np.float32)
                 grown[: self._cached] = self._fields[: self._cached]
                 self._fields = grown
             self._fields[self._cached : needed] = fields
