@@ -255,15 +255,15 @@ class HierarchyEnv:
         the way along the shortest path (`sim.geodesic`). `own_goals`: they are the env's
         goals (whose fields are set at reset), else any (a relabelled transition's)."""
         lengths = None
-        if self._geodesic or self._path_view:
+        if self._path_view:
+            assert self._paths is not None
+            lengths, way = self._paths.path(positions, None if own_goals else goals)
+            pairs = np.stack((lengths, np.arctan2(way[..., 1], way[..., 0])), axis=-1)
+        elif self._geodesic:
             assert self._paths is not None
             lengths = self._paths(positions) if own_goals else self._paths.to(positions, goals)
         order = self._goal_order(positions, goals, lengths if self._geodesic else None)
-        if self._path_view:
-            assert lengths is not None and self._paths is not None
-            way = self._paths.descent(positions, None if own_goals else goals)  # (B, N, M, 2)
-            pairs = np.stack((lengths, np.arctan2(way[..., 1], way[..., 0])), axis=-1)
-        else:
+        if not self._path_view:
             pairs = polar(positions, np.broadcast_to(goals[:, None], order.shape + (2,)))
         return np.take_along_axis(pairs, order[..., None], axis=2)
 
@@ -273,8 +273,7 @@ class HierarchyEnv:
         if not self._subgoal_path_view:
             return polar(positions, subgoals[:, self._own_first])
         assert self._paths is not None
-        lengths = self._paths.to(positions, subgoals)  # (B, N robots, N subgoals)
-        way = self._paths.descent(positions, subgoals)
+        lengths, way = self._paths.path(positions, subgoals)  # (B, N robots, N subgoals)
         pairs = np.stack((lengths, np.arctan2(way[..., 1], way[..., 0])), axis=-1)
         return np.take_along_axis(pairs, self._own_first[None, :, :, None], axis=2)
 

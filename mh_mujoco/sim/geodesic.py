@@ -105,15 +105,31 @@ class GoalDistance:
         """(B, N, 2) robot positions -> (B, N, M) distances to the goals of `set_goals`
         (`rows`: the envs of `positions` when they are a subset)."""
         goals, goal_rows, sources = self._set(rows)
-        positions = np.asarray(positions, dtype=np.float64)
-        euclid = np.linalg.norm(positions[:, :, None, :] - goals[:, None, :, :], axis=-1)
-        return euclid + self._detour(positions, euclid, goal_rows, sources)
+        return self._lengths(np.asarray(positions, np.float64), goals, goal_rows, sources)
 
     def to(self, positions: np.ndarray, goals: np.ndarray) -> np.ndarray:
         """(T, N, 2) positions, (T, M, 2) any goals -> (T, N, M) distances (the fields of new
         goal cells are computed and cached; the goals of `set_goals` stay)."""
         positions, goals = np.asarray(positions, np.float64), np.asarray(goals, np.float64)
-        goal_rows, sources = self._goal_fields(goals)
+        return self._lengths(positions, goals, *self._goal_fields(goals))
+
+    def path(
+        self, positions: np.ndarray, goals: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(B, N, 2) positions -> (B, N, M) path lengths and (B, N, M, 2) ways (`descent`) to
+        the goals of `set_goals`, or to `goals` (B, M, 2), their fields looked up once."""
+        positions = np.asarray(positions, dtype=np.float64)
+        if goals is None:
+            goals, goal_rows, sources = self._set(None)
+        else:
+            goals = np.asarray(goals, np.float64)
+            goal_rows, sources = self._goal_fields(goals)
+        lengths = self._lengths(positions, goals, goal_rows, sources)
+        return lengths, self._way(positions, goals, goal_rows, sources)
+
+    def _lengths(
+        self, positions: np.ndarray, goals: np.ndarray, goal_rows: np.ndarray, sources: np.ndarray
+    ) -> np.ndarray:
         euclid = np.linalg.norm(positions[:, :, None, :] - goals[:, None, :, :], axis=-1)
         return euclid + self._detour(positions, euclid, goal_rows, sources)
 
@@ -123,12 +139,12 @@ class GoalDistance:
         to the goal where the detour is 0 (the straight line is free); behind an obstacle the
         detour's slope (central differences over half a cell) turns it round the obstacle.
         `goals`: (B, M, 2) other goals than those of `set_goals`."""
-        positions = np.asarray(positions, dtype=np.float64)
-        if goals is None:
-            goals, goal_rows, sources = self._set(None)
-        else:
-            goals = np.asarray(goals, np.float64)
-            goal_rows, sources = self._goal_fields(goals)
+        return self.path(positions, goals)[1]
+
+    def _way(
+        self, positions: np.ndarray, goals: np.ndarray, goal_rows: np.ndarray, sources: np.ndarray
+    ) -> np.ndarray:
+        """`descent` for goals whose fields are looked up."""
         delta = goals[:, None, :, :] - positions[:, :, None, :]  # (B, N, M, 2)
         euclid = np.linalg.norm(delta, axis=-1)
         straight = delta / np.maximum(euclid, 1e-12)[..., None]
