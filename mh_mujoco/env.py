@@ -343,6 +343,51 @@ class HierarchyEnv:
             out[..., columns] = pairs.reshape(len(positions), positions.shape[1], -1)
         return new_obs, (kept + goal_reward(new_goals)).astype(np.float32), new_next
 
+    def relabel_subgoals(
+        self,
+        level: int,
+        obs: np.ndarray,
+        reward: np.ndarray,
+        next_obs: np.ndarray,
+        subgoals: np.ndarray,
+        new_subgoals: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Transitions of a level below the top as if its subgoals had been `new_subgoals`:
+        hindsight subgoal transitions (HER at level 0; HAC's hindsight goal transitions of the
+        lower levels, Levy et al. 2019).
+
+        Args:
+            level: a level k below the top.
+            obs, next_obs: (T, N, D_k) observations of T transitions of level k (any rows).
+            reward: (T, N) their rewards.
+            subgoals: (T, N, 2) the subgoals they were observed and rewarded against (robot
+                i's subgoal i).
+            new_subgoals: (T, N, 2) the subgoals to relabel them with.
+
+        Returns:
+            (obs, reward, next_obs) float32: the subgoal part of each observation (every
+            robot's pairs, own first, in TaskSpec.subgoal_view) and the subgoal part of each
+            reward (goal term under RewardSpec.subgoal_distance and target bonus) recomputed
+            from the positions in the observations; the rest (velocities, other robots,
+            range readings, level 0's contact penalty) is kept.
+        """
+        if not 0 <= level < self.num_levels - 1:
+            raise ValueError(
+                f"level must be below the top, in [0, {self.num_levels - 2}], got {level}"
+            )
+        start = np.asarray(obs[..., :2], np.float64)
+        end = np.asarray(next_obs[..., :2], np.float64)
+        subgoals = np.asarray(subgoals, np.float64)
+        new_subgoals = np.asarray(new_subgoals, np.float64)
+        columns = slice(4, 4 + 2 * self.num_robots)  # the subgoals' pairs (module docstring)
+        kept = np.asarray(reward, np.float64) - self._goal_reward(level, end, None, subgoals)
+        new_obs, new_next = np.array(obs, np.float32), np.array(next_obs, np.float32)
+        for out, positions in ((new_obs, start), (new_next, end)):
+            pairs = self._subgoal_pairs(positions, new_subgoals)
+            out[..., columns] = pairs.reshape(len(positions), positions.shape[1], -1)
+        new_reward = kept + self._goal_reward(level, end, None, new_subgoals)
+        return new_obs, new_reward.astype(np.float32), new_next
+
     def achieved_transition(
         self, level: int, start: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -292,11 +292,23 @@ def run_episode(
         and learner.groups[k].profile.upper_transitions != "plan"
     }
     waiting: dict[int, tuple] = {}
+    # Levels below the top that relabel their segments (Profile.hindsight_subgoals): each
+    # collects its current segment's transitions with the subgoals they were made against.
+    segments: dict[int, list] = {
+        k: []
+        for k in range(top)
+        if learning is not None
+        and k not in fixed_levels
+        and k not in achieving  # their rows are stored after the level below has run
+        and learner.groups[k].profile.hindsight_subgoals != "off"
+    }
 
     def store(level: int, obs, action, reward, next_obs) -> None:
         learning.buffers[level].add(obs, action, reward, next_obs)
         if hindsight and level == top:
             top_steps.append((obs, action, reward, next_obs))
+        if level in segments:
+            segments[level].append((obs, action, reward, next_obs, env.targets(level).copy()))
         _maybe_update(learner, learning, level, num_envs, generator, sample_rng)
 
     def store_achieved(up_to: int) -> None:  # bottom-up: level k re-syncs to k-1 first
@@ -330,6 +342,11 @@ def run_episode(
                     waiting[step.level] = (step.obs, step.action, start)
                 else:
                     store(step.level, step.obs, step.action, step.reward, step.next_obs)
+                if step.level in segments and step.segment_end:
+                    add_hindsight_subgoals(
+                        env, learning.buffers[step.level], step.level, segments[step.level]
+                    )
+                    segments[step.level] = []
             if step.episode_end:
                 if waiting:
                     store_achieved(top)
@@ -381,6 +398,32 @@ def add_hindsight_goals(
     )
     buffer.add(new_obs, rows(action[keep]), new_reward, new_next)
     return kept * steps_per_episode
+
+
+def add_hindsight_subgoals(env, buffer: ReplayBuffer, level: int, steps: Sequence[tuple]) -> int:
+    """Store one segment of level k < top again, every robot's subgoal replaced by where that
+    robot ended the segment (`Profile.hindsight_subgoals` "final"). `steps`: the segment's
+    (obs, action, reward, next_obs, subgoals) with (B, N, ...) parts. Returns the rows added
+    (B x steps)."""
+    obs, action, reward, next_obs, subgoals = (
+        np.stack(part, axis=1) for part in zip(*steps, strict=True)
+    )  # (B, T, ...)
+    num_envs, count = obs.shape[:2]
+    ends = next_obs[:, -1, :, :2].astype(np.float64)  # (B, N, 2) where the robots ended
+
+    def rows(x: np.ndarray) -> np.ndarray:  # (B, T, ...) -> (B T, ...)
+        return x.reshape((num_envs * count,) + x.shape[2:])
+
+    new_obs, new_reward, new_next = env.relabel_subgoals(
+        level,
+        rows(obs),
+        rows(reward),
+        rows(next_obs),
+        rows(subgoals),
+        np.repeat(ends, count, axis=0),
+    )
+    buffer.add(new_obs, rows(action), new_reward, new_next)
+    return num_envs * count
 
 
 def _settle(learner: HierarchicalLearner, learning: LearningState, level: int) -> None:

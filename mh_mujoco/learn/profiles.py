@@ -8,6 +8,7 @@ from dataclasses import dataclass, replace
 EXPLORATIONS = ("gumbel", "gaussian")
 ACTION_HEADS = ("softmax", "tanh")
 HINDSIGHT_GOALS = ("off", "final")
+HINDSIGHT_SUBGOALS = ("off", "final")
 UPPER_TRANSITIONS = ("plan", "achieved", "hindsight", "both")
 
 
@@ -105,6 +106,16 @@ class Profile:
     the task's goals lie. The relabelled rows do not count toward `update_every`. Needs as
     many goals as robots. "off": none (the paper)."""
 
+    hindsight_subgoals: str = "off"
+    """"final": MH-DDPG's levels below the top (level 0 in a 2-level task) also store each
+    segment of H_k steps a second time with every robot's subgoal replaced by where that robot
+    ended the segment (HER's "final" strategy per segment, Andrychowicz et al. 2017; HAC's
+    hindsight goal transitions at the lower levels, Levy et al. 2019): observations and
+    rewards recomputed (`HierarchyEnv.relabel_subgoals`), the contact penalty kept. The
+    relabelled rows do not count toward `update_every`; they halve the history the buffer
+    holds. Abstract levels that store where the level below got (`upper_transitions` other
+    than "plan", in tasks of 3 or more levels) are not relabelled. "off": none (the paper)."""
+
     upper_transitions: str = "plan"
     """What MH-DDPG's abstract levels k > 0 store for each of their steps. "plan" (the paper):
     the step of their own kinematic robots, the next state and reward where the abstract
@@ -153,6 +164,11 @@ class Profile:
             raise ValueError(
                 f"hindsight_goals must be one of {', '.join(HINDSIGHT_GOALS)}, "
                 f"got {self.hindsight_goals!r}"
+            )
+        if self.hindsight_subgoals not in HINDSIGHT_SUBGOALS:
+            raise ValueError(
+                f"hindsight_subgoals must be one of {', '.join(HINDSIGHT_SUBGOALS)}, "
+                f"got {self.hindsight_subgoals!r}"
             )
         if self.upper_transitions not in UPPER_TRANSITIONS:
             raise ValueError(

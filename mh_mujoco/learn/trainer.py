@@ -179,6 +179,12 @@ def resolve_profile(config: TrainConfig, task: TaskSpec) -> tuple[Profile, TaskS
                 f"robots ended: it needs as many goals as robots, got {task.num_goals} goals "
                 f"for {task.num_robots} robots"
             )
+    if profile.hindsight_subgoals != "off" and (config.algo != "mhddpg" or len(task.levels) < 2):
+        raise UserError(
+            f"hindsight_subgoals {profile.hindsight_subgoals!r} relabels the subgoals of the "
+            f"levels below the top: it needs --algo mhddpg on a task with 2 or more levels, got "
+            f"--algo {config.algo} with {len(task.levels)} level(s)"
+        )
     if profile.upper_transitions != "plan":
         if config.algo != "mhddpg" or len(task.levels) < 2:
             raise UserError(
