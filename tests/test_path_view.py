@@ -191,8 +191,9 @@ def test_a_path_view_env_passes_pettingzoos_api_checks_and_stays_in_its_space():
         env.step(rng.uniform(0, 1, (8, 3, 5)))
 
 
-def stack_figures(*task_set):
-    args = [part for pair in task_set for part in ("--task-set", pair)]
+def stack_figures(*task_set, extra=()):
+    """The stack's figures in mid with these `--task-set` pairs and `extra` flags."""
+    args = [part for pair in task_set for part in ("--task-set", pair)] + list(extra)
     result = subprocess.run(
         [sys.executable, str(ROOT / "tools" / "parts.py"), "stack", "spread_mid_nearest_rays", "--num-envs", "32",
          "--eval-episodes", "32", "--task-set", "goal_order=matched", *args],
@@ -206,3 +207,20 @@ def test_the_scripted_stack_of_tools_parts_covers_mid_with_the_path_view_only():
     assert straight["plan_success"] == path["plan_success"] == 1.0  # a perfect free plan
     assert straight["success"] <= 0.35 and path["success"] >= 0.85  # 15.5 / 98.5 % on 200
     assert path["obstacle_hits_mean"] < straight["obstacle_hits_mean"] / 5
+
+
+def test_the_stack_runs_under_other_horizons_and_refuses_a_bad_hierarchy_in_one_line():
+    """`tools/parts.py --levels`: the figures are made under the hierarchy asked for, and a
+    malformed one exits 2 with one line."""
+    figures = stack_figures("subgoal_view=path", extra=("--levels", "10x4:15"))
+    assert figures["levels"] == [[4, 5.0], [10, 15.0]]  # level 0 first, mu_0 kept
+    assert figures["plan_success"] == 1.0  # the same reach per episode: the plan still arrives
+    for bad, fragment in (("10x4", "--levels"), ("10x4:15,15", "--levels"), ("10x0:15", "horizon")):
+        result = subprocess.run(
+            [sys.executable, str(ROOT / "tools" / "parts.py"), "stack", "spread_mid_nearest_rays",
+             "--num-envs", "4", "--eval-episodes", "4", "--levels", bad],
+            capture_output=True, text=True, timeout=300,
+        )  # fmt: skip
+        lines = result.stderr.strip().splitlines()
+        assert result.returncode == 2, result.stderr
+        assert len(lines) == 1 and fragment in lines[0], lines

@@ -4,7 +4,8 @@
         [--reward-set key=value ...] [--episodes 3200] [--seed 0] [--num-envs 64]
         [--eval-episodes 200] [--eval-every 0]
     python tools/parts.py level0 TASK [the same flags]
-    python tools/parts.py stack TASK [--task-set key=value ...] [--eval-episodes 200]
+    python tools/parts.py stack TASK [--task-set key=value ...] [--levels 10x4:15]
+        [--eval-episodes 200]
 
 - `top`: only the top level learns; the levels below act with zero actions. In paper mode
   (`anchor=False`) the top level's MDP is kinematic and does not depend on them. Figure: *plan
@@ -24,7 +25,10 @@
   success, segment success (each robot at the end of each segment), obstacle contacts.
 
 `--set` overrides Profile fields, `--task-set` TaskSpec fields and `--reward-set` RewardSpec
-fields (values parsed as int, float, None, True/False, else text). Evaluation is
+fields (values parsed as int, float, None, True/False, else text). `--levels` replaces the
+hierarchy: the horizons top first and the abstract levels' sensitivities top first, e.g.
+`10x4:15` for H_1 = 10 steps of mu_1 = 15 over H_0 = 4 real steps (level 0 keeps its mu_0;
+the paper's is `5x8:30`). Evaluation is
 deterministic on the learned level, on episodes seeded from 100000 (the fixed levels' random
 actions come from a generator seeded the same way). Prints one JSON object: the options, the
 figures, the update rounds, the wall time and, with `--eval-every R`, a curve of the figure
@@ -53,7 +57,7 @@ from mh_mujoco.learn.profiles import PROFILES  # noqa: E402
 from mh_mujoco.learn.trainer import Run, episode_seed  # noqa: E402
 from mh_mujoco.rewards import goal_distances  # noqa: E402
 from mh_mujoco.sim.robots import action_from_command  # noqa: E402
-from mh_mujoco.task import load_task  # noqa: E402
+from mh_mujoco.task import LevelSpec, TaskError, load_task  # noqa: E402
 
 EVAL_SEED = 100_000
 
@@ -65,6 +69,25 @@ def overrides(pairs: list[str]) -> dict:
         key, _, value = pair.partition("=")
         out[key] = parse_value(value)
     return out
+
+
+def parse_levels(text: str, level0: LevelSpec) -> tuple[LevelSpec, ...]:
+    """'10x4:15' -> (LevelSpec(mu_0, 4), LevelSpec(15, 10)): horizons and the abstract levels'
+    sensitivities, top first; level 0 keeps `level0`'s sensitivity. ValueError (or TaskError)
+    on a malformed text."""
+    horizons, _, mus = text.partition(":")
+    form = "H_top x ... x H_0 : mu_top,..., e.g. 10x4:15"
+    try:
+        hs = [int(h) for h in horizons.split("x")]
+        sens = [float(m) for m in mus.split(",")]
+    except ValueError:
+        raise ValueError(f"--levels must look like {form}, got {text!r}") from None
+    if len(hs) < 2 or len(sens) != len(hs) - 1:
+        raise ValueError(
+            f"--levels needs one sensitivity per abstract level ({form}), got {text!r}"
+        )
+    specs = [LevelSpec(sensitivity=mu, horizon=h) for mu, h in zip(sens, hs[:-1], strict=True)]
+    return (LevelSpec(sensitivity=level0.sensitivity, horizon=hs[-1]), *reversed(specs))
 
 
 def fixed_levels(part: str, num_levels: int, rng: np.random.Generator) -> dict:
@@ -173,6 +196,7 @@ def main() -> int:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--num-envs", type=int, default=64)
     parser.add_argument("--eval-episodes", type=int, default=200)
+    parser.add_argument("--levels", help="the hierarchy, e.g. 10x4:15 (H_1 x H_0 : mu_1)")
     parser.add_argument("--eval-every", type=int, default=0, help="training rounds (0: end only)")
     parser.add_argument(
         "--oracle",
@@ -189,6 +213,12 @@ def main() -> int:
     task = load_task(args.task)
     reward = dataclasses.replace(task.reward, **overrides(args.reward_set))
     task = dataclasses.replace(task, reward=reward, **overrides(args.task_set))
+    if args.levels:
+        try:
+            task = dataclasses.replace(task, levels=parse_levels(args.levels, task.levels[0]))
+        except (ValueError, TaskError) as err:
+            print(f"error: {err}", file=sys.stderr)
+            return 2
     profile = dataclasses.replace(PROFILES[args.profile], **overrides(args.profile_set))
     run = Run(task, "mhddpg", profile, args.seed, args.num_envs)
     noise_rng = np.random.default_rng(args.seed)
@@ -218,6 +248,7 @@ def main() -> int:
         "profile_set": overrides(args.profile_set),
         "task_set": overrides(args.task_set),
         "reward_set": overrides(args.reward_set),
+        "levels": [[level.horizon, level.sensitivity] for level in task.levels],
         "seed": args.seed,
         "episodes": rounds * args.num_envs,
         "updates": list(run.learning.updates),
