@@ -8,14 +8,13 @@ import sys
 
 import numpy as np
 import pytest
-from training_episode import one_training_episode
+from training_episode import one_training_episode, small_profile
 
 import mh_mujoco
 from mh_mujoco.learn.buffer import ReplayBuffer
 from mh_mujoco.learn.mhddpg import (
     add_hindsight_goals,
 )
-from mh_mujoco.learn.profiles import PROFILES
 
 
 def top_transitions(task, *, flat=False, num_envs=8, seed=1, goals=None):
@@ -125,10 +124,7 @@ def test_no_goal_order_is_leaked_by_the_relabelling():
 
 
 def hindsight_profile(mode):
-    return dataclasses.replace(
-        PROFILES["strong"], hidden_units=16, batch_size=32, learning_starts=64,
-        hindsight_goals=mode,
-    )  # fmt: skip
+    return small_profile(hindsight_goals=mode)
 
 
 @pytest.mark.parametrize("algo", ["mhddpg", "maddpg"])

@@ -3,16 +3,14 @@
 env would have observed and paid had the subgoals been those, and the option reaches level 0's
 buffer only."""
 
-import dataclasses
 import subprocess
 import sys
 
 import numpy as np
 import pytest
-from training_episode import one_training_episode
+from training_episode import one_training_episode, small_profile
 
 import mh_mujoco
-from mh_mujoco.learn.profiles import PROFILES
 
 
 def level0_rows(task, *, top_seed, num_envs=4):
@@ -74,10 +72,7 @@ def test_only_levels_below_the_top_are_relabelled():
 
 
 def subgoal_profile(mode):
-    return dataclasses.replace(
-        PROFILES["strong"], hidden_units=16, batch_size=32, learning_starts=64,
-        hindsight_subgoals=mode,
-    )  # fmt: skip
+    return small_profile(hindsight_subgoals=mode)
 
 
 @pytest.mark.parametrize("task", ["spread_low_nearest", "spread_mid_nearest_path"])

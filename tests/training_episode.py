@@ -1,11 +1,22 @@
 """A test helper: one training episode of a learner on a fresh env, for tests that check
 what a training option stores in the buffers (not a test module: no test_ prefix)."""
 
+import dataclasses
+
 import numpy as np
 import torch
 
 import mh_mujoco
 from mh_mujoco.learn.mhddpg import make_learner, make_learning_state, run_episode
+from mh_mujoco.learn.profiles import PROFILES
+
+
+def small_profile(**fields):
+    """The strong profile at a size one episode can train (16 units, batches of 32, learning
+    from 64 rows), with `fields` changed."""
+    return dataclasses.replace(
+        PROFILES["strong"], hidden_units=16, batch_size=32, learning_starts=64, **fields
+    )
 
 
 def one_training_episode(task, algo, profile, *, num_envs=4):

@@ -118,14 +118,15 @@ class GoalDistance:
     ) -> tuple[np.ndarray, np.ndarray]:
         """(B, N, 2) positions -> (B, N, M) path lengths and (B, N, M, 2) ways (`descent`) to
         the goals of `set_goals`, or to `goals` (B, M, 2), their fields looked up once."""
-        positions = np.asarray(positions, dtype=np.float64)
+        positions, looked_up = np.asarray(positions, np.float64), self._look_up(goals)
+        return self._lengths(positions, *looked_up), self._way(positions, *looked_up)
+
+    def _look_up(self, goals: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(goals, goal rows, sources) of the goals of `set_goals` (None) or of any `goals`."""
         if goals is None:
-            goals, goal_rows, sources = self._set(None)
-        else:
-            goals = np.asarray(goals, np.float64)
-            goal_rows, sources = self._goal_fields(goals)
-        lengths = self._lengths(positions, goals, goal_rows, sources)
-        return lengths, self._way(positions, goals, goal_rows, sources)
+            return self._set(None)
+        goals = np.asarray(goals, np.float64)
+        return (goals, *self._goal_fields(goals))
 
     def _lengths(
         self, positions: np.ndarray, goals: np.ndarray, goal_rows: np.ndarray, sources: np.ndarray
@@ -139,7 +140,7 @@ class GoalDistance:
         to the goal where the detour is 0 (the straight line is free); behind an obstacle the
         detour's slope (central differences over half a cell) turns it round the obstacle.
         `goals`: (B, M, 2) other goals than those of `set_goals`."""
-        return self.path(positions, goals)[1]
+        return self._way(np.asarray(positions, np.float64), *self._look_up(goals))
 
     def _way(
         self, positions: np.ndarray, goals: np.ndarray, goal_rows: np.ndarray, sources: np.ndarray
