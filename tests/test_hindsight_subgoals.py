@@ -11,6 +11,8 @@ import pytest
 from training_episode import one_training_episode, small_profile
 
 import mh_mujoco
+from mh_mujoco.learn import mhddpg
+from mh_mujoco.learn.buffer import ReplayBuffer
 
 
 def level0_rows(task, *, top_seed, num_envs=4):
@@ -106,6 +108,67 @@ def test_each_segment_is_stored_again_ending_on_its_subgoals(task):
     assert bonus > 0 and (reward[:, 1, :, -1] > bonus - 0.5).mean() > 0.9  # bonus, minus contacts
 
 
+def one_segment(task="spread_low_nearest", num_envs=8):
+    """Level 0's first segment of an episode, as run_episode collects it: the env and the
+    (obs, action, reward, next_obs, subgoals) of each of its steps."""
+    env = mh_mujoco.make_env(task, num_envs=num_envs, seed=0)
+    env.reset(seed=5)
+    rng = np.random.default_rng(7)
+    steps = []
+    while len(steps) < env.horizons[0]:
+        subgoals = env.targets(0).copy()
+        step = env.step(rng.uniform(0, 1, (num_envs, env.num_robots, 5)))
+        if step.level == 0:
+            steps.append((step.obs, step.action, step.reward, step.next_obs, subgoals))
+    return env, steps
+
+
+class RecordingEnv:
+    """The env, with the subgoals each `relabel_subgoals` call was given kept for the test."""
+
+    def __init__(self, env):
+        self.env, self.new_subgoals = env, None
+
+    def relabel_subgoals(self, level, obs, reward, next_obs, subgoals, new_subgoals):
+        self.new_subgoals = new_subgoals
+        return self.env.relabel_subgoals(level, obs, reward, next_obs, subgoals, new_subgoals)
+
+
+@pytest.mark.parametrize("strategy", ["final", "future"])
+def test_relabelled_subgoals_are_where_each_robot_got_later_in_its_segment(strategy):
+    """ "final": every step against where the robot ended the segment. "future": step t
+    against where the robot was after some step j >= t of the segment, drawn per robot;
+    the last step's draw can only be the end, and the draws reach back to the first step."""
+    env, steps = one_segment()
+    recording = RecordingEnv(env)
+    buffer = ReplayBuffer(1000, env.num_robots, env.obs_dim(0))
+    added = mhddpg.add_hindsight_subgoals(
+        recording, buffer, 0, steps, strategy, np.random.default_rng(0)
+    )
+    num_envs, count, robots = env.num_envs, len(steps), env.num_robots
+    assert added == len(buffer) == num_envs * count
+    reached = np.stack([step[3][..., :2] for step in steps], axis=1)  # (B, T, N, 2)
+    new = recording.new_subgoals.reshape(num_envs, count, robots, 2)
+    # which step's position each relabelled subgoal is (-1: none of the segment's)
+    match = np.linalg.norm(new[:, :, None] - reached[:, None], axis=-1) < 1e-9  # (B, T, T, N)
+    step_of = np.where(match.any(axis=2), match.argmax(axis=2), -1)  # (B, T, N)
+    assert (step_of >= 0).all()
+    assert (step_of >= np.arange(count)[None, :, None]).all()  # never an earlier position
+    assert (step_of[:, -1] == count - 1).all()
+    if strategy == "final":
+        assert (step_of == count - 1).all()
+    else:
+        assert (step_of[:, 0] < count - 1).mean() > 0.5  # most first steps drew before the end
+        assert len(np.unique(step_of[:, 0])) == count  # every later step is drawn by someone
+
+
+def test_future_hindsight_subgoals_need_an_rng():
+    env, steps = one_segment()
+    buffer = ReplayBuffer(1000, env.num_robots, env.obs_dim(0))
+    with pytest.raises(ValueError, match="needs an rng"):
+        mhddpg.add_hindsight_subgoals(env, buffer, 0, steps, "future", None)
+
+
 def train(*args):
     return subprocess.run(
         [sys.executable, "-m", "mh_mujoco.cli", "train", "spread_low_nearest", "--profile",
@@ -118,8 +181,8 @@ def train(*args):
     ("args", "fragment"),
     [
         (
-            ["--algo", "mhddpg", "--set", "hindsight_subgoals=future"],
-            "hindsight_subgoals must be one of off, final, got 'future'",
+            ["--algo", "mhddpg", "--set", "hindsight_subgoals=episode"],
+            "hindsight_subgoals must be one of off, final, future, got 'episode'",
         ),
         (
             ["--algo", "maddpg", "--set", "hindsight_subgoals=final"],
@@ -135,10 +198,16 @@ def test_bad_hindsight_subgoal_settings_are_refused_in_one_line(tmp_path, args, 
     assert not (tmp_path / "run").exists()
 
 
-def test_a_hindsight_subgoal_run_trains_and_records_the_option(tmp_path):
+@pytest.mark.parametrize("strategy", ["final", "future"])
+def test_a_hindsight_subgoal_run_trains_and_records_the_option(tmp_path, strategy):
     result = train(
-        "--out", str(tmp_path / "run"), "--algo", "mhddpg", "--set", "hindsight_subgoals=final"
+        "--out",
+        str(tmp_path / "run"),
+        "--algo",
+        "mhddpg",
+        "--set",
+        f"hindsight_subgoals={strategy}",
     )
     assert result.returncode == 0, result.stderr
     config = (tmp_path / "run" / "config.json").read_text()
-    assert '"hindsight_subgoals": "final"' in config
+    assert f'"hindsight_subgoals": "{strategy}"' in config

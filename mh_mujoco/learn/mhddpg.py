@@ -344,7 +344,12 @@ def run_episode(
                     store(step.level, step.obs, step.action, step.reward, step.next_obs)
                 if step.level in segments and step.segment_end:
                     add_hindsight_subgoals(
-                        env, learning.buffers[step.level], step.level, segments[step.level]
+                        env,
+                        learning.buffers[step.level],
+                        step.level,
+                        segments[step.level],
+                        learner.groups[step.level].profile.hindsight_subgoals,
+                        sample_rng,
                     )
                     segments[step.level] = []
             if step.episode_end:
@@ -400,27 +405,41 @@ def add_hindsight_goals(
     return kept * steps_per_episode
 
 
-def add_hindsight_subgoals(env, buffer: ReplayBuffer, level: int, steps: Sequence[tuple]) -> int:
-    """Store one segment of level k < top again, every robot's subgoal replaced by where that
-    robot ended the segment (`Profile.hindsight_subgoals` "final"). `steps`: the segment's
+def add_hindsight_subgoals(
+    env,
+    buffer: ReplayBuffer,
+    level: int,
+    steps: Sequence[tuple],
+    strategy: str = "final",
+    rng: np.random.Generator | None = None,
+) -> int:
+    """Store one segment of level k < top again with every robot's subgoal relabelled
+    (`Profile.hindsight_subgoals`): "final", where that robot ended the segment; "future",
+    for each step, where that robot was after a step drawn uniformly from this one to the
+    segment's last (each robot its own draw, from `rng`). `steps`: the segment's
     (obs, action, reward, next_obs, subgoals) with (B, N, ...) parts. Returns the rows added
     (B x steps)."""
     obs, action, reward, next_obs, subgoals = (
         np.stack(part, axis=1) for part in zip(*steps, strict=True)
     )  # (B, T, ...)
-    num_envs, count = obs.shape[:2]
-    ends = next_obs[:, -1, :, :2].astype(np.float64)  # (B, N, 2) where the robots ended
+    num_envs, count, num_robots = obs.shape[:3]
+    reached = next_obs[..., :2].astype(np.float64)  # (B, T, N, 2) where the robots got
+    if strategy == "final":
+        new_subgoals = np.repeat(reached[:, -1:], count, axis=1)
+    elif strategy == "future":
+        if rng is None:
+            raise ValueError('hindsight subgoals "future" needs an rng for the draws')
+        first = np.arange(count)[None, :, None]  # step t draws from t .. T-1
+        later = first + (rng.random((num_envs, count, num_robots)) * (count - first)).astype(int)
+        new_subgoals = np.take_along_axis(reached, later[..., None], axis=1)
+    else:
+        raise ValueError(f"hindsight subgoal strategy must be final or future, got {strategy!r}")
 
     def rows(x: np.ndarray) -> np.ndarray:  # (B, T, ...) -> (B T, ...)
         return x.reshape((num_envs * count,) + x.shape[2:])
 
     new_obs, new_reward, new_next = env.relabel_subgoals(
-        level,
-        rows(obs),
-        rows(reward),
-        rows(next_obs),
-        rows(subgoals),
-        np.repeat(ends, count, axis=0),
+        level, rows(obs), rows(reward), rows(next_obs), rows(subgoals), rows(new_subgoals)
     )
     buffer.add(new_obs, rows(action), new_reward, new_next)
     return num_envs * count

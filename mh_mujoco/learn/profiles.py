@@ -8,7 +8,7 @@ from dataclasses import dataclass, replace
 EXPLORATIONS = ("gumbel", "gaussian")
 ACTION_HEADS = ("softmax", "tanh")
 HINDSIGHT_GOALS = ("off", "final")
-HINDSIGHT_SUBGOALS = ("off", "final")
+HINDSIGHT_SUBGOALS = ("off", "final", "future")
 UPPER_TRANSITIONS = ("plan", "achieved", "hindsight", "both")
 
 
@@ -110,7 +110,11 @@ class Profile:
     """"final": MH-DDPG's levels below the top (level 0 in a 2-level task) also store each
     segment of H_k steps a second time with every robot's subgoal replaced by where that robot
     ended the segment (HER's "final" strategy per segment, Andrychowicz et al. 2017; HAC's
-    hindsight goal transitions at the lower levels, Levy et al. 2019): observations and
+    hindsight goal transitions at the lower levels, Levy et al. 2019); "future": each step's
+    row again with every robot's subgoal replaced by where that robot was after a step drawn
+    uniformly from that step to the segment's last (HER's "future" strategy with k = 1 within
+    the segment; as many extra rows as "final", more of them reaching their subgoal early
+    in the segment). Either way observations and
     rewards recomputed (`HierarchyEnv.relabel_subgoals`), the contact penalty kept. The
     relabelled rows do not count toward `update_every`; they halve the history the buffer
     holds. Abstract levels that store where the level below got (`upper_transitions` other
