@@ -73,3 +73,6 @@ def test_the_tool_reports_plan_and_real_failures_of_a_bundled_run():
     for key in ("real_failures", "plan_failures"):
         assert sum(result[key].values()) == pytest.approx(1.0)
     assert result["real_failures"]["success"] == result["real_worst_goal"]["within_radius"]
+    last = result["tracking_last_segment"]
+    assert last["settled"]["share"] + last["moved"]["share"] == pytest.approx(1.0)
+    assert all(0.0 <= part["within_radius"] <= 1.0 for part in last.values() if part["share"])

@@ -10,6 +10,10 @@ At the last real step of each evaluation episode (deterministic policy) it measu
 Over the whole episode it also measures
 - tracking_segments: d(real robot i, its subgoal) at the end of every level-0 segment (every
   robot, every segment), the tracking error of issue 11's comparison;
+- tracking_last_segment: per robot, level 0's last segment split by where the robot started
+  it: "settled" (already within the success radius of its last subgoal: the plan's last step
+  kept it where it was) or "moved"; each with its share of the robots and the fraction of
+  them that end within the radius;
 - obstacle_hits and collisions: per episode, as `mh-mujoco eval` counts them;
 - failures (`real_failures`, and `plan_failures` for the abstract robots): why an episode that
   fails fails, judged at its last step by the minimax matching of robots to goals (each goal
@@ -77,11 +81,13 @@ def main() -> int:
     env, policy = loaded.env, loaded.policy
     radius = env.task.success_radius
     plan, tracking, real, segments, hits, collisions = [], [], [], [], [], []
+    last_start, last_end = [], []  # (B, N) each robot's distance to its last subgoal
     real_pairs, plan_pairs = [], []  # (B, N, M) robot-goal distances at the last step
     rounds = -(-args.episodes // env.num_envs)
     for r in range(rounds):
         env.reset(seed=args.seed + r)
         policy.reset(env)
+        segment_start = env.real.positions().copy()
         while True:
             before_end = None
             if env.acting_level == 0 and env.num_levels > 1:
@@ -90,6 +96,8 @@ def main() -> int:
             step = env.step(policy.act(env))
             if level == 0 and step.segment_end and env.num_levels > 1:
                 segments.append(np.linalg.norm(env.real.positions() - env.subgoals[0], axis=-1))
+            if level > 0:  # an upper level's step: level 0's next segment starts here
+                segment_start = env.real.positions().copy()
             if step.episode_end:
                 hits.append(step.episode["obstacle_hits"])
                 collisions.append(step.episode["collisions"])
@@ -102,6 +110,8 @@ def main() -> int:
             plan_pairs.append(goal_distances(abstract, env.goals))
             plan.append(plan_pairs[-1].min(axis=1).max(axis=1))
             tracking.append(np.linalg.norm(positions - subgoal, axis=-1).mean(axis=1))
+            last_start.append(np.linalg.norm(segment_start - subgoal, axis=-1))
+            last_end.append(np.linalg.norm(positions - subgoal, axis=-1))
     result: dict = {"run_dir": str(args.run_dir), "task": loaded.task, "algo": loaded.algo}
 
     def describe(values: list[np.ndarray]) -> dict:
@@ -129,6 +139,15 @@ def main() -> int:
             "median_m": float(np.median(per_segment)),
             "mean_m": float(per_segment.mean()),
             "within_radius": float((per_segment <= radius).mean()),
+        }
+        start = np.concatenate(last_start)[: args.episodes].ravel()
+        end = np.concatenate(last_end)[: args.episodes].ravel()
+        result["tracking_last_segment"] = {
+            name: {
+                "share": float(group.mean()),
+                "within_radius": float((end[group] <= radius).mean()) if group.any() else None,
+            }
+            for name, group in (("settled", start <= radius), ("moved", start > radius))
         }
     print(json.dumps(result))
     return 0
