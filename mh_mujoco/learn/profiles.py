@@ -110,15 +110,15 @@ class Profile:
     """"final": MH-DDPG's levels below the top (level 0 in a 2-level task) also store each
     segment of H_k steps a second time with every robot's subgoal replaced by where that robot
     ended the segment (HER's "final" strategy per segment, Andrychowicz et al. 2017; HAC's
-    hindsight goal transitions at the lower levels, Levy et al. 2019); "future": each step's
+    hindsight goal transitions at the lower levels, Levy et al. 2019). "future": each step's
     row again with every robot's subgoal replaced by where that robot was after a step drawn
-    uniformly from that step to the segment's last (HER's "future" strategy with k = 1 within
-    the segment; as many extra rows as "final", more of them reaching their subgoal early
-    in the segment). Either way observations and
-    rewards recomputed (`HierarchyEnv.relabel_subgoals`), the contact penalty kept. The
-    relabelled rows do not count toward `update_every`; they halve the history the buffer
-    holds. Abstract levels that store where the level below got (`upper_transitions` other
-    than "plan", in tasks of 3 or more levels) are not relabelled. "off": none (the paper)."""
+    uniformly from that step to the segment's last, one draw per robot (HER's "future"
+    strategy with k = 1, within the segment: as many extra rows as "final", more of them
+    reaching their subgoal before the segment ends). Either way observations and rewards are
+    recomputed (`HierarchyEnv.relabel_subgoals`), the contact penalty kept. The relabelled
+    rows do not count toward `update_every`; they halve the history the buffer holds.
+    Abstract levels that store where the level below got (`upper_transitions` other than
+    "plan", in tasks of 3 or more levels) are not relabelled. "off": none (the paper)."""
 
     upper_transitions: str = "plan"
     """What MH-DDPG's abstract levels k > 0 store for each of their steps. "plan" (the paper):
