@@ -75,4 +75,8 @@ def test_the_tool_reports_plan_and_real_failures_of_a_bundled_run():
     assert result["real_failures"]["success"] == result["real_worst_goal"]["within_radius"]
     last = result["tracking_last_segment"]
     assert last["settled"]["share"] + last["moved"]["share"] == pytest.approx(1.0)
-    assert all(0.0 <= part["within_radius"] <= 1.0 for part in last.values() if part["share"])
+    for part in last.values():
+        if part["share"]:
+            assert 0.0 <= part["within_radius"] <= 1.0
+        if part["missed_touching_a_robot"] is not None:
+            assert 0.0 <= part["missed_touching_a_robot"] <= 1.0 and part["within_radius"] < 1.0

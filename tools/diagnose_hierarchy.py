@@ -12,8 +12,9 @@ Over the whole episode it also measures
   robot, every segment), the tracking error of issue 11's comparison;
 - tracking_last_segment: per robot, level 0's last segment split by where the robot started
   it: "settled" (already within the success radius of its last subgoal: the plan's last step
-  kept it where it was) or "moved"; each with its share of the robots and the fraction of
-  them that end within the radius;
+  kept it where it was) or "moved"; each with its share of the robots, the fraction of
+  them that end within the radius, and the fraction of those that miss which end touching
+  another robot (centres within two robot radii and 1 cm: blocked by a robot);
 - obstacle_hits and collisions: per episode, as `mh-mujoco eval` counts them;
 - failures (`real_failures`, and `plan_failures` for the abstract robots): why an episode that
   fails fails, judged at its last step by the minimax matching of robots to goals (each goal
@@ -44,6 +45,7 @@ import mh_mujoco  # noqa: E402,F401  (sets MUJOCO_GL)
 from mh_mujoco.learn.policy import load_run_policy  # noqa: E402
 from mh_mujoco.policies import assign_goals  # noqa: E402
 from mh_mujoco.rewards import goal_distances  # noqa: E402
+from mh_mujoco.sim.robots import ROBOT_RADIUS  # noqa: E402
 
 
 def failure_modes(
@@ -82,6 +84,7 @@ def main() -> int:
     radius = env.task.success_radius
     plan, tracking, real, segments, hits, collisions = [], [], [], [], [], []
     last_start, last_end = [], []  # (B, N) each robot's distance to its last subgoal
+    last_touching = []  # (B, N) whether the robot ends touching another
     real_pairs, plan_pairs = [], []  # (B, N, M) robot-goal distances at the last step
     rounds = -(-args.episodes // env.num_envs)
     for r in range(rounds):
@@ -112,6 +115,9 @@ def main() -> int:
             tracking.append(np.linalg.norm(positions - subgoal, axis=-1).mean(axis=1))
             last_start.append(np.linalg.norm(segment_start - subgoal, axis=-1))
             last_end.append(np.linalg.norm(positions - subgoal, axis=-1))
+            apart = np.linalg.norm(positions[:, :, None] - positions[:, None], axis=-1)
+            apart[:, np.arange(env.num_robots), np.arange(env.num_robots)] = np.inf
+            last_touching.append(apart.min(axis=2) <= 2 * ROBOT_RADIUS + 0.01)
     result: dict = {"run_dir": str(args.run_dir), "task": loaded.task, "algo": loaded.algo}
 
     def describe(values: list[np.ndarray]) -> dict:
@@ -142,12 +148,19 @@ def main() -> int:
         }
         start = np.concatenate(last_start)[: args.episodes].ravel()
         end = np.concatenate(last_end)[: args.episodes].ravel()
-        result["tracking_last_segment"] = {
-            name: {
+        touching = np.concatenate(last_touching)[: args.episodes].ravel()
+
+        def last_segment(group: np.ndarray) -> dict:
+            missed = group & (end > radius)
+            return {
                 "share": float(group.mean()),
                 "within_radius": float((end[group] <= radius).mean()) if group.any() else None,
+                "missed_touching_a_robot": float(touching[missed].mean()) if missed.any() else None,
             }
-            for name, group in (("settled", start <= radius), ("moved", start > radius))
+
+        result["tracking_last_segment"] = {
+            "settled": last_segment(start <= radius),
+            "moved": last_segment(start > radius),
         }
     print(json.dumps(result))
     return 0
