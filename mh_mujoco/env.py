@@ -605,7 +605,7 @@ class HierarchyEnv:
                 lengths = self._own_subgoal_lengths(positions, targets)
             reward = rewards.lower_goal_reward(positions, targets, spec, lengths)
         reward = spec.goal_weight * reward
-        if spec.target_bonus:
+        if rewards.level_bonus(spec, top):
             radius = self.task.success_radius
             reward = reward + rewards.target_bonus(positions, targets, radius, spec, top, match)
         return reward

@@ -130,16 +130,25 @@ def target_bonus(
     top: bool,
     match: np.ndarray | None = None,
 ) -> np.ndarray:
-    """(B, N) spec.target_bonus for each robot within `radius` of its own target: its subgoal
-    below the top (`targets` the (B, N, 2) subgoals); at the top (`targets` the goals) its
-    assigned or matched goal, or with "coverage" its nearest goal."""
+    """(B, N) the target bonus for each robot within `radius` of its own target: its subgoal
+    below the top (`targets` the (B, N, 2) subgoals; spec.subgoal_bonus unless None); at the
+    top (`targets` the goals) its assigned or matched goal, or with "coverage" its nearest
+    goal (spec.target_bonus)."""
     if not top:
         own = np.linalg.norm(positions - targets, axis=-1)
     elif spec.goal_term == "coverage":
         own = goal_distances(positions, targets).min(axis=2)
     else:
         own = own_goal_distances(positions, targets, spec, match)
-    return spec.target_bonus * (own <= radius)
+    return level_bonus(spec, top) * (own <= radius)
+
+
+def level_bonus(spec: RewardSpec, top: bool) -> float:
+    """The target bonus a level pays: spec.target_bonus at the top, spec.subgoal_bonus below
+    it unless that is None."""
+    if top or spec.subgoal_bonus is None:
+        return spec.target_bonus
+    return spec.subgoal_bonus
 
 
 def subgoal_term(positions: np.ndarray, subgoals: np.ndarray) -> np.ndarray:

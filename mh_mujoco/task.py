@@ -91,6 +91,10 @@ class RewardSpec:
     """Added to a robot's reward at every level in a step that ends with it within the task's
     success radius of its own target (its subgoal below the top; at the top its assigned or
     matched goal, or with "coverage" its nearest goal). 0: the paper's reward."""
+    subgoal_bonus: float | None = None
+    """The target bonus at the levels below the top (a robot within the success radius of its
+    subgoal), so level 0's pull into the last centimetres can change without the top
+    level's; None: `target_bonus` at every level."""
     goal_distance: str = "euclidean"
     """How the top level's goal term (and the "matched" assignment, for the reward and the
     goal order) measures robot-goal distances: "euclidean" (the paper: straight lines) or
@@ -237,8 +241,10 @@ class TaskSpec:
                 raise TaskError(
                     f"unknown {what} {getattr(self, what)!r}; valid: {', '.join(GOAL_VIEWS)}"
                 )
-        if not math.isfinite(self.reward.target_bonus):
-            raise TaskError(f"reward target_bonus must be finite, got {self.reward.target_bonus}")
+        for what in ("target_bonus", "subgoal_bonus"):
+            bonus = getattr(self.reward, what)
+            if bonus is not None and not math.isfinite(bonus):
+                raise TaskError(f"reward {what} must be finite, got {bonus}")
         paired = [
             what
             for what, used in (

@@ -87,6 +87,33 @@ def test_target_bonus_counts_only_robots_on_their_own_goal():
     assert (step.reward[:, 0] == 5.0).all()
 
 
+def test_subgoal_bonus_replaces_the_target_bonus_below_the_top_only():
+    """reward.subgoal_bonus: level 0 pays it, the top level keeps target_bonus; None: the
+    target bonus at every level."""
+    for subgoal_bonus, paid in ((None, 2.0), (7.0, 7.0), (0.0, 0.0)):
+        env = _env(
+            "spread_low",
+            reward={
+                "goal_term": "matched", "credit": "per_robot", "target_bonus": 2.0,
+                "subgoal_bonus": subgoal_bonus,
+            },
+        )  # fmt: skip
+        env.reset(seed=1)
+        env.abstract[0].positions[:, 0] = env.goals[:, 0]  # abstract robot 0 on its goal
+        top = env.step(np.full((4, 3, 5), 0.2))  # no move: subgoals where the abstract robots are
+        own = rewards.own_goal_distances(env.abstract[0].positions, env.goals, env.task.reward)
+        np.testing.assert_allclose(top.reward, -own + 2.0 * (own <= 0.1), rtol=1e-5)
+        step = env.step(np.full((4, 3, 5), 0.2))  # level 0 at rest: robots 1, 2 on their subgoals
+        own = np.linalg.norm(env.real.positions() - env.subgoals[0], axis=-1)
+        assert step.level == 0 and (own[:, 1:] < 0.1).all() and (own[:, 0] > 0.1).all()
+        np.testing.assert_allclose(step.reward, -own + paid * (own <= 0.1), atol=1e-5)
+
+
+def test_a_subgoal_bonus_that_is_not_finite_is_refused():
+    with pytest.raises(TaskError, match="subgoal_bonus must be finite"):
+        dataclasses.replace(load_task("spread_low"), reward=RewardSpec(subgoal_bonus=float("nan")))
+
+
 def test_matched_goal_order_puts_each_robots_matched_goal_first():
     env = _env("spread_low", goal_order="matched")
     obs = env.reset(seed=4)
