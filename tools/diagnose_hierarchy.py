@@ -11,8 +11,8 @@ Over the whole episode it also measures
 - tracking_segments: d(real robot i, its subgoal) at the end of every level-0 segment (every
   robot, every segment), the tracking error of issue 11's comparison;
 - tracking_last_segment: per robot, level 0's last segment split by where the robot started
-  it: "settled" (already within the success radius of its last subgoal: the plan's last step
-  kept it where it was) or "moved"; each with its share of the robots, the fraction of
+  it: "settled" (already within the success radius of its last subgoal) or "moved" (still
+  on its way to it); each with its share of the robots, the fraction of
   them that end within the radius, and the fraction of those that miss which end touching
   another robot (centres within two robot radii and 1 cm: blocked by a robot);
 - obstacle_hits and collisions: per episode, as `mh-mujoco eval` counts them;
