@@ -115,8 +115,7 @@ def main() -> int:
             tracking.append(np.linalg.norm(positions - subgoal, axis=-1).mean(axis=1))
             last_start.append(np.linalg.norm(segment_start - subgoal, axis=-1))
             last_end.append(np.linalg.norm(positions - subgoal, axis=-1))
-            apart = np.linalg.norm(positions[:, :, None] - positions[:, None], axis=-1)
-            apart[:, np.arange(env.num_robots), np.arange(env.num_robots)] = np.inf
+            apart = goal_distances(positions, positions) + np.diag(np.full(env.num_robots, np.inf))
             last_touching.append(apart.min(axis=2) <= 2 * ROBOT_RADIUS + 0.01)
     result: dict = {"run_dir": str(args.run_dir), "task": loaded.task, "algo": loaded.algo}
 
