@@ -72,6 +72,13 @@ def test_changes_reach_the_run_and_its_config(tmp_path):
         ("task.goal_order=sorted", "unknown goal_order 'sorted'; valid: fixed, matched, nearest"),
         ("task.levels=3", "cannot change TaskSpec field 'levels'"),
         ("task.name=x", "TaskSpec has no field 'name'"),
+        ("task.levels.2.horizon=4", "field 'levels' needs an index 0..1 and a field after it"),
+        ("task.levels.0=4", "field 'levels' needs an index 0..1 and a field after it"),
+        ("task.levels.0.speed=4", "LevelSpec levels.0 has no field 'speed'; valid: sensitivity"),
+        ("task.levels.0.horizon=0", "level horizon must be an integer >= 1, got 0"),
+        ("task.levels.1.sensitivity=1.0", "sensitivities must not decrease upwards"),
+        ("task.sensing.see_robots=3", "see_robots: expected a value of type bool"),
+        ("task.arena.size=3", "TaskSpec field 'arena' has no fields of its own"),
     ],
 )
 def test_bad_changes_are_refused_before_anything_is_written(tmp_path, change, fragment):
@@ -96,3 +103,38 @@ def test_values_are_parsed_to_the_fields_types():
     assert task.reward.target_bonus == 2.0 and isinstance(task.reward.target_bonus, float)
     profile, _ = apply_overrides(PROFILES["paper"], load_task("spread_low"), {"grad_clip": None})
     assert profile.grad_clip is None
+
+
+def test_dotted_paths_change_a_part_of_the_task_and_nothing_else():
+    task = load_task("spread_high_nearest_rays")
+    _, changed = apply_overrides(
+        PROFILES["strong"],
+        task,
+        parse_overrides(
+            ["task.sensing.see_robots=True", "task.levels.0.horizon=10",
+             "task.levels.1.horizon=4", "task.goal_order=matched"]
+        ),
+    )  # fmt: skip
+    assert changed.sensing.see_robots is True
+    assert changed.sensing.num_rays == task.sensing.num_rays == 8  # the rest of the part kept
+    assert [level.horizon for level in changed.levels] == [10, 4]
+    assert [level.sensitivity for level in changed.levels] == [5.0, 30.0]
+    assert changed.episode_steps == 40 and changed.goal_order == "matched"
+    assert task.sensing.see_robots is False and task.levels[0].horizon == 8  # the original kept
+
+
+def test_resume_compares_a_dotted_change_with_the_stored_config(tmp_path):
+    run = tmp_path / "run"
+    result = train("--episodes", "64", "--out", str(run), "--set", "task.levels.0.horizon=10",
+                   "--set", "task.levels.1.horizon=4")  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    config = json.loads((run / "config.json").read_text())
+    assert [level["horizon"] for level in config["task"]["levels"]] == [10, 4]
+    assert config["episode_steps"] == 40
+    one_line_error(
+        train("--episodes", "128", "--out", str(run), "--resume", "--set", "task.levels.0.horizon=8"),
+        "was trained with --set task.levels.0.horizon=10",
+    )
+    result = train("--episodes", "128", "--out", str(run), "--resume",
+                   "--set", "task.levels.0.horizon=10", "--set", "task.levels.1.horizon=4")  # fmt: skip
+    assert result.returncode == 0, result.stderr

@@ -4,8 +4,13 @@ task file. `config.json` keeps them (key "overrides") beside the resolved profil
 
 A key names a `Profile` field (`twin_critics=False`), with the prefix `reward.` a
 `RewardSpec` field (`reward.credit=shared`), or with the prefix `task.` a plain (number, text,
-flag) `TaskSpec` field (`task.goal_order=nearest`). A value is parsed as None, True/False, an integer,
-a float, else text, and must have the type of the field it replaces.
+flag) `TaskSpec` field (`task.goal_order=nearest`) or, by a dotted path, a plain field of one of
+its parts: `task.sensing.see_robots=True` (the `RangeSensing`), `task.levels.1.horizon=4` (level
+1's `LevelSpec`; levels are numbered from 0, the real level). A value is parsed as None,
+True/False, an integer, a float, else text, and must have the type of the field it replaces.
+Path changes are applied one by one after the plain ones, in the order given, and the task's
+own checks run on the result (so `task.levels.0.horizon=10 --set task.levels.1.horizon=4`
+changes the hierarchy's horizons; note that it also changes the episode length, their product).
 """
 
 from __future__ import annotations
@@ -77,14 +82,55 @@ def _checked(owner, name: str, value, what: str):
     raise UserError(f"--set {name}: expected a value of type {fields[name].type}, got {value!r}")
 
 
+def _replaced_at(owner, path: list[str], value, what: str):
+    """`owner` (a dataclass) with the plain field at the dotted `path` set to `value`: each
+    step but the last names a field holding a dataclass, or a tuple of them followed by an
+    index. UserError naming the path when a step does not exist."""
+    name, rest = path[0], path[1:]
+    if not rest:
+        checked = _checked(owner, name, value, what)
+        try:  # the dataclass's own checks
+            return dataclasses.replace(owner, **{name: checked})
+        except ValueError as exc:
+            raise UserError(f"--set: {exc}") from None
+    fields = _fields(type(owner))
+    if name not in fields:
+        valid = ", ".join(n for n in fields if n != "name")
+        raise UserError(f"--set: {what} has no field {name!r}; valid: {valid}")
+    part = getattr(owner, name)
+    if part is None:
+        raise UserError(f"--set: {what} field {name!r} is None here; nothing to change in it")
+    if isinstance(part, tuple):
+        index = rest[0]
+        if not (index.isdigit() and int(index) < len(part)) or len(rest) < 2:
+            raise UserError(
+                f"--set: {what} field {name!r} needs an index 0..{len(part) - 1} and a field "
+                f"after it (e.g. {name}.0.FIELD), got {'.'.join(rest)!r}"
+            )
+        i = int(index)
+        items = list(part)
+        items[i] = _replaced_at(items[i], rest[1:], value, f"{type(items[i]).__name__} {name}.{i}")
+        changed = tuple(items)
+    elif dataclasses.is_dataclass(part):
+        changed = _replaced_at(part, rest, value, type(part).__name__)
+    else:
+        raise UserError(f"--set: {what} field {name!r} has no fields of its own")
+    try:  # the owner's own checks on the changed part (a TaskSpec checks its levels)
+        return dataclasses.replace(owner, **{name: changed})
+    except ValueError as exc:
+        raise UserError(f"--set: {exc}") from None
+
+
 def apply_overrides(profile: Profile, task: TaskSpec, overrides: dict) -> tuple[Profile, TaskSpec]:
     """The profile and task with `overrides` applied; UserError for an unknown field, a value
     of the wrong type or a combination the dataclasses refuse."""
-    profile_changes, reward_changes, task_changes = {}, {}, {}
+    profile_changes, reward_changes, task_changes, path_changes = {}, {}, {}, []
     for key, value in overrides.items():
         if key.startswith(REWARD_PREFIX):
             name = key[len(REWARD_PREFIX) :]
             reward_changes[name] = _checked(task.reward, name, value, "the task's RewardSpec")
+        elif key.startswith(TASK_PREFIX) and "." in key[len(TASK_PREFIX) :]:
+            path_changes.append((key[len(TASK_PREFIX) :].split("."), value))
         elif key.startswith(TASK_PREFIX):
             name = key[len(TASK_PREFIX) :]
             task_changes[name] = _checked(task, name, value, "TaskSpec")
@@ -96,7 +142,21 @@ def apply_overrides(profile: Profile, task: TaskSpec, overrides: dict) -> tuple[
         task = dataclasses.replace(task, reward=reward, **task_changes)
     except ValueError as exc:  # the dataclasses' own checks (TaskError is a ValueError too)
         raise UserError(f"--set: {exc}") from None
+    for path, value in path_changes:
+        task = _replaced_at(task, path, value, "TaskSpec")
     return profile, task
+
+
+def _stored_at(stored, path: list[str]):
+    """The value at a dotted path of a stored config dict (lists indexed by number), or None."""
+    for step in path:
+        if isinstance(stored, list) and step.isdigit() and int(step) < len(stored):
+            stored = stored[int(step)]
+        elif isinstance(stored, dict):
+            stored = stored.get(step)
+        else:
+            return None
+    return stored
 
 
 def stored_mismatch(stored: dict, overrides: dict) -> str | None:
@@ -106,7 +166,7 @@ def stored_mismatch(stored: dict, overrides: dict) -> str | None:
         if key.startswith(REWARD_PREFIX):
             have = stored["task"].get("reward", {}).get(key[len(REWARD_PREFIX) :])
         elif key.startswith(TASK_PREFIX):
-            have = stored["task"].get(key[len(TASK_PREFIX) :])
+            have = _stored_at(stored["task"], key[len(TASK_PREFIX) :].split("."))
         else:
             have = stored["profile"].get(key)
         if have != value and not (isinstance(have, float) and have == value):
