@@ -132,7 +132,9 @@ def test_resume_compares_a_dotted_change_with_the_stored_config(tmp_path):
     assert [level["horizon"] for level in config["task"]["levels"]] == [10, 4]
     assert config["episode_steps"] == 40
     one_line_error(
-        train("--episodes", "128", "--out", str(run), "--resume", "--set", "task.levels.0.horizon=8"),
+        train(
+            "--episodes", "128", "--out", str(run), "--resume", "--set", "task.levels.0.horizon=8"
+        ),
         "was trained with --set task.levels.0.horizon=10",
     )
     result = train("--episodes", "128", "--out", str(run), "--resume",
