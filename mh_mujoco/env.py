@@ -608,6 +608,8 @@ class HierarchyEnv:
         if rewards.level_bonus(spec, top):
             radius = self.task.success_radius
             reward = reward + rewards.target_bonus(positions, targets, radius, spec, top, match)
+        if not top and spec.subgoal_team_share:
+            reward = rewards.team_shared(reward, spec.subgoal_team_share)
         return reward
 
     def _finish(self) -> dict[str, np.ndarray]:

@@ -143,6 +143,12 @@ def target_bonus(
     return level_bonus(spec, top) * (own <= radius)
 
 
+def team_shared(reward: np.ndarray, share: float) -> np.ndarray:
+    """(B, N) (1 - share) * reward + share * the mean over the N robots
+    (RewardSpec.subgoal_team_share)."""
+    return (1.0 - share) * reward + share * reward.mean(axis=1, keepdims=True)
+
+
 def level_bonus(spec: RewardSpec, top: bool) -> float:
     """The target bonus a level pays: spec.target_bonus at the top, spec.subgoal_bonus below
     it unless that is None."""

@@ -95,6 +95,12 @@ class RewardSpec:
     """The target bonus at the levels below the top (a robot within the success radius of its
     subgoal), so level 0's pull into the last centimetres can change without the top
     level's; None: `target_bonus` at every level."""
+    subgoal_team_share: float = 0.0
+    """With per-robot credit, the share of each robot's goal reward at the levels below the
+    top (its subgoal term and target bonus; contacts stay its own) that is replaced by the
+    mean over the level's robots: robot i learns from (1 - s) r_i + s mean_j r_j. A robot on
+    its subgoal then gains when it makes way for one still on its way. 0 (the default): the
+    robot's own reward; 1: the mean (the shared credit's, scaled by 1/N). In [0, 1]."""
     goal_distance: str = "euclidean"
     """How the top level's goal term (and the "matched" assignment, for the reward and the
     goal order) measures robot-goal distances: "euclidean" (the paper: straight lines) or
@@ -245,6 +251,14 @@ class TaskSpec:
             bonus = getattr(self.reward, what)
             if bonus is not None and not math.isfinite(bonus):
                 raise TaskError(f"reward {what} must be finite, got {bonus}")
+        share = self.reward.subgoal_team_share
+        if not (math.isfinite(share) and 0.0 <= share <= 1.0):
+            raise TaskError(f"reward subgoal_team_share must be in [0, 1], got {share}")
+        if share and self.reward.credit != "per_robot":
+            raise TaskError(
+                "reward subgoal_team_share needs credit 'per_robot' (shared credit already "
+                f"gives every robot the level's sum), got credit {self.reward.credit!r}"
+            )
         paired = [
             what
             for what, used in (

@@ -3,6 +3,7 @@
 env would have observed and paid had the subgoals been those, and the option reaches level 0's
 buffer only."""
 
+import dataclasses
 import subprocess
 import sys
 
@@ -13,6 +14,7 @@ from training_episode import one_training_episode, small_profile
 import mh_mujoco
 from mh_mujoco.learn import mhddpg
 from mh_mujoco.learn.buffer import ReplayBuffer
+from mh_mujoco.task import load_task
 
 
 def level0_rows(task, *, top_seed, num_envs=4):
@@ -34,7 +36,22 @@ def level0_rows(task, *, top_seed, num_envs=4):
             return env, [np.concatenate(part) for part in zip(*rows, strict=True)]
 
 
-TASKS = ["spread_low_nearest", "spread_low", "spread_mid_nearest_path", "spread_mid_matched_rays"]
+def _team_shared(task: str, share: float):
+    spec = load_task(task)
+    return dataclasses.replace(
+        spec, reward=dataclasses.replace(spec.reward, subgoal_team_share=share)
+    )
+
+
+TASKS = [
+    "spread_low_nearest",
+    "spread_low",
+    "spread_mid_nearest_path",
+    "spread_mid_matched_rays",
+    # level 0's rewards mixed across robots (RewardSpec.subgoal_team_share): still linear in
+    # each robot's own term, so the relabel recomputes it exactly
+    pytest.param(_team_shared("spread_mid_nearest_path", 0.5), id="team_share"),
+]
 
 
 @pytest.mark.parametrize("task", TASKS)

@@ -114,6 +114,37 @@ def test_a_subgoal_bonus_that_is_not_finite_is_refused():
         dataclasses.replace(load_task("spread_low"), reward=RewardSpec(subgoal_bonus=float("nan")))
 
 
+def test_team_share_mixes_level_0s_goal_rewards_and_leaves_the_top_and_contacts_alone():
+    """reward.subgoal_team_share s: robot i's level-0 goal reward (term and bonus) becomes
+    (1 - s) r_i + s mean_j r_j; the top level's reward is unchanged."""
+    base = {"goal_term": "matched", "credit": "per_robot", "target_bonus": 2.0}
+    for share in (0.0, 0.5, 1.0):
+        env = _env("spread_low", reward={**base, "subgoal_team_share": share})
+        env.reset(seed=1)
+        env.abstract[0].positions[:, 0] = env.goals[:, 0]  # robot 0's subgoal far from its spawn
+        top = env.step(np.full((4, 3, 5), 0.2))
+        own_goal = rewards.own_goal_distances(env.abstract[0].positions, env.goals, env.task.reward)
+        np.testing.assert_allclose(top.reward, -own_goal + 2.0 * (own_goal <= 0.1), rtol=1e-5)
+        step = env.step(np.full((4, 3, 5), 0.2))  # level 0 at rest, no contacts
+        own = np.linalg.norm(env.real.positions() - env.subgoals[0], axis=-1)
+        alone = -own + 2.0 * (own <= 0.1)
+        expected = (1 - share) * alone + share * alone.mean(axis=1, keepdims=True)
+        np.testing.assert_allclose(step.reward, expected, atol=1e-5)
+        # the robots on their subgoals share in robot 0's distance exactly when share > 0
+        assert (step.reward[:, 1] < 2.0 - 1e-3).all() == (share > 0)
+
+
+def test_a_team_share_out_of_range_or_without_per_robot_credit_is_refused():
+    spec = load_task("spread_low")
+    for share in (-0.1, 1.5, float("nan")):
+        with pytest.raises(TaskError, match="subgoal_team_share must be in"):
+            dataclasses.replace(
+                spec, reward=RewardSpec(credit="per_robot", subgoal_team_share=share)
+            )
+    with pytest.raises(TaskError, match="subgoal_team_share needs credit 'per_robot'"):
+        dataclasses.replace(spec, reward=RewardSpec(subgoal_team_share=0.5))
+
+
 def test_matched_goal_order_puts_each_robots_matched_goal_first():
     env = _env("spread_low", goal_order="matched")
     obs = env.reset(seed=4)
