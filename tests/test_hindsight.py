@@ -112,6 +112,45 @@ def test_final_goals_make_the_last_step_a_success_and_keep_only_spread_out_ends(
     assert (last_rewards <= 1.0 + 1e-5).all() and (last_rewards == 1.0).mean() > 0.5
 
 
+@pytest.mark.parametrize("flat", [False, True])
+def test_future_goals_are_where_the_robots_were_at_that_step_or_later(flat):
+    """Each "future" row's goals are the robots' positions after one step t' >= t of the
+    episode (all robots at the same t', as a set), spread out as the task's goals are; over
+    the rows both t' = t and t' > t occur; the last step's rows are the "final" goals."""
+    env, steps = top_transitions("spread_low_nearest", num_envs=32, flat=flat)
+    buffer = ReplayBuffer(10_000, env.num_robots, env.obs_dim(env.num_levels - 1))
+    seen = []
+    relabel = env.relabel_goals
+
+    def recording(obs, reward, next_obs, goals, new_goals):
+        seen.append((next_obs.copy(), new_goals.copy()))
+        return relabel(obs, reward, next_obs, goals, new_goals)
+
+    env.relabel_goals = recording
+    added = add_hindsight_goals(env, buffer, steps, np.random.default_rng(0), "future")
+    (next_obs, new_goals), count = seen[0], len(steps)
+    assert added == len(buffer) == len(new_goals) > 0
+    reached = np.stack([step[3][..., :2] for step in steps], axis=1)  # (B, T, N, 2)
+    # which (env, t) each row came from: rows are env-major, the kept steps in order
+    where = [(b, t) for b in range(env.num_envs) for t in range(count)
+             if any(np.allclose(next_obs[i], steps[t][3][b]) for i in range(len(next_obs)))]  # fmt: skip
+    assert len(where) == added
+    offsets = []
+    for (b, t), goals in zip(where, new_goals, strict=True):
+        matches = [
+            later
+            for later in range(t, count)
+            if np.allclose(np.sort(goals, axis=0), np.sort(reached[b, later], axis=0), atol=1e-6)
+        ]
+        assert matches, (b, t)
+        offsets.append(matches[0] - t)
+        apart = np.linalg.norm(goals[:, None] - goals[None], axis=-1) + np.eye(3) * 1e9
+        assert apart.min() >= env.task.min_goal_separation
+        if t == count - 1:
+            assert matches[0] == count - 1
+    assert 0 in offsets and max(offsets) > 0
+
+
 def test_no_goal_order_is_leaked_by_the_relabelling():
     """The new goals come in random order (the env's goals are not ordered by robot)."""
     env, steps = top_transitions("spread_low", num_envs=64)
@@ -151,7 +190,10 @@ def train(*args):
 @pytest.mark.parametrize(
     ("changes", "fragment"),
     [
-        (["hindsight_goals=future"], "hindsight_goals must be one of off, final, got 'future'"),
+        (
+            ["hindsight_goals=later"],
+            "hindsight_goals must be one of off, final, future, got 'later'",
+        ),
         (
             ["hindsight_goals=final", "reward.goal_term=coverage", "task.num_goals=2"],
             "needs as many goals as robots",
@@ -167,8 +209,9 @@ def test_bad_hindsight_settings_are_refused_in_one_line(tmp_path, changes, fragm
     assert not (tmp_path / "run").exists()
 
 
-def test_a_hindsight_run_trains_and_records_the_option(tmp_path):
-    result = train("--out", str(tmp_path / "run"), "--set", "hindsight_goals=final")
+@pytest.mark.parametrize("mode", ["final", "future"])
+def test_a_hindsight_run_trains_and_records_the_option(tmp_path, mode):
+    result = train("--out", str(tmp_path / "run"), "--set", f"hindsight_goals={mode}")
     assert result.returncode == 0, result.stderr
     config = (tmp_path / "run" / "config.json").read_text()
-    assert '"hindsight_goals": "final"' in config
+    assert f'"hindsight_goals": "{mode}"' in config

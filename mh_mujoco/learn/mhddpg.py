@@ -356,7 +356,13 @@ def run_episode(
                 if waiting:
                     store_achieved(top)
                 if hindsight:
-                    add_hindsight_goals(env, learning.buffers[top], top_steps, sample_rng)
+                    add_hindsight_goals(
+                        env,
+                        learning.buffers[top],
+                        top_steps,
+                        sample_rng,
+                        learner.groups[top].profile.hindsight_goals,
+                    )
                 return step.episode
     finally:
         if learning is not None:  # everything is updated when an episode's round returns
@@ -365,44 +371,52 @@ def run_episode(
 
 
 def add_hindsight_goals(
-    env, buffer: ReplayBuffer, steps: Sequence[tuple], rng: np.random.Generator
+    env,
+    buffer: ReplayBuffer,
+    steps: Sequence[tuple],
+    rng: np.random.Generator,
+    strategy: str = "final",
 ) -> int:
-    """Store the top level's transitions of an episode again, relabelled with the goals where
-    its robots ended (`Profile.hindsight_goals` "final"): only the envs whose robots ended
-    `min_goal_separation` apart, the new goals in random order ("assigned": goal i where
-    robot i ended). Returns the transitions added (envs kept x top-level steps)."""
+    """Store the top level's transitions of an episode again, relabelled with goals where its
+    robots got (`Profile.hindsight_goals`): "final", where they ended the episode; "future",
+    for each step, where they were after a step drawn uniformly from that one to the last
+    (one draw per env and step: the goals are one set, placed at once). Only rows whose new
+    goals lie `min_goal_separation` apart, as the task's goals do, are kept; the new goals
+    come in random order ("assigned": goal i where robot i got). Returns the rows added."""
     if env.num_goals != env.num_robots:
         raise ValueError(
             f"hindsight goals need as many goals as robots, got {env.num_goals} and {env.num_robots}"
         )
     obs, action, reward, next_obs = (np.stack(part, axis=1) for part in zip(*steps, strict=True))
-    ends = next_obs[:, -1, :, :2].astype(np.float64)  # (B, N, 2) where the top's robots ended
-    apart = np.linalg.norm(ends[:, :, None] - ends[:, None], axis=-1)
-    apart[:, np.arange(env.num_robots), np.arange(env.num_robots)] = np.inf
-    keep = apart.min(axis=(1, 2)) >= env.task.min_goal_separation
+    num_envs, count = obs.shape[:2]
+    reached = next_obs[..., :2].astype(np.float64)  # (B, T, N, 2) where the top's robots got
+    if strategy == "final":
+        new_goals = np.repeat(reached[:, -1:], count, axis=1)
+    elif strategy == "future":
+        first = np.arange(count)[None, :]  # step t draws from t .. T-1
+        later = first + (rng.random((num_envs, count)) * (count - first)).astype(int)
+        new_goals = np.take_along_axis(reached, later[..., None, None], axis=1)
+    else:
+        raise ValueError(f"hindsight goal strategy must be final or future, got {strategy!r}")
+    apart = np.linalg.norm(new_goals[:, :, :, None] - new_goals[:, :, None], axis=-1)
+    apart[..., np.arange(env.num_robots), np.arange(env.num_robots)] = np.inf
+    keep = apart.min(axis=(2, 3)) >= env.task.min_goal_separation  # (B, T)
     if not keep.any():
         return 0
-    new_goals = ends[keep]
+    new_goals = new_goals[keep]  # (rows, N, 2)
     if env.task.reward.goal_term != "assigned":
-        order = np.argsort(rng.random(new_goals.shape[:2]), axis=1)
+        # "final": one order per episode (all its rows alike), "future": one per row
+        episodes = int(keep[:, 0].sum()) if strategy == "final" else len(new_goals)
+        order = np.argsort(rng.random((episodes, env.num_robots)), axis=1)
+        if strategy == "final":
+            order = np.repeat(order, count, axis=0)  # rows are episode-major
         new_goals = np.take_along_axis(new_goals, order[..., None], axis=1)
-    kept, steps_per_episode = int(keep.sum()), obs.shape[1]
-
-    def rows(x: np.ndarray) -> np.ndarray:  # (B', T, ...) -> (B' T, ...)
-        return x.reshape((kept * steps_per_episode,) + x.shape[2:])
-
-    def per_step(goals: np.ndarray) -> np.ndarray:  # (B', M, 2) -> (B' T, M, 2)
-        return np.repeat(goals, steps_per_episode, axis=0)
-
+    goals = np.repeat(env.goals[:, None], count, axis=1)[keep]  # (rows, M, 2)
     new_obs, new_reward, new_next = env.relabel_goals(
-        rows(obs[keep]),
-        rows(reward[keep]),
-        rows(next_obs[keep]),
-        per_step(env.goals[keep]),
-        per_step(new_goals),
+        obs[keep], reward[keep], next_obs[keep], goals, new_goals
     )
-    buffer.add(new_obs, rows(action[keep]), new_reward, new_next)
-    return kept * steps_per_episode
+    buffer.add(new_obs, action[keep], new_reward, new_next)
+    return int(keep.sum())
 
 
 def add_hindsight_subgoals(

@@ -7,7 +7,7 @@ from dataclasses import dataclass, replace
 
 EXPLORATIONS = ("gumbel", "gaussian")
 ACTION_HEADS = ("softmax", "tanh")
-HINDSIGHT_GOALS = ("off", "final")
+HINDSIGHT_GOALS = ("off", "final", "future")
 HINDSIGHT_SUBGOALS = ("off", "final", "future")
 UPPER_TRANSITIONS = ("plan", "achieved", "hindsight", "both")
 
@@ -103,8 +103,12 @@ class Profile:
     goal transitions, Levy et al. 2019): observations and rewards recomputed
     (`HierarchyEnv.relabel_goals`), the new goals in random order ("assigned": goal i where
     robot i ended), and only for episodes whose robots ended `min_goal_separation` apart, as
-    the task's goals lie. The relabelled rows do not count toward `update_every`. Needs as
-    many goals as robots. "off": none (the paper)."""
+    the task's goals lie. "future": each step's row again with the goals replaced by where the
+    robots were after a step drawn uniformly from that step to the episode's last, one draw
+    per env and step (HER's "future" strategy with k = 1: as many extra rows as "final", at
+    most, and more of them reaching their goals before the episode ends). The relabelled rows
+    do not count toward `update_every`. Needs as many goals as robots. "off": none (the
+    paper)."""
 
     hindsight_subgoals: str = "off"
     """"final": MH-DDPG's levels below the top (level 0 in a 2-level task) also store each
