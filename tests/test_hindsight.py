@@ -132,8 +132,11 @@ def test_future_goals_are_where_the_robots_were_at_that_step_or_later(flat):
     assert added == len(buffer) == len(new_goals) > 0
     reached = np.stack([step[3][..., :2] for step in steps], axis=1)  # (B, T, N, 2)
     # which (env, t) each row came from: rows are env-major, the kept steps in order
-    where = [(b, t) for b in range(env.num_envs) for t in range(count)
-             if any(np.allclose(next_obs[i], steps[t][3][b]) for i in range(len(next_obs)))]  # fmt: skip
+    where = []
+    for b in range(env.num_envs):
+        for t in range(count):
+            if len(where) < len(next_obs) and np.allclose(next_obs[len(where)], steps[t][3][b]):
+                where.append((b, t))
     assert len(where) == added
     offsets = []
     for (b, t), goals in zip(where, new_goals, strict=True):

@@ -370,6 +370,13 @@ def run_episode(
                 _settle(learner, learning, k)
 
 
+def _later_steps(rng: np.random.Generator, num_envs: int, count: int, *rest: int) -> np.ndarray:
+    """HER's "future" draws: for each step t of (num_envs, count, *rest), a step drawn
+    uniformly from t to count - 1."""
+    first = np.arange(count).reshape((1, count) + (1,) * len(rest))
+    return first + (rng.random((num_envs, count, *rest)) * (count - first)).astype(int)
+
+
 def add_hindsight_goals(
     env,
     buffer: ReplayBuffer,
@@ -393,8 +400,7 @@ def add_hindsight_goals(
     if strategy == "final":
         new_goals = np.repeat(reached[:, -1:], count, axis=1)
     elif strategy == "future":
-        first = np.arange(count)[None, :]  # step t draws from t .. T-1
-        later = first + (rng.random((num_envs, count)) * (count - first)).astype(int)
+        later = _later_steps(rng, num_envs, count)  # one draw per env and step
         new_goals = np.take_along_axis(reached, later[..., None, None], axis=1)
     else:
         raise ValueError(f"hindsight goal strategy must be final or future, got {strategy!r}")
@@ -443,8 +449,7 @@ def add_hindsight_subgoals(
     elif strategy == "future":
         if rng is None:
             raise ValueError('hindsight subgoals "future" needs an rng for the draws')
-        first = np.arange(count)[None, :, None]  # step t draws from t .. T-1
-        later = first + (rng.random((num_envs, count, num_robots)) * (count - first)).astype(int)
+        later = _later_steps(rng, num_envs, count, num_robots)  # one draw per robot
         new_subgoals = np.take_along_axis(reached, later[..., None], axis=1)
     else:
         raise ValueError(f"hindsight subgoal strategy must be final or future, got {strategy!r}")
