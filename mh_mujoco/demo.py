@@ -30,7 +30,7 @@ DEFAULT_POLICY = "spread_low_nearest_mhddpg"
 `strong` profile on spread_low_nearest (goals nearest-first, a bonus at the goal) with 4x the
 level-0 update rounds, its top level's noise scaled down and hindsight goals, seed 0, 15,000
 episodes (97.5 % success at 0.1 m on the 200 shipped evaluation episodes)."""
-DEMO_SEED = 7  # not the bundled eval's seed (100000): the re-evaluation sees other episodes
+DEMO_SEED = 7  # not EVAL_SEED (the bundled eval's seed): the re-evaluation sees other episodes
 
 
 def bundled_policies() -> list[str]:

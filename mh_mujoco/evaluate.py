@@ -8,6 +8,9 @@ import numpy as np
 
 from mh_mujoco.env import HierarchyEnv
 
+EVAL_SEED = 100_000
+"""Test episodes start here; never used for training or selection."""
+
 EPISODE_KEYS = (
     "return",
     "success",
