@@ -2,7 +2,7 @@
 
     python tools/bench_zoo.py envs --json                 # env steps/s of each door, random actions
     python tools/bench_zoo.py speed --json                # a BenchMARL MAPPO run on each backend
-    python tools/bench_zoo.py train --minutes 12 --out docs/benchmarl_mappo_spread_low.json
+    python tools/bench_zoo.py train --minutes 12 --out docs/results/benchmarl_mappo_spread_low.json
 
 `speed` runs the same BenchMARL MAPPO experiment (same config, same seed) on the task's
 `batched` backend (mh_mujoco.torchrl_env, B envs in one call) and on its `pettingzoo` backend

@@ -10,8 +10,8 @@ algorithm), then evaluates the deterministic policy with `mh-mujoco eval` on the
 `--eval-episodes` fixed-seed episodes. `--jobs` runs cells side by side (2 uses both cores);
 `--ray` runs them as Ray tasks instead (`tools/sweep_ray.py`), the same cells and results. An
 interrupted protocol resumes: a cell with its eval.json is kept, a cell with a checkpoint is
-resumed (`--resume`), the rest start over. Results go to `docs/results.json`, learning curves to
-`docs/curves_<task>.png`.
+resumed (`--resume`), the rest start over. Results go to `docs/results/paper.json`, learning curves to
+`docs/figures/curves_<task>.png`.
 
 An ablation cell is `--ablation TASK:ALGO` or `--ablation TASK:ALGO:FIELD=VALUE,FIELD=VALUE`:
 the protocol's profile with `mh-mujoco train --set` changes (a Profile field, or `reward.FIELD`
@@ -114,8 +114,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         "--ablation-seeds", default="0,1", help="comma-separated training seeds of the ablations"
     )
     parser.add_argument("--out", default="runs/reproduce", help="where the run dirs go")
-    parser.add_argument("--results", default="docs/results.json", help="the results file")
-    parser.add_argument("--plots", default="docs", help="folder for curves_<task>.png")
+    parser.add_argument("--results", default="docs/results/paper.json", help="the results file")
+    parser.add_argument("--plots", default="docs/figures", help="folder for curves_<task>.png")
     args = parser.parse_args(argv)
     args.tasks = [t for t in args.tasks.split(",") if t]
     args.algos = [a for a in args.algos.split(",") if a]

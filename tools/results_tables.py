@@ -1,8 +1,8 @@
-"""Markdown tables of docs/results.json (written by tools/reproduce.py), for docs/RESULTS.md.
+"""Markdown tables of docs/results/paper.json (written by tools/reproduce.py), for docs/RESULTS.md.
 
-    python tools/results_tables.py [docs/results.json]
-    python tools/results_tables.py docs/results.json --assigned docs/results_assigned.json
-    python tools/results_tables.py docs/results_strong.json --strong
+    python tools/results_tables.py [docs/results/paper.json]
+    python tools/results_tables.py docs/results/paper.json --assigned docs/results/assigned.json
+    python tools/results_tables.py docs/results/strong.json --strong
 
 Prints the paper comparison, the detail table, the scripted references and the ablations; with
 --assigned, only the assigned-goal table instead (each `<task>_assigned` cell of that file
@@ -170,7 +170,7 @@ def strong_table(results: dict) -> None:
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("results", nargs="?", default="docs/results.json")
+    parser.add_argument("results", nargs="?", default="docs/results/paper.json")
     parser.add_argument("--assigned", help="results of the assigned-goal tasks (their table only)")
     parser.add_argument(
         "--strong", action="store_true", help="the one table of a results file, with 95 %% CIs"

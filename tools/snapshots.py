@@ -1,8 +1,8 @@
 """The paper's Fig. 7 analogue: one episode of each algorithm at steps 0, 10 and 40, one row each.
 
-    python tools/snapshots.py --runs runs/reproduce --task spread_mid --out docs/snapshots_spread_mid.png
+    python tools/snapshots.py --runs runs/reproduce --task spread_mid --out docs/figures/snapshots_spread_mid.png
     python tools/snapshots.py --bundled --task spread_low_matched --algos maddpg,mhddpg \
-        --out docs/strong/snapshots_spread_low_matched.png
+        --out docs/figures/strong/snapshots_spread_low_matched.png
 
 For each algorithm it takes the seed-0 run dir `RUNS/TASK/ALGO/s0` (with `--bundled` the shipped
 policy `assets/checkpoints/TASK_ALGO`), records one evaluation

@@ -1,6 +1,6 @@
 """The wall time of a sweep on 1..n nodes, from the per-cell times a results file measured.
 
-    python tools/sweep_ray_plan.py docs/results.json --eval-s 15 --ray-s 10 --nodes 1,2,4,8,16
+    python tools/sweep_ray_plan.py docs/results/paper.json --eval-s 15 --ray-s 10 --nodes 1,2,4,8,16
     python tools/sweep_ray_plan.py --measure-ray    # local Ray's fixed cost, as --ray starts it
 
 Each cell of the file (main table and ablations, `seeds` cells of `train_wall_s_mean` each)
@@ -8,7 +8,7 @@ costs its training time plus `--eval-s` (its `eval` of the protocol's episodes);
 independent, so a sweep is list scheduling, longest first (as `tools/reproduce.py` submits
 them), on nodes x `--slots-per-node` slots, plus `--ray-s` to start Ray and the driver's own work
 (the scripted policies' evaluation: 2 per task, `--eval-s` each, and the plots are not counted).
-The per-cell times of docs/results*.json were measured with 2 cells side by side on this 2-core
+The per-cell times of docs/results/*.json were measured with 2 cells side by side on this 2-core
 machine, so they hold for nodes like it that run 2 cells each. `--episodes` and `--seeds` scale
 the protocol: a cell's time in proportion to its episodes (training time per episode is flat
 over a run: docs/BENCHMARKS.md, memory over a long run), seeds as copies of the cell.
@@ -86,7 +86,7 @@ def main(argv: list[str] | None = None) -> int:
         measure_ray()
         return 0
     if not args.results:
-        parser.error("give results files (docs/results*.json) or --measure-ray")
+        parser.error("give results files (docs/results/*.json) or --measure-ray")
     try:
         node_counts = [int(n) for n in args.nodes.split(",")]
     except ValueError:
