@@ -36,14 +36,16 @@ def _print_json(payload: dict) -> None:
 
 # -- tasks -----------------------------------------------------------------------------------
 def cmd_tasks(args: argparse.Namespace) -> int:
-    from mh_mujoco.task import load_task, task_names
+    from mh_mujoco.task import REPO_ROOT, registered_tasks
 
     rows = []
-    for name in task_names():
-        task = load_task(name)
+    for name, registered in registered_tasks().items():
+        task, file = registered.task, registered.file
         rows.append(
             {
                 "name": name,
+                "file": str(file.relative_to(REPO_ROOT)),
+                "description": registered.description,
                 "arena": task.arena,
                 "robot": task.robot,
                 "num_robots": task.num_robots,
@@ -57,12 +59,16 @@ def cmd_tasks(args: argparse.Namespace) -> int:
     if args.json:
         _print_json({"tasks": rows})
         return 0
-    header = f"{'name':<24} {'arena':<10} {'robot':<11} {'N':>2} {'M':>2} {'K':>2}  horizons"
-    print(header)
+    width = max(len("name"), *(len(row["name"]) for row in rows))
+    print(
+        f"{'name':<{width}} {'arena':<10} {'robot':<11} {'N':>2} {'M':>2} {'K':>2}  "
+        f"{'horizons':<9} description"
+    )
     for row in rows:
         print(
-            f"{row['name']:<24} {row['arena']:<10} {row['robot']:<11} {row['num_robots']:>2} "
-            f"{row['num_goals']:>2} {row['num_levels']:>2}  {row['horizons']}"
+            f"{row['name']:<{width}} {row['arena']:<10} {row['robot']:<11} {row['num_robots']:>2} "
+            f"{row['num_goals']:>2} {row['num_levels']:>2}  {str(row['horizons']):<9} "
+            f"{row['description'].splitlines()[0] if row['description'] else ''}"
         )
     return 0
 
@@ -229,6 +235,7 @@ def warn_task_length(args: argparse.Namespace) -> None:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    args.argv = list(sys.argv[1:] if argv is None else argv)  # train records its command
     try:
         code = int(args.func(args) or 0)
         if code == 0:
@@ -245,11 +252,22 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def run_task_script(task) -> None:
-    """What `python tasks/NAME.py [flags]` runs: train the task headless with its defaults."""
-    argv = sys.argv[1:]
+    """What a task file runs as a script: train a task headless (MH-DDPG unless --algo says).
+
+    `python FILE.py [flags]` for a file with one TASK; `python FILE.py NAME [flags]` for a family
+    file (its FAMILY), whose bare `python FILE.py` (or --help) prints the family's table.
+    """
+    from mh_mujoco.task import TaskFamily
+
+    target, argv = sys.argv[0], sys.argv[1:]
+    if isinstance(task, TaskFamily):
+        if not argv or argv[0] in ("-h", "--help"):
+            print(f"usage: python {target} NAME [mh-mujoco train flags]\n{task.listing()}")
+            raise SystemExit(0)
+        target, argv = f"{target}:{argv[0]}", argv[1:]
     if "--algo" not in argv:
         argv = ["--algo", "mhddpg", *argv]
-    raise SystemExit(main(["train", sys.argv[0], *argv]))
+    raise SystemExit(main(["train", target, *argv]))
 
 
 if __name__ == "__main__":

@@ -37,6 +37,7 @@ def cmd_train(args: argparse.Namespace) -> int:
         checkpoint_every=args.checkpoint_every,
         progress=not args.no_progress,
         physics_threads=args.threads,
+        command=("mh-mujoco", *args.argv) if hasattr(args, "argv") else (),
     )
     run_dir = train(config)
     print(run_dir)

@@ -1,7 +1,7 @@
 """Training runs: the run dir contract of docs/FORMATS.md (evaluation: `commands.evaluate`).
 
 A run dir holds `config.json` (resolved task, algorithm, profile, seed, versions), `metrics.csv`
-(one row per finished episode), `checkpoints/ckpt_<episodes>.pt` (written atomically: tmp file,
+(one row per finished episode), `commands.jsonl` (one line per start or resume: `record_command`), `checkpoints/ckpt_<episodes>.pt` (written atomically: tmp file,
 fsync, os.replace; only tensors and primitive containers, loaded with `weights_only=True`),
 TensorBoard events when `tensorboard` is importable, and `eval.json` after `commands.evaluate`.
 
@@ -27,6 +27,7 @@ import dataclasses
 import json
 import os
 import platform
+import shlex
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -68,6 +69,8 @@ METRIC_COLUMNS = (
     "obstacle_hits",
     "wall_s",
 )
+COMMANDS_FILE = "commands.jsonl"
+"""One JSON line per start or resume of a run (`record_command`)."""
 STAT_KEYS = ("return", "success", "coverage", "collisions", "obstacle_hits")
 
 
@@ -119,6 +122,9 @@ class TrainConfig:
     """Threads of MuJoCo's batch stepping the B envs (0: one per CPU). Results do not depend
     on it (each env is stepped on one thread); a sweep running several cells on one node
     caps it (`tools/reproduce.py --cpus-per-cell`)."""
+    command: tuple[str, ...] = ()
+    """The command line that started this training (`mh-mujoco train ...`; empty for a library
+    call): appended, with the episodes it starts from, to the run dir's `commands.jsonl`."""
     num_threads: int = 1
     """torch.set_num_threads. 1: the minibatches are small, and OpenMP threads spinning
     against MuJoCo's batch threads on a 2-core machine made MH-DDPG training 17-31x slower
@@ -392,11 +398,27 @@ def _train_locked(config: TrainConfig, task: TaskSpec, run_dir: Path, stored: di
         atomic_write_text(run_dir / "config.json", json.dumps(stored, indent=2) + "\n")
         atomic_write_text(metrics_path, ",".join(METRIC_COLUMNS) + "\n")
         (run_dir / "checkpoints").mkdir(exist_ok=True)
+    record_command(run_dir, config, run.episodes)
     try:
         _train_loop(run, config, run_dir, metrics_path)
     finally:
         run.learner.close()
     return run_dir
+
+
+def record_command(run_dir: Path, config: TrainConfig, from_episodes: int) -> None:
+    """Append one line to the run dir's `commands.jsonl`: the command that trains it now (None
+    for a library call), the episodes it starts from (0, or the checkpoint's on a resume) and
+    the total it trains up to. Every start and resume of a run is one line, so that a results
+    file can say which commands made a run dir."""
+    entry = {
+        "command": shlex.join(config.command) if config.command else None,
+        "from_episodes": from_episodes,
+        "episodes": config.episodes,
+        "started": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+    }
+    with (run_dir / COMMANDS_FILE).open("a") as out:
+        out.write(json.dumps(entry) + "\n")
 
 
 def _tensorboard(run_dir: Path):
