@@ -4,13 +4,13 @@ An arena is one MJCF file that follows the conventions of `docs/ARENAS.md`: a pl
 a box site `bounds` (the playable rectangle), static bodies `walls` and `obstacles` holding
 every collidable geom, optional box sites `spawn_region*` / `goal_region*`. `check_arena`
 reports every violated rule by name; `load_arena` returns an `Arena` or raises `ArenaError`.
-The rules on the built geometry (placement, room, reachability) are in `arena_rules.py`.
+The rules on the built geometry (placement, room, reachability) are in `arena_rules.py`; the
+data types (`Arena`, `ArenaIssue`) in `arena_types.py`, re-exported here.
 """
 
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
-from dataclasses import dataclass
 from pathlib import Path
 
 import mujoco  # mh_mujoco/__init__.py has set MUJOCO_GL by now
@@ -18,15 +18,9 @@ import numpy as np
 from scipy.spatial import ConvexHull  # the 2D hull of a mesh's footprint
 
 from mh_mujoco.errors import UserError, display_path
-from mh_mujoco.sim.arena_rules import (
-    SPAWN_CLEARANCE,
-    ArenaIssue,
-    Labels,
-    check_convex,
-    check_geometry,
-    mesh_volumes,
-)
-from mh_mujoco.sim.arena_rules import Report as _Report
+from mh_mujoco.sim.arena_rules import SPAWN_CLEARANCE, check_convex, check_geometry, mesh_volumes
+from mh_mujoco.sim.arena_types import Arena, ArenaIssue, Labels
+from mh_mujoco.sim.arena_types import Report as _Report
 from mh_mujoco.sim.grid import free_space_grid
 from mh_mujoco.sim.rays import MARKER_GROUP, ROBOT_GROUP
 from mh_mujoco.sim.robots import ROBOT_RADIUS  # the footprint of every robot kind
@@ -67,28 +61,6 @@ class ArenaError(UserError):
         self.rule = issues[0].rule
         self.element = issues[0].element
         self.issues = issues
-
-
-@dataclass(frozen=True, kw_only=True)
-class Arena:
-    """A validated arena: the geometry the scene, abstract levels and samplers need."""
-
-    path: Path
-    """The MJCF file."""
-    name: str
-    """File stem."""
-    bounds: np.ndarray
-    """(2, 2) float64 playable rectangle [[xmin, ymin], [xmax, ymax]]."""
-    spawn_regions: np.ndarray
-    """(R, 2, 2) float64 spawn rectangles; the bounds when the file has none."""
-    goal_regions: np.ndarray
-    """(Q, 2, 2) float64 goal rectangles; the bounds when the file has none."""
-    obstacle_footprints: tuple[np.ndarray, ...]
-    """XY convex polygons (P_i, 2), counter-clockwise, world frame, one per obstacle geom."""
-    wall_footprints: tuple[np.ndarray, ...]
-    """The same for the wall geoms."""
-    obstacle_geom_names: tuple[str, ...]
-    """Obstacle geom names, in the order of `obstacle_footprints`."""
 
 
 def check_arena(path: str | Path) -> list[ArenaIssue]:

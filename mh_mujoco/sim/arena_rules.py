@@ -8,19 +8,14 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
-
 import mujoco
 import numpy as np
 from scipy import ndimage
 from scipy.spatial import ConvexHull
 
+from mh_mujoco.sim.arena_types import Arena, Labels, Report
 from mh_mujoco.sim.grid import FreeSpaceGrid, free_space_grid, region_mask, signed_distance
 from mh_mujoco.sim.robots import ROBOT_RADIUS
-
-if TYPE_CHECKING:
-    from mh_mujoco.sim.arena import Arena
 
 SPAWN_CLEARANCE = ROBOT_RADIUS + 0.02
 """Clearance (m) of the free-space grid used by the `region-blocked`, `spawn-room` and
@@ -31,45 +26,6 @@ WALL_GAP = ROBOT_RADIUS
 """A wall geom farther than this (m) from the playable rectangle keeps nothing in."""
 _MIN_OVERLAP = 1e-6
 """Overlap area (m^2) below which an obstacle counts as outside the bounds."""
-
-
-@dataclass(frozen=True)
-class ArenaIssue:
-    """One violated arena rule."""
-
-    rule: str
-    """Rule name, as in docs/ARENAS.md (e.g. 'floor', 'mesh-convex')."""
-    element: str
-    """The offending element, e.g. "geom 'rock_1'" or the file name."""
-    message: str
-    """What is wrong and what is valid."""
-
-    def __str__(self) -> str:
-        return f"rule '{self.rule}': {self.element}: {self.message}"
-
-
-@dataclass
-class Report:
-    """Issues collected while inspecting one file."""
-
-    issues: list[ArenaIssue] = field(default_factory=list)
-
-    def add(self, rule: str, element: str, message: str) -> None:
-        self.issues.append(ArenaIssue(rule, element, message))
-
-
-@dataclass(frozen=True)
-class Labels:
-    """How the issues name the arena's pieces (the geometry itself is in `Arena`)."""
-
-    obstacles: tuple[str, ...]
-    """One label per obstacle footprint, e.g. "geom 'rock_1'"."""
-    walls: tuple[str, ...]
-    """One label per wall footprint."""
-    spawn: tuple[str, ...]
-    """The `spawn_region*` site names, in the order of `Arena.spawn_regions`; () for none."""
-    goal: tuple[str, ...]
-    """The same for `goal_region*`."""
 
 
 def check_geometry(arena: Arena, labels: Labels, report: Report) -> None:

@@ -7,14 +7,12 @@ by the task-length check (`geodesic_distance`: path lengths through free space).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
-if TYPE_CHECKING:
-    from mh_mujoco.sim.arena import Arena
+from mh_mujoco.sim.arena_types import Arena
 
 
 @dataclass(frozen=True)

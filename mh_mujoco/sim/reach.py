@@ -16,8 +16,9 @@ import numpy as np
 from scipy.sparse.csgraph import dijkstra
 
 from mh_mujoco.errors import display_path
-from mh_mujoco.sim.arena import Arena, load_arena
+from mh_mujoco.sim.arena import load_arena
 from mh_mujoco.sim.arena_rules import SPAWN_CLEARANCE
+from mh_mujoco.sim.arena_types import Arena
 from mh_mujoco.sim.grid import free_graph, free_space_grid, geodesic_distance, region_mask
 from mh_mujoco.sim.robots import robot_model
 

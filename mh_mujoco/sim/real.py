@@ -20,7 +20,7 @@ import mujoco
 import mujoco.batch
 import numpy as np
 
-from mh_mujoco.sim.arena import Arena
+from mh_mujoco.sim.arena_types import Arena
 from mh_mujoco.sim.grid import FreeSpaceGrid, free_space_grid, region_mask
 from mh_mujoco.sim.robots import (
     check_actions,

@@ -19,7 +19,7 @@ import mujoco
 import numpy as np
 from dm_control import mjcf
 
-from mh_mujoco.sim.arena import Arena
+from mh_mujoco.sim.arena_types import Arena
 from mh_mujoco.sim.rays import MARKER_GROUP, ROBOT_GROUP
 from mh_mujoco.sim.robots import RobotModel, robot_model
 
