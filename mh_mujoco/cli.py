@@ -36,15 +36,15 @@ def _print_json(payload: dict) -> None:
 
 # -- tasks -----------------------------------------------------------------------------------
 def cmd_tasks(args: argparse.Namespace) -> int:
-    from mh_mujoco.task import REPO_ROOT, registered_tasks
+    from mh_mujoco.task import registered_tasks
 
     rows = []
     for name, registered in registered_tasks().items():
-        task, file = registered.task, registered.file
+        task = registered.task
         rows.append(
             {
                 "name": name,
-                "file": str(file.relative_to(REPO_ROOT)),
+                "file": f"tasks/{registered.file.name}",
                 "description": registered.description,
                 "arena": task.arena,
                 "robot": task.robot,

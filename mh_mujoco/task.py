@@ -1,14 +1,20 @@
 """Tasks as data: frozen, keyword-only dataclasses and the registry of `tasks/`.
 
-A task file in `tasks/` defines one module-level `TASK = TaskSpec(...)`; its file stem is the
-task's name. Each parameter is defined once here, with its default and a one-line docstring.
+Each parameter is defined once here, with its default and a one-line docstring. A file in
+`tasks/` defines either one family, `FAMILY = TaskFamily(...)`: its variants and arenas as a
+table, each (variant, arena) one named task (tasks/spread.py), or one task, `TASK =
+TaskSpec(...)`, named by the file's stem (a user's own task file). The registry loads these
+files by path (tasks/ is no Python package): `task_names()`, `registered_tasks()`,
+`load_task(name | FILE.py | FILE.py:NAME | TaskSpec)`.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import importlib.util
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -146,10 +152,10 @@ class RangeSensing:
 
 @dataclass(frozen=True, kw_only=True)
 class TaskSpec:
-    """Everything that defines a benchmark task. Build one per file in `tasks/`."""
+    """Everything that defines a benchmark task: one row of a family's table in `tasks/`."""
 
     name: str
-    """Task name: the file stem in `tasks/`."""
+    """Task name, unique among the tasks of `tasks/`."""
     arena: str
     """Arena file: a name in `assets/arenas/` (without .xml) or a path to an MJCF file."""
     robot: str = "point_mass"
@@ -335,12 +341,102 @@ class TaskSpec:
         return TaskSpec(**data)
 
 
-def task_names() -> list[str]:
-    """Names of the tasks in `tasks/`, sorted."""
-    return sorted(p.stem for p in TASKS_DIR.glob("*.py") if not p.stem.startswith("_"))
+def spread_task(*, name: str, arena: str, robot: str = "point_mass", **overrides) -> TaskSpec:
+    """The paper's cooperative navigation task (3 robots cover 3 goals, K = 2) in an arena.
+
+    Args:
+        name: the task name.
+        arena: arena name in assets/arenas/ or path to an MJCF file.
+        robot: one of ROBOT_KINDS.
+        **overrides: any other TaskSpec field.
+    """
+    fields = {"num_robots": 3, "num_goals": 3, "levels": PAPER_LEVELS, **overrides}
+    return TaskSpec(name=name, arena=arena, robot=robot, **fields)
 
 
-def _load_task_file(path: Path) -> TaskSpec:
+# -- task families: one file per family, its variants and arenas as a table --------------------
+@dataclass(frozen=True, kw_only=True)
+class Variant:
+    """A row of a family's table: one variant of the family's base task, in some of its arenas."""
+
+    suffix: str
+    """The last part of the variant's task names ("" for the family's base task)."""
+    arenas: tuple[str, ...]
+    """The family's arenas it is registered in, one task each."""
+    description: str
+    """Why the variant exists: what it changes and what it shows. Its first line is a summary."""
+    options: dict = field(default_factory=dict)
+    """TaskSpec fields it sets (passed on to the family's `make`)."""
+
+
+@dataclass(frozen=True, kw_only=True)
+class TaskFamily:
+    """The tasks of one family file (its `FAMILY = TaskFamily(...)`).
+
+    Each variant gives one task per arena it lists, named `<prefix>_<arena>_<suffix>` with
+    empty parts left out: `spread_mid_nearest_path`, or `warehouse_sensing` with no prefix.
+    """
+
+    prefix: str
+    """The first part of the family's task names ("" for none)."""
+    arenas: dict[str, str]
+    """Arena (a name in assets/arenas/, and the middle part of the names) -> what it holds."""
+    variants: tuple[Variant, ...]
+    """The table, in the order `python tasks/FILE.py` lists it."""
+    make: Callable[..., TaskSpec] = spread_task
+    """Builds a task from its name, its arena and a variant's options."""
+
+    def __post_init__(self) -> None:
+        for variant in self.variants:
+            unknown = [arena for arena in variant.arenas if arena not in self.arenas]
+            if unknown:
+                raise TaskError(
+                    f"variant {variant.suffix!r} lists arenas {unknown} that the family lacks; "
+                    f"its arenas: {', '.join(self.arenas)}"
+                )
+
+    def task_name(self, variant: Variant, arena: str) -> str:
+        """The name of `variant`'s task in `arena`."""
+        return "_".join(part for part in (self.prefix, arena, variant.suffix) if part)
+
+    @functools.cached_property
+    def tasks(self) -> dict[str, tuple[TaskSpec, str]]:
+        """Task name -> (its TaskSpec, its variant's description), in table order."""
+        tasks: dict[str, tuple[TaskSpec, str]] = {}
+        for variant in self.variants:
+            for arena in variant.arenas:
+                name = self.task_name(variant, arena)
+                if name in tasks:
+                    raise TaskError(f"the family defines task {name!r} twice")
+                tasks[name] = (
+                    self.make(name=name, arena=arena, **variant.options),
+                    variant.description,
+                )
+        return tasks
+
+    def listing(self) -> str:
+        """The table as text: the arenas, then each variant's tasks and summary line."""
+        lines = ["arenas:", *(f"  {arena:<10} {about}" for arena, about in self.arenas.items())]
+        lines.append("tasks:")
+        for variant in self.variants:
+            names = ", ".join(self.task_name(variant, arena) for arena in variant.arenas)
+            lines += [f"  {names}", f"      {variant.description.splitlines()[0]}"]
+        return "\n".join(lines)
+
+
+# -- the registry: the tasks of every file in tasks/ -------------------------------------------
+@dataclass(frozen=True, kw_only=True)
+class RegisteredTask:
+    """A task of `tasks/`: its spec, the file that defines it and why it exists."""
+
+    task: TaskSpec
+    file: Path
+    description: str
+    """The variant's description (a one-task file: its module docstring)."""
+
+
+def _load_task_file(path: Path) -> tuple[TaskSpec | TaskFamily, str]:
+    """A task file's `TASK` (one TaskSpec) or `FAMILY` (a TaskFamily), and its docstring."""
     spec = importlib.util.spec_from_file_location(f"mh_mujoco_task_{path.stem}", path)
     if spec is None or spec.loader is None:
         raise TaskError(f"cannot import task file {path}")
@@ -351,38 +447,83 @@ def _load_task_file(path: Path) -> TaskSpec:
         raise
     except Exception as exc:  # a user's task file: report, do not crash
         raise TaskError(f"task file {path} failed to import: {type(exc).__name__}: {exc}") from exc
-    task = getattr(module, "TASK", None)
-    if not isinstance(task, TaskSpec):
-        raise TaskError(f"task file {path} must define TASK = TaskSpec(...)")
-    return task
+    task, family = getattr(module, "TASK", None), getattr(module, "FAMILY", None)
+    if isinstance(task, TaskSpec) and family is None:
+        return task, (module.__doc__ or "").strip()
+    if isinstance(family, TaskFamily) and task is None:
+        _ = family.tasks  # builds them all: a bad variant is an error of its file
+        return family, (module.__doc__ or "").strip()
+    raise TaskError(
+        f"task file {path} must define TASK = TaskSpec(...) or FAMILY = TaskFamily(...)"
+    )
+
+
+def registered_tasks() -> dict[str, RegisteredTask]:
+    """Every task of the files in `tasks/` by name, sorted: a family file's variants, and a
+    one-task file's TASK under its file stem. Files whose stem starts with "_" are skipped."""
+    found: dict[str, RegisteredTask] = {}
+    for path in sorted(TASKS_DIR.glob("*.py")):
+        if path.stem.startswith("_"):
+            continue
+        loaded, doc = _load_task_file(path)
+        if isinstance(loaded, TaskSpec):
+            tasks = {path.stem: (loaded, doc)}
+        else:
+            tasks = loaded.tasks
+        for name, (task, description) in tasks.items():
+            if name in found:
+                raise TaskError(
+                    f"task {name!r} is defined by both {found[name].file} and {path}; "
+                    "task names must be unique in tasks/"
+                )
+            found[name] = RegisteredTask(task=task, file=path, description=description)
+    return dict(sorted(found.items()))
+
+
+def task_names() -> list[str]:
+    """Names of the tasks in `tasks/`, sorted."""
+    return list(registered_tasks())
+
+
+def _split_file_variant(text: str) -> tuple[Path, str | None] | None:
+    """`FILE.py` -> (FILE.py, None); `FILE.py:NAME` -> (FILE.py, NAME); anything else None."""
+    if text.endswith(".py"):
+        return Path(text), None
+    head, colon, name = text.rpartition(":")
+    if colon and head.endswith(".py") and name:
+        return Path(head), name
+    return None
 
 
 def load_task(task: str | Path | TaskSpec) -> TaskSpec:
-    """Resolve a task name (a file stem in `tasks/`), a task file path, or a TaskSpec."""
+    """Resolve a TaskSpec, a task name (any task of `tasks/`), or a task file's path: a file
+    with one `TASK`, or a family file with the name of one of its tasks (`FILE.py:NAME`)."""
     if isinstance(task, TaskSpec):
         return task
     text = str(task)
-    path = Path(text)
-    if path.suffix == ".py":
+    file_variant = _split_file_variant(text)
+    if file_variant is not None:
+        path, name = file_variant
         if not path.is_file():
-            raise TaskError(f"task file {text} does not exist")
-        return _load_task_file(path)
-    names = task_names()
-    if text not in names:
+            raise TaskError(f"task file {path} does not exist")
+        loaded, _ = _load_task_file(path)
+        if isinstance(loaded, TaskSpec):
+            if name is not None:
+                raise TaskError(f"task file {path} defines one TASK; give it as {path} alone")
+            return loaded
+        names = ", ".join(loaded.tasks)
+        if name is None:
+            raise TaskError(
+                f"task file {path} defines a family of tasks; name one as {path}:NAME "
+                f"(or by its name alone if the file is in tasks/): {names}"
+            )
+        if name not in loaded.tasks:
+            raise TaskError(f"task file {path} has no task {name!r}; its tasks: {names}")
+        return loaded.tasks[name][0]
+    tasks = registered_tasks()
+    if text not in tasks:
         raise TaskError(
-            f"unknown task {text!r}; known tasks: {', '.join(names)} (or a path to a task .py file)"
+            f"unknown task {text!r}; known tasks: {', '.join(tasks)} (or a path to a task .py "
+            "file, FILE.py:NAME for a task of a family file)"
         )
-    return _load_task_file(TASKS_DIR / f"{text}.py")
-
-
-def spread_task(*, name: str, arena: str, robot: str = "point_mass", **overrides) -> TaskSpec:
-    """The paper's cooperative navigation task (3 robots cover 3 goals, K = 2) in an arena.
-
-    Args:
-        name: the task name (its file stem).
-        arena: arena name in assets/arenas/ or path to an MJCF file.
-        robot: one of ROBOT_KINDS.
-        **overrides: any other TaskSpec field.
-    """
-    fields = {"num_robots": 3, "num_goals": 3, "levels": PAPER_LEVELS, **overrides}
-    return TaskSpec(name=name, arena=arena, robot=robot, **fields)
+    return tasks[text].task

@@ -108,7 +108,8 @@ def test_task_file_runs_headless_as_a_script(tmp_path):
     result = subprocess.run(
         [
             sys.executable,
-            "tasks/spread_low.py",
+            "tasks/spread.py",
+            "spread_low",
             "--episodes",
             "8",
             "--num-envs",

@@ -566,7 +566,7 @@ def test_a_failed_checkpoint_write_is_a_user_error_and_loses_nothing(tmp_path, m
     from mh_mujoco.learn.trainer import TrainConfig, train
 
     config = dict(
-        task=str(Path(__file__).parents[1] / "tasks" / "spread_low.py"),
+        task=str(Path(__file__).parents[1] / "tasks" / "spread.py") + ":spread_low",
         algo="ddpg",
         num_envs=4,
         out=tmp_path / "run",
