@@ -5,9 +5,11 @@ import csv
 import subprocess
 import sys
 
-import pytest
+from conftest import require_extra
 
-pytest.importorskip("benchmarl")
+require_extra(
+    "benchmarl", "make setup (the torchrl extra, then BenchMARL without its dependencies)"
+)
 from benchmarl.algorithms import IqlConfig, MappoConfig  # noqa: E402
 from benchmarl.environments import task_config_registry  # noqa: E402
 from benchmarl.experiment import Experiment, ExperimentConfig  # noqa: E402

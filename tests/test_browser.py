@@ -20,7 +20,6 @@ import base64
 import io
 import json
 import math
-import os
 import re
 import subprocess
 import time
@@ -31,6 +30,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import in_ci
 
 import mh_mujoco
 from mh_mujoco.evaluate import run_episodes
@@ -55,11 +55,6 @@ ROBOT_COVER, GOAL_COVER = 0.1, 0.25
 TRAIL_Z = 0.02  # m: the trails' height (mh_mujoco.viewer.scene.TRAIL_Z)
 TRAIL_CLEAR = 3.0  # robot radii: a trail point checked is this far from robots and other trails
 TRAIL_HALF, TRAIL_NEED = 4, 2  # px: a trail window's half side; trail pixels that count
-
-
-def in_ci() -> bool:
-    """Whether the tests run under CI (`CI` set to anything but empty, 0 or false)."""
-    return os.environ.get("CI", "").strip().lower() not in ("", "0", "false", "no")
 
 
 class Browser:

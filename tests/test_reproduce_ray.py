@@ -21,8 +21,7 @@ import time
 from pathlib import Path
 
 import pytest
-
-pytest.importorskip("ray")
+from conftest import require_extra
 
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / "tools" / "reproduce.py"
@@ -42,6 +41,13 @@ CELLS = [
     "--checkpoint-every",
     "8",
 ]
+
+
+@pytest.fixture()
+def ray():
+    """Ray, which these tests run (missing: they skip, or fail under CI); the missing-Ray test
+    fakes its absence and runs without it."""
+    return require_extra("ray", "pip install 'mh_mujoco[ray]'")
 
 
 def reproduce(*args: str, env: dict | None = None) -> subprocess.CompletedProcess:
@@ -77,6 +83,7 @@ def sweep(tmp_path: Path, name: str) -> list[str]:
         (["--ray", "--retries", "-1"], "--retries must be a non-negative integer"),
     ],
 )
+@pytest.mark.usefixtures("ray")
 def test_bad_ray_flags_are_refused(args, expected, tmp_path):
     result = reproduce(*sweep(tmp_path, "bad"), *args)
     assert result.returncode == 2, result.stderr
@@ -144,6 +151,7 @@ def comparable(results: dict) -> dict:
 
 @pytest.mark.slow
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+@pytest.mark.usefixtures("ray")
 def test_killed_cell_and_driver_resume_to_the_uninterrupted_table(tmp_path):
     local = reproduce(*sweep(tmp_path, "local"))
     assert local.returncode == 0, local.stderr

@@ -1,10 +1,13 @@
-"""The batched TorchRL env against TorchRL's own checker, and its lockstep episodes."""
+"""The batched TorchRL env against TorchRL's own checker, and its lockstep episodes: the rewards
+it hands out are the batched env's own, its time limit is a truncation (never a termination),
+and its seeds give the same episodes again (and different seeds different ones)."""
 
 import numpy as np
 import pytest
 import torch
+from conftest import require_extra
 
-pytest.importorskip("torchrl")
+require_extra("torchrl", "pip install 'mh_mujoco[torchrl]'")
 from torchrl.envs.utils import check_env_specs  # noqa: E402
 
 import mh_mujoco  # noqa: E402
@@ -62,6 +65,102 @@ def test_seeding_and_figures_match_the_batched_env():
     for key in ("success", "coverage", "worst_goal_distance"):  # float32 actions: within 10 um
         np.testing.assert_allclose(final[key][:, 0].numpy(), expected[key], atol=1e-5)
     assert expected["success"].mean() > 0  # the heuristic covers goals: a real comparison
+
+
+def random_policy(num_robots: int, seed: int):
+    """A TorchRL policy of uniform random actions from its own Generator (the same `seed`: the
+    same actions), recording each (B, N, 5) action it hands out in `.actions`."""
+    generator = torch.Generator().manual_seed(seed)
+
+    def act(td):
+        action = torch.rand((td.batch_size[0], num_robots, 5), generator=generator)
+        act.actions.append(action.numpy())
+        return td.set(("agents", "action"), action)
+
+    act.actions = []
+    return act
+
+
+@pytest.mark.parametrize("task", ["spread_low", "spread_mid_matched"])
+def test_rewards_are_the_batched_envs_own(task):
+    """Random actions (collisions, so the contact penalty too) over two episodes: every
+    agent's reward at every step is the one the batched env pays for the same actions from
+    the same seed, and the episodes end where the batched env's do."""
+    b, seed = 3, 11
+    env = mh_mujoco.torchrl_env(task, num_envs=b, seed=0)
+    policy = random_policy(env.num_robots, 0)
+    env.set_seed(seed, static_seed=True)
+    steps = 2 * env.max_steps
+    rollout = env.rollout(steps, policy=policy, break_when_any_done=False)
+    rewards = rollout["next", "agents", "reward"][..., 0].numpy()  # (B, T, N)
+    reference = mh_mujoco.make_env(task, num_envs=b, seed=0, flat=True)
+    reference.reset(seed=seed)
+    expected, ends = [], []
+    for action in policy.actions:
+        step = reference.step(action)
+        expected.append(step.reward)
+        ends.append(step.episode_end)
+        if step.episode_end:  # the TorchRL env's auto-reset draws from the same Generator
+            reference.reset()
+    np.testing.assert_allclose(rewards, np.stack(expected, axis=1), rtol=1e-6, atol=1e-6)
+    assert rollout["next", "done"][..., 0].all(0).tolist() == ends
+    assert np.abs(rewards).min() > 0 and np.ptp(rewards) > 0.1  # not constant, not zero
+
+
+def test_the_time_limit_truncates_and_never_terminates():
+    """The heuristic puts robots on their goals well before step T; the episode still runs to
+    T, where it is truncated (done) and not terminated; no earlier step is done at all."""
+    b = 4
+    env = mh_mujoco.torchrl_env("spread_low", num_envs=b, seed=3)
+    policy = HeuristicPolicy(env.env)
+
+    def act(td):
+        if td["agents", "observation"][..., 2:4].abs().max() == 0:  # just reset
+            policy.reset(env.env)
+        return td.set(("agents", "action"), torch.from_numpy(policy.act(env.env)).float())
+
+    rollout = env.rollout(env.max_steps, policy=act)
+    nxt = rollout["next"]
+    assert rollout.batch_size == (b, env.max_steps)  # not cut short by a done
+    last = [t == env.max_steps - 1 for t in range(env.max_steps)]
+    for key in ("done", "truncated"):
+        assert nxt[key][..., 0].all(0).tolist() == last and nxt[key][..., 0].any(0).tolist() == last
+    assert not nxt["terminated"].any()
+    on_goals = nxt["success"][..., 0] == 1.0  # (B, T): every goal covered
+    assert on_goals[:, : env.max_steps - 5].any(1).all()  # in every env, 5+ steps before T
+
+
+def episodes(seed: int, *, set_seed: int | None = None, b: int = 3):
+    """Two episodes' observations and rewards of torchrl_env(seed=seed) (re-seeded with
+    `set_seed` when given) under the same random actions."""
+    env = mh_mujoco.torchrl_env("spread_mid", num_envs=b, seed=seed)
+    if set_seed is not None:
+        env.set_seed(set_seed, static_seed=True)
+    rollout = env.rollout(
+        2 * env.max_steps, policy=random_policy(env.num_robots, 0), break_when_any_done=False
+    )
+    return rollout["agents", "observation"].numpy(), rollout["next", "agents", "reward"].numpy()
+
+
+def test_the_same_seed_gives_the_same_episodes_and_other_seeds_others():
+    obs, reward = episodes(5)
+    again_obs, again_reward = episodes(5)
+    np.testing.assert_array_equal(again_obs, obs)
+    np.testing.assert_array_equal(again_reward, reward)
+    other_obs, other_reward = episodes(6)
+    start = obs[:, 0, :, :2]  # (B, N, 2) the spawn positions
+    assert np.abs(other_obs[:, 0, :, :2] - start).min(axis=-1).max() > 0.01
+    assert not np.allclose(other_reward, reward)
+    # set_seed re-seeds the Generator whatever the constructor's seed was
+    reseeded_obs, _ = episodes(123, set_seed=5)
+    np.testing.assert_array_equal(reseeded_obs, episodes(77, set_seed=5)[0])
+    assert not np.allclose(reseeded_obs[:, 0], episodes(77, set_seed=8)[0][:, 0])
+    # the B environments of one batch, and its two episodes, draw distinct spawns
+    assert np.abs(start[0] - start[1]).max() > 0.01
+    second = obs[:, obs.shape[1] // 2, :, :2]  # after the auto-reset at step T
+    assert np.abs(obs[:, obs.shape[1] // 2 - 1, :, 2:4]).max() > 0  # moving before it
+    assert np.abs(obs[:, obs.shape[1] // 2, :, 2:4]).max() == 0  # at rest: a reset
+    assert np.abs(second - start).min(axis=-1).max() > 0.01
 
 
 def test_bad_input_and_render():
