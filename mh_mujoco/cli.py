@@ -73,6 +73,27 @@ def cmd_tasks(args: argparse.Namespace) -> int:
     return 0
 
 
+# -- recipes ---------------------------------------------------------------------------------
+def cmd_recipes(args: argparse.Namespace) -> int:
+    from mh_mujoco.learn.recipes import RECIPES, SUCCESS_KEY, recipe_row
+
+    rows = [recipe_row(recipe) for recipe in RECIPES.values()]
+    if args.json:
+        _print_json({"recipes": rows})
+        return 0
+    print(f"{'name':<20} {'task':<26} {'algo':<7} {'profile':<8} {'budget':<32} success@0.1m")
+    for row in rows:
+        budget = f"{row['episodes']} episodes x {len(row['seeds'])} seeds, B {row['num_envs']}"
+        figure = "-" if row[SUCCESS_KEY] is None else f"{100 * row[SUCCESS_KEY]:.1f} %"
+        print(
+            f"{row['name']:<20} {row['task']:<26} {row['algo']:<7} {row['profile']:<8} "
+            f"{budget:<32} {figure}"
+        )
+        print(f"    overrides: {row['overrides'] or '(none)'}")
+        print(f"    results:   {row['results'] or '(none)'}")
+    return 0
+
+
 # -- check-arena -----------------------------------------------------------------------------
 def cmd_check_arena(args: argparse.Namespace) -> int:
     from mh_mujoco.sim.arena import check_arena
@@ -157,6 +178,10 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("tasks", help="list the registered tasks")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_tasks)
+
+    p = sub.add_parser("recipes", help="list the named recipes (train --recipe NAME)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=cmd_recipes)
 
     p = sub.add_parser("check-arena", help="check an arena MJCF file against docs/ARENAS.md")
     p.add_argument("file", help="the arena .xml")
@@ -264,6 +289,13 @@ def run_task_script(task) -> None:
         if not argv or argv[0] in ("-h", "--help"):
             print(f"usage: python {target} NAME [mh-mujoco train flags]\n{task.listing()}")
             raise SystemExit(0)
+        if argv[0].startswith("-"):
+            print(
+                f"error: name the task first: python {target} NAME [flags]; its tasks: "
+                f"{', '.join(task.tasks)}",
+                file=sys.stderr,
+            )
+            raise SystemExit(EXIT_USAGE)
         target, argv = f"{target}:{argv[0]}", argv[1:]
     if "--algo" not in argv:
         argv = ["--algo", "mhddpg", *argv]
