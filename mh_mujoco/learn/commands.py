@@ -19,21 +19,17 @@ PROFILE_NAMES = ("paper", "strong", "maddpg-reference")
 
 
 def cmd_train(args: argparse.Namespace) -> int:
-    """`mh-mujoco train TASK --algo ...`: train (or resume) a run; prints its run dir."""
-    from mh_mujoco.learn.overrides import parse_overrides
+    """`mh-mujoco train (TASK --algo ... | --recipe NAME)`: train (or resume) a run; prints its
+    run dir."""
     from mh_mujoco.learn.trainer import TrainConfig, train
 
+    method = _train_method(args)
+    args.task = method["task"]  # the resolved TASK (the CLI's task-length warning reads it)
     config = TrainConfig(
-        task=args.task,
-        algo=args.algo,
-        episodes=args.episodes,
+        **method,
         seed=args.seed,
-        num_envs=args.num_envs,
         out=Path(args.out) if args.out is not None else None,
         resume=args.resume,
-        profile=args.profile,
-        update_every=args.update_every,
-        overrides=parse_overrides(args.set),
         checkpoint_every=args.checkpoint_every,
         progress=not args.no_progress,
         physics_threads=args.threads,
@@ -42,6 +38,41 @@ def cmd_train(args: argparse.Namespace) -> int:
     run_dir = train(config)
     print(run_dir)
     return 0
+
+
+def _train_method(args: argparse.Namespace) -> dict:
+    """TrainConfig's task, algo, profile, update_every, overrides, episodes and num_envs: from
+    `--recipe NAME` (with its record, `learn.recipes.recipe_train_fields`), else TASK --algo."""
+    from mh_mujoco.learn.overrides import parse_overrides
+
+    if args.recipe is not None:
+        from mh_mujoco.learn.recipes import recipe_train_fields
+
+        return recipe_train_fields(
+            args.recipe,
+            task=args.task,
+            algo=args.algo,
+            profile=args.profile,
+            update_every=args.update_every,
+            sets=args.set,
+            episodes=args.episodes,
+            num_envs=args.num_envs,
+            resume=args.resume,
+        )
+    if args.task is None or args.algo is None:
+        raise UserError(
+            f"train needs TASK and --algo ({', '.join(ALGORITHM_NAMES)}), or --recipe NAME "
+            "(`mh-mujoco recipes` lists them)"
+        )
+    return {
+        "task": args.task,
+        "algo": args.algo,
+        "profile": "paper" if args.profile is None else args.profile,
+        "update_every": args.update_every,
+        "overrides": parse_overrides(args.set),
+        "episodes": 1000 if args.episodes is None else args.episodes,
+        "num_envs": args.num_envs,
+    }
 
 
 def cmd_plot(args: argparse.Namespace) -> int:
@@ -100,13 +131,26 @@ def evaluate(run_dir: Path, episodes: int, seed: int) -> dict:
 def register(subparsers) -> None:
     """Add `train` and `plot` to an argparse subparsers object."""
     p = subparsers.add_parser("train", help="train DDPG, MADDPG or MH-DDPG on a task")
-    p.add_argument("task", help="a task name in tasks/ or a path to a task file")
-    p.add_argument("--algo", required=True, help=f"the learner: {', '.join(ALGORITHM_NAMES)}")
+    p.add_argument(
+        "task",
+        nargs="?",
+        default=None,
+        help="a task name in tasks/ or a path to a task file (--recipe names its own)",
+    )
+    p.add_argument("--algo", default=None, help=f"the learner: {', '.join(ALGORITHM_NAMES)}")
+    p.add_argument(
+        "--recipe",
+        default=None,
+        metavar="NAME",
+        help="train a named recipe (`mh-mujoco recipes`): its task, learner, profile, "
+        "--update-every, --set and budget; --episodes and --num-envs replace its budget",
+    )
     p.add_argument(
         "--episodes",
         type=int,
-        default=1000,
-        help="the run's total of episodes (with --resume: train up to it; default 1000)",
+        default=None,
+        help="the run's total of episodes (with --resume: train up to it; default 1000, or "
+        "the recipe's)",
     )
     p.add_argument(
         "--seed", type=int, default=0, help="seed of weights, noise and episodes (default 0)"
@@ -123,8 +167,8 @@ def register(subparsers) -> None:
     )
     p.add_argument(
         "--profile",
-        default="paper",
-        help=f"hyper-parameters: {', '.join(PROFILE_NAMES)} (default paper)",
+        default=None,
+        help=f"hyper-parameters: {', '.join(PROFILE_NAMES)} (default paper, or the recipe's)",
     )
     p.add_argument(
         "--update-every",

@@ -106,6 +106,10 @@ class TrainConfig:
     """`--set FIELD=VALUE`: Profile fields by name, the task's RewardSpec fields as
     `reward.NAME` and its plain TaskSpec fields as `task.NAME` (`learn.overrides`), applied
     after the fields above; kept in config.json."""
+    recipe: dict | None = None
+    """`train --recipe NAME`: the recipe's fields and, under "changes", what this run changed
+    of its budget (`learn.recipes`); config.json keeps its name as "recipe" and this dict as
+    "recipe_resolved"."""
     checkpoint_every: int = 10_000
     """Checkpoint after the round that crosses each multiple of this many episodes (and at the end)."""
     checkpoint_seconds: float = 300.0
@@ -395,6 +399,8 @@ def _train_locked(config: TrainConfig, task: TaskSpec, run_dir: Path, stored: di
             "flat": config.algo != "mhddpg",
             "episode_steps": task.episode_steps,
         }
+        if config.recipe is not None:
+            stored.update(recipe=config.recipe["name"], recipe_resolved=config.recipe)
         atomic_write_text(run_dir / "config.json", json.dumps(stored, indent=2) + "\n")
         atomic_write_text(metrics_path, ",".join(METRIC_COLUMNS) + "\n")
         (run_dir / "checkpoints").mkdir(exist_ok=True)
