@@ -2,7 +2,7 @@
 
 The paper's 3-robot task in the open arena (3 robots, 3 goals, 40 steps, all goals within
 0.1 m at the last step), with the options the `strong` runs use (docs/MODEL.md: matched goal
-term with per-robot credit, matched goal order). Measured (docs/LEARNING_LOG.md, "CI-sized"):
+term with per-robot credit, matched goal order). Measured (docs/LOG.md, "CI-sized"):
 after 4,480 episodes (75-190 s here, depending on the load) the deterministic policy covers
 every goal in 95 % (seed 0) and 100 % (seed 1) of 64 evaluation episodes, and in 30 % after
 3,200; the `paper` profile reaches 0 % on the 3-robot tasks in 10,000 episodes. The threshold

@@ -1,18 +1,24 @@
-"""Markdown tables of docs/results/paper.json (written by tools/reproduce.py), for docs/RESULTS.md.
+"""Markdown tables of the results files in docs/results/ (written by tools/reproduce.py).
 
+    python tools/results_tables.py --headline           # the table that opens docs/RESULTS.md
+    python tools/results_tables.py --headline --short   # README's table
     python tools/results_tables.py [docs/results/paper.json]
     python tools/results_tables.py docs/results/paper.json --assigned docs/results/assigned.json
     python tools/results_tables.py docs/results/strong.json --strong
 
-Prints the paper comparison, the detail table, the scripted references and the ablations; with
---assigned, only the assigned-goal table instead (each `<task>_assigned` cell of that file
-beside the coverage-reward cell of its base task in the first file) and its per-seed line.
+--headline prints the benchmark's headline from the files named in HEADLINE: per arena the best
+MH-DDPG configuration, MADDPG and DDPG with the same task options, the scripted heuristic and the
+`paper` profile; tests/test_report.py holds docs/RESULTS.md and README.md to its output. Without
+it, the paper comparison, the detail table, the scripted references and the ablations of one
+file; with --assigned, only the assigned-goal table instead (each `<task>_assigned` cell of that
+file beside the coverage-reward cell of its base task in the first file) and its per-seed line.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -23,6 +29,111 @@ PAPER_SUCCESS = {  # Fig. 8, average success during learning (%), 150,000 episod
     "spread_high": {"ddpg": "fails", "maddpg": "44.18", "mhddpg": "72.99"},
 }
 ALGO_NAMES = {"ddpg": "DDPG", "maddpg": "MADDPG", "mhddpg": "MH-DDPG"}
+RESULTS_DIR = Path(__file__).resolve().parents[1] / "docs" / "results"
+
+
+@dataclass(frozen=True, kw_only=True)
+class Entry:
+    """One headline figure: a cell of a results file in docs/results/."""
+
+    learner: str
+    """the row's name in the table"""
+    file: str
+    """the results file's name in docs/results/"""
+    task: str
+    """the cell's task (a key of the file, or of its "ablations")"""
+    variant: str | None = None
+    """the cell's algorithm or ablation variant ("mhddpg:FIELD=VALUE,..."); None: the file's
+    scripted heuristic on the task (its "references")"""
+
+
+_PATH = "task.goal_view=path,reward.goal_distance=geodesic,hindsight_goals=final"
+_TOP = "upper_noise_scale=0.1667,hindsight_goals=final"
+HEADLINE: dict[str, tuple[Entry, ...]] = {
+    "low": (
+        Entry(
+            learner="MH-DDPG",
+            file="top_levers_15k.json",
+            task="spread_low_nearest",
+            variant=f"mhddpg:{_TOP}",
+        ),
+        Entry(
+            learner="MADDPG",
+            file="nearest_bonus_15k.json",
+            task="spread_low_nearest",
+            variant="maddpg",
+        ),
+        Entry(
+            learner="DDPG",
+            file="nearest_bonus_flat.json",
+            task="spread_low_nearest",
+            variant="ddpg",
+        ),
+        Entry(learner="heuristic", file="top_levers_15k.json", task="spread_low_nearest"),
+        Entry(
+            learner="MH-DDPG, `paper` profile",
+            file="paper.json",
+            task="spread_low",
+            variant="mhddpg",
+        ),
+    ),
+    "mid": (
+        Entry(
+            learner="MH-DDPG",
+            file="path_mid_15k.json",
+            task="spread_mid_nearest_path",
+            variant=f"mhddpg:{_TOP}",
+        ),
+        Entry(
+            learner="MADDPG",
+            file="path_maddpg_10k.json",
+            task="spread_mid_nearest_path",
+            variant=f"maddpg:{_PATH}",
+        ),
+        Entry(
+            learner="DDPG",
+            file="path_ddpg_10k.json",
+            task="spread_mid_nearest_path",
+            variant=f"ddpg:{_PATH}",
+        ),
+        Entry(learner="heuristic", file="path_mid_15k.json", task="spread_mid_nearest_path"),
+        Entry(
+            learner="MH-DDPG, `paper` profile",
+            file="paper.json",
+            task="spread_mid",
+            variant="mhddpg",
+        ),
+    ),
+    "high": (
+        Entry(
+            learner="MH-DDPG",
+            file="path_subbonus_high_15k.json",
+            task="spread_high_nearest_path",
+            variant=f"mhddpg:{_TOP},hindsight_subgoals=final,reward.subgoal_bonus=3.0",
+        ),
+        Entry(
+            learner="MADDPG",
+            file="path_maddpg_10k.json",
+            task="spread_high_nearest_path",
+            variant=f"maddpg:{_PATH}",
+        ),
+        Entry(
+            learner="DDPG",
+            file="path_ddpg_10k.json",
+            task="spread_high_nearest_path",
+            variant=f"ddpg:{_PATH}",
+        ),
+        Entry(
+            learner="heuristic", file="path_subbonus_high_15k.json", task="spread_high_nearest_path"
+        ),
+        Entry(
+            learner="MH-DDPG, `paper` profile",
+            file="paper.json",
+            task="spread_high",
+            variant="mhddpg",
+        ),
+    ),
+}
 
 
 def algo_name(variant: str) -> str:
@@ -168,14 +279,101 @@ def strong_table(results: dict) -> None:
         )
 
 
+def headline_cell(entry: Entry, results_dir: Path) -> tuple[dict, dict]:
+    """(the results file, its cell) of one headline entry; a heuristic's cell is its reference."""
+    results = json.loads((results_dir / entry.file).read_text())
+    if entry.variant is None:
+        return results, results["references"][entry.task]["heuristic"]
+    table = results if entry.task in results else results["ablations"]
+    return results, table[entry.task][entry.variant]
+
+
+def headline_success(entry: Entry, results_dir: Path) -> str:
+    """'93.5 % [89.5, 97.3]': the mean success at 0.1 m over seeds with its 95 % bootstrap
+    interval; a heuristic's single rate has none."""
+    results, cell = headline_cell(entry, results_dir)
+    if entry.variant is None:
+        return f"{pct(cell['success_rate'])} %"
+    low, high = bootstrap_ci(cell["success_per_seed"], results["protocol"]["eval_episodes"])
+    return f"{pct(cell['success_mean'])} % [{pct(low)}, {pct(high)}]"
+
+
+def headline_options(entry: Entry) -> str:
+    """The task and the options beyond it, as a reader types them after `--set`."""
+    changes = (entry.variant or "").partition(":")[2]
+    return f"`{entry.task}`" + (f" with `{changes.replace(',', ', ')}`" if changes else "")
+
+
+def headline_table(results_dir: Path = RESULTS_DIR) -> list[str]:
+    """The headline of docs/RESULTS.md: one row per arena and learner, with its results file."""
+    lines = [
+        row(
+            "arena",
+            "learner",
+            "task and options",
+            "episodes",
+            "seeds",
+            "success at 0.1 m [95 % CI]",
+            "results file",
+        ),
+        row(*["---"] * 7),
+    ]
+    for arena, entries in HEADLINE.items():
+        for entry in entries:
+            results, cell = headline_cell(entry, results_dir)
+            episodes = results["protocol"]["episodes"]
+            heuristic = entry.variant is None
+            lines.append(
+                row(
+                    arena,
+                    entry.learner,
+                    headline_options(entry),
+                    "-" if heuristic else f"{episodes:,}",
+                    "-" if heuristic else str(len(cell["success_per_seed"])),
+                    headline_success(entry, results_dir),
+                    f"`docs/results/{entry.file}`",
+                )
+            )
+    return lines
+
+
+def headline_short(results_dir: Path = RESULTS_DIR) -> list[str]:
+    """README's table: one row per arena, success at 0.1 m of each learner."""
+    learners = [entry.learner for entry in HEADLINE["low"]]
+    lines = [row("arena", *learners), row(*["---"] * (len(learners) + 1))]
+    for arena, entries in HEADLINE.items():
+        cells = []
+        for entry in entries:
+            results, cell = headline_cell(entry, results_dir)
+            figure = headline_success(entry, results_dir).split(" [")[0]
+            if entry.variant is not None:
+                figure += f" ({results['protocol']['episodes'] // 1000}k)"
+            cells.append(f"**{figure}**" if entry.learner == "MH-DDPG" else figure)
+        lines.append(row(arena, *cells))
+    return lines
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("results", nargs="?", default="docs/results/paper.json")
+    parser.add_argument(
+        "--headline",
+        action="store_true",
+        help="the headline table of docs/RESULTS.md, from the files in docs/results/",
+    )
+    parser.add_argument(
+        "--short", action="store_true", help="with --headline: README's one row per arena"
+    )
     parser.add_argument("--assigned", help="results of the assigned-goal tasks (their table only)")
     parser.add_argument(
         "--strong", action="store_true", help="the one table of a results file, with 95 %% CIs"
     )
     args = parser.parse_args()
+    if args.short and not args.headline:
+        parser.error("--short goes with --headline")
+    if args.headline:
+        print("\n".join(headline_short() if args.short else headline_table()))
+        return 0
     results = json.loads(Path(args.results).read_text())
     if args.strong:
         strong_table(results)
