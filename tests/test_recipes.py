@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
+import shlex
 import shutil
 import subprocess
 import sys
@@ -87,6 +89,49 @@ def test_recipe_agrees_with_its_results_files_protocol(name):
     assert recipe.episodes == protocol["episodes"] == cell["episodes"]
     assert recipe.num_envs == protocol["num_envs"]
     assert list(recipe.seeds) == seeds and len(recipe.seeds) == cell["seeds"]
+
+
+def _resolved(task: str, algo: str, profile: str, update_every, sets) -> tuple[dict, dict]:
+    """The profile and task (its name left out) that `train` would run."""
+    from mh_mujoco.learn.overrides import parse_overrides
+    from mh_mujoco.learn.trainer import TrainConfig, resolve_profile
+    from mh_mujoco.task import load_task
+
+    config = TrainConfig(
+        task=task,
+        algo=algo,
+        profile=profile,
+        update_every=update_every,
+        overrides=parse_overrides(list(sets)),
+    )
+    resolved_profile, spec = resolve_profile(config, load_task(task))
+    return dataclasses.asdict(resolved_profile), {**spec.to_dict(), "name": None}
+
+
+@pytest.mark.parametrize("name", list(RECIPES))
+def test_recipe_trains_what_its_results_files_runs_trained(name):
+    """The `mh-mujoco train` commands its results file lists (the runs were trained by hand,
+    then collected) resolve to the recipe's profile and task (a command may name another task
+    with `--set` changes that make it the recipe's)."""
+    recipe = RECIPES[name]
+    protocol = _results(recipe)["protocol"]
+    commands = [
+        shlex.split(command, comments=True)
+        for command in protocol.get("commands", [])
+        if command.startswith("mh-mujoco train ")
+    ]
+    assert protocol["collected"] and commands, f"{recipe.results} lists no train command"
+    expected = _resolved(recipe.task, recipe.algo, recipe.profile, recipe.update_every, recipe.sets)
+    episodes = []
+    for words in commands:
+        args = build_parser().parse_args(["0" if word == "S" else word for word in words[1:]])
+        assert args.algo == recipe.algo
+        profile = "paper" if args.profile is None else args.profile
+        assert _resolved(args.task, args.algo, profile, args.update_every, args.set) == expected
+        if not args.resume:  # a resume keeps the run's B; train's default is min(64, episodes)
+            assert (args.num_envs or min(64, args.episodes)) == recipe.num_envs
+        episodes.append(args.episodes)
+    assert max(episodes) == recipe.episodes
 
 
 @pytest.mark.parametrize("name", list(RECIPES))
