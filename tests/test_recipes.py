@@ -15,7 +15,7 @@ import pytest
 
 from mh_mujoco.cli import build_parser, main
 from mh_mujoco.errors import UserError
-from mh_mujoco.learn.recipes import RECIPES, get_recipe, recipe_train_fields
+from mh_mujoco.learn.recipes import RECIPES, get_recipe, recipe_row, recipe_train_fields
 from mh_mujoco.task import REPO_ROOT
 
 STABLE = {
@@ -226,6 +226,16 @@ def test_recipes_text_lists_name_task_overrides_and_figure(capsys):
         flags += [f"--set {pair}" for pair in recipe.sets]
         assert lines[index + 1].strip() == f"overrides: {' '.join(flags) or '(none)'}"
         assert lines[index + 2].strip() == f"results:   {recipe.results}"
+
+
+def test_a_recipe_without_its_results_file_is_listed_without_a_figure(tmp_path):
+    recipe = RECIPES["low_nearest"]
+    row = recipe_row(recipe, root=tmp_path)  # an installed package has no docs/
+    assert row["success_rate_at_0.1m_mean"] is None and row["name"] == "low_nearest"
+    (tmp_path / recipe.results).parent.mkdir(parents=True)
+    (tmp_path / recipe.results).write_text(json.dumps({"protocol": {}, "ablations": {}}))
+    with pytest.raises(KeyError, match="no cell spread_low_nearest"):
+        recipe.results_cell(root=tmp_path)
 
 
 # -- train --recipe --------------------------------------------------------------------------
