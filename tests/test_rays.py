@@ -277,28 +277,63 @@ def test_viewer_draws_the_rays_of_the_shown_step(tmp_path: Path) -> None:
         server.stop()
 
 
-def test_learners_take_the_rays_as_they_are() -> None:
+def points_of_offsets(positions: np.ndarray, offsets: np.ndarray) -> np.ndarray:
+    """(B, N, P, 2) the points that (B, N, 2 P) Cartesian offsets from `positions` (B, N, 2)
+    point at."""
+    return positions[:, :, None] + offsets.reshape(offsets.shape[:2] + (-1, 2))
+
+
+def same_points(found: np.ndarray, expected: np.ndarray) -> None:
+    """Each robot's points (B, N, P, 2) are `expected` (B, N, P, 2) in some order."""
+
+    def keys(points: np.ndarray) -> np.ndarray:  # sorted by x (then y): order-free
+        return np.sort(points[..., 0] * 1e3 + points[..., 1], axis=-1)
+
+    assert found.shape == expected.shape
+    np.testing.assert_allclose(keys(found), keys(expected), atol=1e-3)
+
+
+@pytest.mark.parametrize("built_by", ["make_learner", "trainer"])
+def test_learners_take_the_rays_as_they_are(built_by) -> None:
     """With cartesian inputs (the strong profile) the polar pairs get (dx, dy) and the range
-    readings pass through unchanged, at every level's own width."""
+    readings pass through unchanged, at every level's own width, whether the learner is made
+    directly or by a training run: each robot's position plus its first offsets is where its
+    targets are (the level's subgoals, or the task goals at the top), plus the rest is where
+    the other robots are; none of the offsets comes from a range reading."""
     import torch
 
     from mh_mujoco.learn.mhddpg import make_learner
     from mh_mujoco.learn.nets import cartesian_dim
     from mh_mujoco.learn.profiles import PROFILES
+    from mh_mujoco.learn.trainer import Run
 
-    env = make_env("spread_high_matched_rays", num_envs=4, seed=0)  # rays at level 0 only
+    task = load_task("spread_high_matched_rays")  # rays at level 0 only
+    if built_by == "trainer":
+        run = Run(task, "mhddpg", PROFILES["strong"], seed=0, num_envs=4)
+        env, learner = run.env, run.learner
+    else:
+        env = make_env(task, num_envs=4, seed=0)
+        learner = make_learner(
+            "mhddpg", num_agents=3, obs_dims=[env.obs_dim(k) for k in range(2)],
+            profile=PROFILES["strong"], generator=torch.Generator().manual_seed(0),
+            rays=[env.ray_count(k) for k in range(2)],
+        )  # fmt: skip
     env.reset(seed=0)
     dims = [env.obs_dim(k) for k in range(2)]
     rays = [env.ray_count(k) for k in range(2)]
     assert dims == [22, 14] and rays == [8, 0]
-    learner = make_learner(
-        "mhddpg", num_agents=3, obs_dims=dims, profile=PROFILES["strong"],
-        generator=torch.Generator().manual_seed(0), rays=rays,
-    )  # fmt: skip
+    num_targets = [3, 3]  # each robot's subgoals at level 0 (one per robot), the 3 goals above
     for level in (1, 0):
         obs = env.observe(level)
-        inputs = learner.inputs(torch.from_numpy(obs), level)
-        assert inputs.shape[-1] == cartesian_dim(dims[level], rays[level])
-        np.testing.assert_array_equal(inputs[..., : dims[level]].numpy(), obs)
+        inputs = learner.inputs(torch.from_numpy(obs), level).numpy()
+        assert inputs.shape[-1] == cartesian_dim(dims[level], rays[level]) == dims[level] + 10
+        np.testing.assert_array_equal(inputs[..., : dims[level]], obs)  # rays as they are
+        positions = env.level_state(level)[0]  # (B, N, 2)
+        points = points_of_offsets(positions, inputs[..., dims[level] :])  # (B, N, 5, 2)
+        targets = np.broadcast_to(env.targets(level)[:, None], (4, 3, 3, 2))
+        same_points(points[:, :, : num_targets[level]], targets)
+        others = np.stack([np.delete(positions, i, axis=1) for i in range(3)], axis=1)
+        same_points(points[:, :, num_targets[level] :], others)
         assert learner.act(level, obs, explore=False, generator=None).shape == (4, 3, 5)
         env.step(np.full((4, 3, 5), 0.2))
+    learner.close()
