@@ -28,7 +28,7 @@ from mh_mujoco.sim.geodesic import GoalDistance
 from mh_mujoco.sim.grid import free_space_grid
 from mh_mujoco.sim.rays import SENSOR_HEIGHT, RaySensor
 from mh_mujoco.sim.real import RealLevel, RealStep
-from mh_mujoco.sim.robots import ACTION_DIM, action_from_command, check_actions
+from mh_mujoco.sim.robots import ACTION_DIM, check_actions
 from mh_mujoco.sim.scene import compose_scene
 from mh_mujoco.task import TaskSpec, load_task
 
@@ -277,6 +277,22 @@ class HierarchyEnv:
         pairs = np.stack((lengths, np.arctan2(way[..., 1], way[..., 0])), axis=-1)
         return np.take_along_axis(pairs, self._own_first[None, :, :, None], axis=2)
 
+    def with_targets(self, level: int, obs: np.ndarray, targets: np.ndarray) -> np.ndarray:
+        """(T, N, D_k) float32: level k's observations `obs` (any T rows) as they read with
+        `targets` (T, G_k, 2) in place of the targets they were made with: the targets' pairs
+        (in TaskSpec.goal_order and goal_view at the top, subgoal_view below) recomputed from
+        the positions in them; the rest (velocities, other robots, range readings) kept."""
+        positions = np.asarray(obs[..., :2], np.float64)
+        targets = np.asarray(targets, np.float64)
+        if level == self.num_levels - 1:
+            pairs = self._goal_pairs(positions, targets, own_goals=False)
+        else:
+            pairs = self._subgoal_pairs(positions, targets)
+        out = np.array(obs, np.float32)
+        columns = slice(4, 4 + 2 * pairs.shape[2])  # the targets' pairs (module docstring)
+        out[..., columns] = pairs.reshape(len(positions), positions.shape[1], -1)
+        return out
+
     def _own_subgoal_lengths(self, positions: np.ndarray, subgoals: np.ndarray) -> np.ndarray:
         """(B, N) each robot's path length to its own subgoal (the "geodesic" subgoal distance)."""
         assert self._paths is not None
@@ -299,94 +315,6 @@ class HierarchyEnv:
             return np.argsort(distances, axis=2, kind="stable")  # (B, N, M), nearest first
         shape = (len(goals), positions.shape[1], goals.shape[1])
         return np.broadcast_to(np.arange(goals.shape[1]), shape)
-
-    def relabel_goals(
-        self,
-        obs: np.ndarray,
-        reward: np.ndarray,
-        next_obs: np.ndarray,
-        goals: np.ndarray,
-        new_goals: np.ndarray,
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Transitions of the top level as if its task goals had been `new_goals`: hindsight
-        goal transitions (HER, Andrychowicz et al. 2017; HAC, Levy et al. 2019).
-
-        Args:
-            obs, next_obs: (T, N, D) top-level observations of T transitions (any rows).
-            reward: (T, N) their rewards.
-            goals: (T, M, 2) the goals they were observed and rewarded against.
-            new_goals: (T, M, 2) the goals to relabel them with.
-
-        Returns:
-            (obs, reward, next_obs) float32: the goal part of each observation (the goals'
-            (distance, angle) pairs, in TaskSpec.goal_order) and the goal part of each reward
-            (goal term and target bonus, with the "matched" term's matching at the step's
-            start) recomputed from the positions in the observations; the rest (velocities,
-            other robots, range readings, a flat task's contact penalty) is kept.
-        """
-        top = self.num_levels - 1
-        start = np.asarray(obs[..., :2], np.float64)
-        end = np.asarray(next_obs[..., :2], np.float64)
-        columns = slice(4, 4 + 2 * self.num_goals)  # the goals' pairs (module docstring)
-
-        def goal_reward(targets: np.ndarray) -> np.ndarray:
-            match = None
-            if self.task.reward.goal_term == "matched":
-                match = rewards.matching(start, targets, self._top_distances(start, targets))
-            return self._goal_reward(top, end, match, targets)
-
-        # the abstract top level's reward is its goal part; a flat task's also has the contacts
-        kept = 0.0 if top > 0 else np.asarray(reward, np.float64) - goal_reward(goals)
-        new_obs, new_next = np.array(obs, np.float32), np.array(next_obs, np.float32)
-        for out, positions in ((new_obs, start), (new_next, end)):
-            pairs = self._goal_pairs(positions, np.asarray(new_goals, np.float64), own_goals=False)
-            out[..., columns] = pairs.reshape(len(positions), positions.shape[1], -1)
-        return new_obs, (kept + goal_reward(new_goals)).astype(np.float32), new_next
-
-    def relabel_subgoals(
-        self,
-        level: int,
-        obs: np.ndarray,
-        reward: np.ndarray,
-        next_obs: np.ndarray,
-        subgoals: np.ndarray,
-        new_subgoals: np.ndarray,
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Transitions of a level below the top as if its subgoals had been `new_subgoals`:
-        hindsight subgoal transitions (HER at level 0; HAC's hindsight goal transitions of the
-        lower levels, Levy et al. 2019).
-
-        Args:
-            level: a level k below the top.
-            obs, next_obs: (T, N, D_k) observations of T transitions of level k (any rows).
-            reward: (T, N) their rewards.
-            subgoals: (T, N, 2) the subgoals they were observed and rewarded against (robot
-                i's subgoal i).
-            new_subgoals: (T, N, 2) the subgoals to relabel them with.
-
-        Returns:
-            (obs, reward, next_obs) float32: the subgoal part of each observation (every
-            robot's pairs, own first, in TaskSpec.subgoal_view) and the subgoal part of each
-            reward (goal term under RewardSpec.subgoal_distance and target bonus) recomputed
-            from the positions in the observations; the rest (velocities, other robots,
-            range readings, level 0's contact penalty) is kept.
-        """
-        if not 0 <= level < self.num_levels - 1:
-            raise ValueError(
-                f"level must be below the top, in [0, {self.num_levels - 2}], got {level}"
-            )
-        start = np.asarray(obs[..., :2], np.float64)
-        end = np.asarray(next_obs[..., :2], np.float64)
-        subgoals = np.asarray(subgoals, np.float64)
-        new_subgoals = np.asarray(new_subgoals, np.float64)
-        columns = slice(4, 4 + 2 * self.num_robots)  # the subgoals' pairs (module docstring)
-        kept = np.asarray(reward, np.float64) - self._goal_reward(level, end, None, subgoals)
-        new_obs, new_next = np.array(obs, np.float32), np.array(next_obs, np.float32)
-        for out, positions in ((new_obs, start), (new_next, end)):
-            pairs = self._subgoal_pairs(positions, new_subgoals)
-            out[..., columns] = pairs.reshape(len(positions), positions.shape[1], -1)
-        new_reward = kept + self._goal_reward(level, end, None, new_subgoals)
-        return new_obs, new_reward.astype(np.float32), new_next
 
     def achieved_transition(
         self, level: int, start: np.ndarray
@@ -411,14 +339,6 @@ class HierarchyEnv:
         positions = self.abstract[level - 1].positions.copy()
         reward = self._goal_reward(level, positions, self._matching_at(level, start))
         return self.observe(level), reward.astype(np.float32), positions
-
-    def hindsight_action(self, level: int, start: np.ndarray, end: np.ndarray) -> np.ndarray:
-        """(B, N, 5) float32: the command of level k > 0 that moves its kinematic robots from
-        `start` to `end` (B, N, 2) in one free step, clipped to [-1, 1]^2, in the tanh head's
-        encoding (HAC's hindsight action)."""
-        self._check_abstract(level)
-        u = (np.asarray(end) - np.asarray(start)) / self.abstract[level - 1].step_size
-        return action_from_command(u).astype(np.float32)
 
     def _check_abstract(self, level: int) -> None:
         if not 0 < level < self.num_levels:
@@ -581,6 +501,18 @@ class HierarchyEnv:
             return None
         assert self._paths is not None
         return self._paths(positions) if goals is None else self._paths.to(positions, goals)
+
+    def level_reward(
+        self, level: int, start: np.ndarray, end: np.ndarray, targets: np.ndarray
+    ) -> np.ndarray:
+        """(T, N) float64: the reward of a step of level k's robots from `start` to `end`
+        (T, N, 2) against `targets` (T, G_k, 2), any targets, contacts aside (the goal term
+        and the target bonus, `_goal_reward`); the "matched" term pairs robots and targets
+        at `start`, as a step does (`_step_matching`)."""
+        match = None
+        if level == self.num_levels - 1 and self.task.reward.goal_term == "matched":
+            match = rewards.matching(start, targets, self._top_distances(start, targets))
+        return self._goal_reward(level, end, match, targets)
 
     def _goal_reward(
         self,

@@ -1,5 +1,5 @@
-"""Hindsight goal transitions (`Profile.hindsight_goals`, `HierarchyEnv.relabel_goals`,
-`mhddpg.add_hindsight_goals`): relabelled rows are what the env would have observed and paid
+"""Hindsight goal transitions (`Profile.hindsight_goals`, `hindsight.relabel_goals`,
+`hindsight.add_hindsight_goals`): relabelled rows are what the env would have observed and paid
 with those goals, and the option reaches the top level's buffer only."""
 
 import dataclasses
@@ -11,10 +11,9 @@ import pytest
 from training_episode import one_training_episode, small_profile
 
 import mh_mujoco
+from mh_mujoco.learn import hindsight
 from mh_mujoco.learn.buffer import ReplayBuffer
-from mh_mujoco.learn.mhddpg import (
-    add_hindsight_goals,
-)
+from mh_mujoco.learn.hindsight import add_hindsight_goals, relabel_goals
 
 
 def top_transitions(task, *, flat=False, num_envs=8, seed=1, goals=None):
@@ -63,7 +62,7 @@ def test_relabelling_with_the_episodes_own_goals_changes_nothing(task, flat):
     env, steps = top_transitions(task, flat=flat)
     obs, _, reward, next_obs = flat_rows(steps)
     goals = np.repeat(env.goals[None], len(steps), axis=0).reshape(-1, env.num_goals, 2)
-    new_obs, new_reward, new_next = env.relabel_goals(obs, reward, next_obs, goals, goals)
+    new_obs, new_reward, new_next = relabel_goals(env, obs, reward, next_obs, goals, goals)
     np.testing.assert_allclose(new_obs, obs, atol=1e-5)
     np.testing.assert_allclose(new_next, next_obs, atol=1e-5)
     np.testing.assert_allclose(new_reward, reward, atol=1e-5)
@@ -87,7 +86,7 @@ def test_relabelled_rows_are_what_the_env_gives_with_those_goals(flat, path):
     count = len(steps_a)
     goals_a = np.repeat(env_a.goals[None], count, axis=0).reshape(-1, env.num_goals, 2)
     goals_b = np.repeat(other[None], count, axis=0).reshape(-1, env.num_goals, 2)
-    new_obs, new_reward, new_next = env_a.relabel_goals(obs_a, reward_a, next_a, goals_a, goals_b)
+    new_obs, new_reward, new_next = relabel_goals(env_a, obs_a, reward_a, next_a, goals_a, goals_b)
     np.testing.assert_allclose(new_obs, obs_b, atol=1e-4)
     np.testing.assert_allclose(new_next, next_b, atol=1e-4)
     np.testing.assert_allclose(new_reward, reward_b, atol=1e-4)
@@ -113,20 +112,19 @@ def test_final_goals_make_the_last_step_a_success_and_keep_only_spread_out_ends(
 
 
 @pytest.mark.parametrize("flat", [False, True])
-def test_future_goals_are_where_the_robots_were_at_that_step_or_later(flat):
+def test_future_goals_are_where_the_robots_were_at_that_step_or_later(flat, monkeypatch):
     """Each "future" row's goals are the robots' positions after one step t' >= t of the
     episode (all robots at the same t', as a set), spread out as the task's goals are; over
     the rows both t' = t and t' > t occur; the last step's rows are the "final" goals."""
     env, steps = top_transitions("spread_low_nearest", num_envs=32, flat=flat)
     buffer = ReplayBuffer(10_000, env.num_robots, env.obs_dim(env.num_levels - 1))
     seen = []
-    relabel = env.relabel_goals
 
-    def recording(obs, reward, next_obs, goals, new_goals):
+    def recording(env, obs, reward, next_obs, goals, new_goals):
         seen.append((next_obs.copy(), new_goals.copy()))
-        return relabel(obs, reward, next_obs, goals, new_goals)
+        return relabel_goals(env, obs, reward, next_obs, goals, new_goals)
 
-    env.relabel_goals = recording
+    monkeypatch.setattr(hindsight, "relabel_goals", recording)
     added = add_hindsight_goals(env, buffer, steps, np.random.default_rng(0), "future")
     (next_obs, new_goals), count = seen[0], len(steps)
     assert added == len(buffer) == len(new_goals) > 0

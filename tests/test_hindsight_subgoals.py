@@ -1,5 +1,5 @@
 """Hindsight subgoal transitions at the levels below the top (`Profile.hindsight_subgoals`,
-`HierarchyEnv.relabel_subgoals`, `mhddpg.add_hindsight_subgoals`): relabelled rows are what the
+`hindsight.relabel_subgoals`, `hindsight.add_hindsight_subgoals`): relabelled rows are what the
 env would have observed and paid had the subgoals been those, and the option reaches level 0's
 buffer only."""
 
@@ -12,8 +12,9 @@ import pytest
 from training_episode import one_training_episode, small_profile
 
 import mh_mujoco
-from mh_mujoco.learn import mhddpg
+from mh_mujoco.learn import hindsight
 from mh_mujoco.learn.buffer import ReplayBuffer
+from mh_mujoco.learn.hindsight import relabel_subgoals
 from mh_mujoco.task import load_task
 
 
@@ -57,8 +58,8 @@ TASKS = [
 @pytest.mark.parametrize("task", TASKS)
 def test_relabelling_with_the_segments_own_subgoals_changes_nothing(task):
     env, (obs, reward, next_obs, subgoals) = level0_rows(task, top_seed=1)
-    new_obs, new_reward, new_next = env.relabel_subgoals(
-        0, obs, reward, next_obs, subgoals, subgoals
+    new_obs, new_reward, new_next = relabel_subgoals(
+        env, 0, obs, reward, next_obs, subgoals, subgoals
     )
     np.testing.assert_allclose(new_obs, obs, atol=1e-5)
     np.testing.assert_allclose(new_next, next_obs, atol=1e-5)
@@ -75,8 +76,8 @@ def test_relabelled_rows_are_what_the_env_gives_with_those_subgoals(task):
     _, (obs_b, reward_b, next_b, subgoals_b) = level0_rows(task, top_seed=2)
     np.testing.assert_allclose(obs_a[..., :4], obs_b[..., :4], atol=1e-6)  # the same motion
     assert not np.allclose(subgoals_a, subgoals_b, atol=1e-2)
-    new_obs, new_reward, new_next = env_a.relabel_subgoals(
-        0, obs_a, reward_a, next_a, subgoals_a, subgoals_b
+    new_obs, new_reward, new_next = relabel_subgoals(
+        env_a, 0, obs_a, reward_a, next_a, subgoals_a, subgoals_b
     )
     np.testing.assert_allclose(new_obs, obs_b, atol=1e-4)
     np.testing.assert_allclose(new_next, next_b, atol=1e-4)
@@ -87,7 +88,7 @@ def test_relabelled_rows_are_what_the_env_gives_with_those_subgoals(task):
 def test_only_levels_below_the_top_are_relabelled():
     env, (obs, reward, next_obs, subgoals) = level0_rows("spread_low_nearest", top_seed=1)
     with pytest.raises(ValueError, match="level must be below the top"):
-        env.relabel_subgoals(1, obs, reward, next_obs, subgoals, subgoals)
+        relabel_subgoals(env, 1, obs, reward, next_obs, subgoals, subgoals)
 
 
 def subgoal_profile(mode):
@@ -140,27 +141,28 @@ def one_segment(task="spread_low_nearest", num_envs=8):
     return env, steps
 
 
-class RecordingEnv:
-    """The env, with the subgoals each `relabel_subgoals` call was given kept for the test."""
+class RecordingRelabel:
+    """`relabel_subgoals`, with the subgoals each call was given kept for the test."""
 
-    def __init__(self, env):
-        self.env, self.new_subgoals = env, None
+    def __init__(self):
+        self.new_subgoals = None
 
-    def relabel_subgoals(self, level, obs, reward, next_obs, subgoals, new_subgoals):
+    def __call__(self, env, level, obs, reward, next_obs, subgoals, new_subgoals):
         self.new_subgoals = new_subgoals
-        return self.env.relabel_subgoals(level, obs, reward, next_obs, subgoals, new_subgoals)
+        return relabel_subgoals(env, level, obs, reward, next_obs, subgoals, new_subgoals)
 
 
 @pytest.mark.parametrize("strategy", ["final", "future"])
-def test_relabelled_subgoals_are_where_each_robot_got_later_in_its_segment(strategy):
+def test_relabelled_subgoals_are_where_each_robot_got_later_in_its_segment(strategy, monkeypatch):
     """ "final": every step against where the robot ended the segment. "future": step t
     against where the robot was after some step j >= t of the segment, drawn per robot;
     the last step's draw can only be the end, and the draws reach back to the first step."""
     env, steps = one_segment()
-    recording = RecordingEnv(env)
+    recording = RecordingRelabel()
+    monkeypatch.setattr(hindsight, "relabel_subgoals", recording)
     buffer = ReplayBuffer(1000, env.num_robots, env.obs_dim(0))
-    added = mhddpg.add_hindsight_subgoals(
-        recording, buffer, 0, steps, strategy, np.random.default_rng(0)
+    added = hindsight.add_hindsight_subgoals(
+        env, buffer, 0, steps, strategy, np.random.default_rng(0)
     )
     num_envs, count, robots = env.num_envs, len(steps), env.num_robots
     assert added == len(buffer) == num_envs * count
@@ -183,7 +185,7 @@ def test_future_hindsight_subgoals_need_an_rng():
     env, steps = one_segment()
     buffer = ReplayBuffer(1000, env.num_robots, env.obs_dim(0))
     with pytest.raises(ValueError, match="needs an rng"):
-        mhddpg.add_hindsight_subgoals(env, buffer, 0, steps, "future", None)
+        hindsight.add_hindsight_subgoals(env, buffer, 0, steps, "future", None)
 
 
 def train(*args):

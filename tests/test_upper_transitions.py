@@ -1,7 +1,7 @@
 """What MH-DDPG's abstract levels learn from (`Profile.upper_transitions`): in anchor mode a
 top-level step can be stored with where the real robots got ("achieved") and with the
 hindsight command that would have taken the abstract robots there ("hindsight", HAC).
-`HierarchyEnv.achieved_transition` and `.hindsight_action` must give what the env itself
+`HierarchyEnv.achieved_transition` and `hindsight.hindsight_action` must give what the env itself
 would have observed and paid."""
 
 import dataclasses
@@ -13,6 +13,7 @@ import pytest
 from training_episode import one_training_episode
 
 import mh_mujoco
+from mh_mujoco.learn.hindsight import hindsight_action
 from mh_mujoco.learn.profiles import PROFILES
 from mh_mujoco.sim.robots import action_from_command, planar_command
 from mh_mujoco.task import load_task
@@ -54,7 +55,7 @@ def test_the_achieved_step_is_the_step_the_hindsight_command_makes(name, reward)
     next_obs, reward_a, end = env_a.achieved_transition(1, start)
     np.testing.assert_array_equal(next_obs, seen_next)
     np.testing.assert_allclose(end, env_a.real.positions(), atol=1e-9)  # inside the bounds
-    step_b = env_b.step(env_a.hindsight_action(1, start, end))
+    step_b = env_b.step(hindsight_action(env_a, 1, start, end))
     moved = np.abs(end - start) / env_a.abstract[0].step_size
     assert moved.max() <= 1.0  # every robot reachable in one free step, so B lands on `end`
     np.testing.assert_allclose(env_b.level_state(1)[0], end, atol=1e-9)

@@ -7,7 +7,9 @@ k-1 then runs H_{k-1} steps (recursively, down to the H_0 real steps of level 0)
 drives one episode of that loop from the learner's side: at every step it asks the env which
 level acts (`env.acting_level`), lets that level's actors act, stores the transition in that
 level's buffer and, every `update_every` transitions of that level, runs one update round of
-all its agents.
+all its agents. The hindsight transitions it stores besides (relabelled goals and subgoals,
+the hindsight action; `Profile.hindsight_goals`, `.hindsight_subgoals`, `.upper_transitions`)
+are made by `hindsight.py`.
 
 DDPG and MADDPG are the K = 1 case of the same loop on the flat task (`TaskSpec.flat()`): one
 group, one buffer, the real level runs the whole episode against the task goals.
@@ -31,6 +33,7 @@ from torch import nn
 
 from mh_mujoco.learn.buffer import ReplayBuffer
 from mh_mujoco.learn.ddpg import make_ddpg
+from mh_mujoco.learn.hindsight import add_hindsight_goals, add_hindsight_subgoals, hindsight_action
 from mh_mujoco.learn.maddpg import (
     ActorCriticGroup,
     Profile,
@@ -316,10 +319,10 @@ def run_episode(
             obs, action, start = waiting.pop(k)
             next_obs, reward, end = env.achieved_transition(k, start)
             kind = learner.groups[k].profile.upper_transitions
-            hindsight_action = env.hindsight_action(k, start, end) if kind != "achieved" else None
-            store(k, obs, action if kind != "hindsight" else hindsight_action, reward, next_obs)
+            achieving_action = hindsight_action(env, k, start, end) if kind != "achieved" else None
+            store(k, obs, action if kind != "hindsight" else achieving_action, reward, next_obs)
             if kind == "both":  # the extra rows do not count toward update_every
-                learning.buffers[k].add(obs, hindsight_action, reward, next_obs)
+                learning.buffers[k].add(obs, achieving_action, reward, next_obs)
 
     try:
         while True:
@@ -368,100 +371,6 @@ def run_episode(
         if learning is not None:  # everything is updated when an episode's round returns
             for k in range(learner.num_levels):
                 _settle(learner, learning, k)
-
-
-def _later_steps(rng: np.random.Generator, num_envs: int, count: int, *rest: int) -> np.ndarray:
-    """HER's "future" draws: for each step t of (num_envs, count, *rest), a step drawn
-    uniformly from t to count - 1."""
-    first = np.arange(count).reshape((1, count) + (1,) * len(rest))
-    return first + (rng.random((num_envs, count, *rest)) * (count - first)).astype(int)
-
-
-def add_hindsight_goals(
-    env,
-    buffer: ReplayBuffer,
-    steps: Sequence[tuple],
-    rng: np.random.Generator,
-    strategy: str = "final",
-) -> int:
-    """Store the top level's transitions of an episode again, relabelled with goals where its
-    robots got (`Profile.hindsight_goals`): "final", where they ended the episode; "future",
-    for each step, where they were after a step drawn uniformly from that one to the last
-    (one draw per env and step: the goals are one set, placed at once). Only rows whose new
-    goals lie `min_goal_separation` apart, as the task's goals do, are kept; the new goals
-    come in random order ("assigned": goal i where robot i got). Returns the rows added."""
-    if env.num_goals != env.num_robots:
-        raise ValueError(
-            f"hindsight goals need as many goals as robots, got {env.num_goals} and {env.num_robots}"
-        )
-    obs, action, reward, next_obs = (np.stack(part, axis=1) for part in zip(*steps, strict=True))
-    num_envs, count = obs.shape[:2]
-    reached = next_obs[..., :2].astype(np.float64)  # (B, T, N, 2) where the top's robots got
-    if strategy == "final":
-        new_goals = np.repeat(reached[:, -1:], count, axis=1)
-    elif strategy == "future":
-        later = _later_steps(rng, num_envs, count)  # one draw per env and step
-        new_goals = np.take_along_axis(reached, later[..., None, None], axis=1)
-    else:
-        raise ValueError(f"hindsight goal strategy must be final or future, got {strategy!r}")
-    apart = np.linalg.norm(new_goals[:, :, :, None] - new_goals[:, :, None], axis=-1)
-    apart[..., np.arange(env.num_robots), np.arange(env.num_robots)] = np.inf
-    keep = apart.min(axis=(2, 3)) >= env.task.min_goal_separation  # (B, T)
-    if not keep.any():
-        return 0
-    new_goals = new_goals[keep]  # (rows, N, 2)
-    if env.task.reward.goal_term != "assigned":
-        # "final": one order per episode (all its rows alike), "future": one per row
-        episodes = int(keep[:, 0].sum()) if strategy == "final" else len(new_goals)
-        order = np.argsort(rng.random((episodes, env.num_robots)), axis=1)
-        if strategy == "final":
-            order = np.repeat(order, count, axis=0)  # rows are episode-major
-        new_goals = np.take_along_axis(new_goals, order[..., None], axis=1)
-    goals = np.repeat(env.goals[:, None], count, axis=1)[keep]  # (rows, M, 2)
-    new_obs, new_reward, new_next = env.relabel_goals(
-        obs[keep], reward[keep], next_obs[keep], goals, new_goals
-    )
-    buffer.add(new_obs, action[keep], new_reward, new_next)
-    return int(keep.sum())
-
-
-def add_hindsight_subgoals(
-    env,
-    buffer: ReplayBuffer,
-    level: int,
-    steps: Sequence[tuple],
-    strategy: str = "final",
-    rng: np.random.Generator | None = None,
-) -> int:
-    """Store one segment of level k < top again with every robot's subgoal relabelled
-    (`Profile.hindsight_subgoals`): "final", where that robot ended the segment; "future",
-    for each step, where that robot was after a step drawn uniformly from this one to the
-    segment's last (each robot its own draw, from `rng`). `steps`: the segment's
-    (obs, action, reward, next_obs, subgoals) with (B, N, ...) parts. Returns the rows added
-    (B x steps)."""
-    obs, action, reward, next_obs, subgoals = (
-        np.stack(part, axis=1) for part in zip(*steps, strict=True)
-    )  # (B, T, ...)
-    num_envs, count, num_robots = obs.shape[:3]
-    reached = next_obs[..., :2].astype(np.float64)  # (B, T, N, 2) where the robots got
-    if strategy == "final":
-        new_subgoals = np.repeat(reached[:, -1:], count, axis=1)
-    elif strategy == "future":
-        if rng is None:
-            raise ValueError('hindsight subgoals "future" needs an rng for the draws')
-        later = _later_steps(rng, num_envs, count, num_robots)  # one draw per robot
-        new_subgoals = np.take_along_axis(reached, later[..., None], axis=1)
-    else:
-        raise ValueError(f"hindsight subgoal strategy must be final or future, got {strategy!r}")
-
-    def rows(x: np.ndarray) -> np.ndarray:  # (B, T, ...) -> (B T, ...)
-        return x.reshape((num_envs * count,) + x.shape[2:])
-
-    new_obs, new_reward, new_next = env.relabel_subgoals(
-        level, rows(obs), rows(reward), rows(next_obs), rows(subgoals), rows(new_subgoals)
-    )
-    buffer.add(new_obs, rows(action), new_reward, new_next)
-    return num_envs * count
 
 
 def _settle(learner: HierarchicalLearner, learning: LearningState, level: int) -> None:

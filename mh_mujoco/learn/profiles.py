@@ -101,7 +101,7 @@ class Profile:
     only level) also stores each training episode a second time with the goals replaced by
     where its robots ended (HER's "final" strategy, Andrychowicz et al. 2017; HAC's hindsight
     goal transitions, Levy et al. 2019): observations and rewards recomputed
-    (`HierarchyEnv.relabel_goals`), the new goals in random order ("assigned": goal i where
+    (`hindsight.relabel_goals`), the new goals in random order ("assigned": goal i where
     robot i ended), and only for episodes whose robots ended `min_goal_separation` apart, as
     the task's goals lie. "future": each step's row again with the goals replaced by where the
     robots were after a step drawn uniformly from that step to the episode's last, one draw
@@ -119,7 +119,7 @@ class Profile:
     uniformly from that step to the segment's last, one draw per robot (HER's "future"
     strategy with k = 1, within the segment: as many extra rows as "final", more of them
     reaching their subgoal before the segment ends). Either way observations and rewards are
-    recomputed (`HierarchyEnv.relabel_subgoals`), the contact penalty kept. The relabelled
+    recomputed (`hindsight.relabel_subgoals`), the contact penalty kept. The relabelled
     rows do not count toward `update_every`; they halve the history the buffer holds.
     Abstract levels that store where the level below got (`upper_transitions` other than
     "plan", in tasks of 3 or more levels) are not relabelled. "off": none (the paper)."""
