@@ -23,6 +23,21 @@ import numpy as np
 
 from mh_mujoco.errors import UserError
 from mh_mujoco.files import atomic_write
+from mh_mujoco.record_checks import (
+    DEFAULT_MAX_MIB,
+    MAX_HEADER_BYTES,
+    MAX_SCENE_BYTES,
+    RolloutRuleError,
+    array_bytes,
+    check_array_member,
+    check_asset_names,
+    check_dimension,
+    check_header_values,
+    check_scene,
+    member_infos,
+    read_array,
+    read_member,
+)
 from mh_mujoco.sim.rays import ray_ends
 
 FORMAT = "mh_mujoco.rollout"
@@ -113,11 +128,23 @@ class Rollout:
         """Compile the embedded scene: a fresh mujoco.MjModel."""
         import mujoco
 
+        where = self.path or "the rollout"
         try:
-            return mujoco.MjModel.from_xml_string(self.scene_xml, dict(self.assets))
-        except ValueError as exc:
-            where = self.path or "the rollout"
-            raise RolloutError(f"{where}: the embedded scene does not compile ({exc})") from exc
+            model = mujoco.MjModel.from_xml_string(self.scene_xml, dict(self.assets))
+        except Exception as exc:  # mujoco raises ValueError, and others for odd inputs
+            message = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
+            raise RolloutError(
+                f"{where}: the embedded scene does not compile ({type(exc).__name__}: {message})"
+            ) from None
+        found = {"nq": model.nq, "nmocap": model.nmocap, "bodies": model.nbody}
+        said = {
+            "nq": self.header["nq"],
+            "nmocap": self.header["nmocap"],
+            "bodies": len(self.header["body_names"]),
+        }
+        if found != said:
+            raise RolloutError(f"{where}: the embedded scene has {found}, the header says {said}")
+        return model
 
     def frame_stats(self, episode: int, frame: int) -> dict[str, float]:
         """The panel figures of one frame: per-level mean reward, coverage, contacts, success."""
@@ -135,17 +162,24 @@ class Rollout:
 
 
 def _dims(header: dict) -> dict[str, int]:
+    """The symbols of ARRAY_SCHEMA under `header`; RolloutRuleError for a value that is not a
+    sane integer (the shapes are computed from these before anything is read)."""
+    if not isinstance(header.get("body_names"), list):
+        raise RolloutRuleError("header 'body_names' must be a list")
+    rays = header.get("rays") or {}
+    if not isinstance(rays, dict):
+        raise RolloutRuleError("header 'rays' must be an object")
     return {
-        "E": int(header["episodes"]),
-        "F": int(header["steps"]) + 1,
-        "N": int(header["num_robots"]),
-        "M": int(header["num_goals"]),
-        "K": int(header["num_levels"]),
-        "L": int(header["num_levels"]) - 1,
-        "Q": int(header["nq"]),
-        "C": int(header["nmocap"]),
+        "E": check_dimension(header, "episodes", 1),
+        "F": check_dimension(header, "steps", 1) + 1,
+        "N": check_dimension(header, "num_robots", 1),
+        "M": check_dimension(header, "num_goals", 1),
+        "K": check_dimension(header, "num_levels", 1),
+        "L": check_dimension(header, "num_levels", 1) - 1,
+        "Q": check_dimension(header, "nq"),
+        "C": check_dimension(header, "nmocap"),
         "Y": len(header["body_names"]),
-        "R": int((header.get("rays") or {}).get("num_rays", 0)),
+        "R": check_dimension(rays, "num_rays") if rays else 0,
     }
 
 
@@ -216,65 +250,79 @@ def _refuse(path: Path, problem: str) -> RolloutError:
     )
 
 
-def read_rollout(path: str | Path) -> Rollout:
-    """Read and validate a rollout file.
+def read_rollout(path: str | Path, *, max_mib: float = DEFAULT_MAX_MIB) -> Rollout:
+    """Read and validate a rollout file, trusting nothing in it (docs/FORMATS.md).
+
+    Only the members the format lists are read; each is refused before it is decompressed
+    when its declared size is not what the header's shapes imply, and the whole when it would
+    expand to more than `max_mib` MiB. The scene may reference only the file's own assets.
 
     Raises:
-        RolloutError: the file is missing, not a zip (truncated), fails its CRC check, is
-            not a rollout, has another version, or its arrays do not match the header.
+        RolloutError: the file is missing, not a zip (truncated), fails a CRC check, is not a
+            rollout, has another version, breaks a rule above, or its arrays do not match the
+            header.
     """
     path = Path(path)
     if not path.is_file():
         raise RolloutError(f"{path}: no such rollout file (write one with `mh-mujoco rollout`)")
     try:
         zf = zipfile.ZipFile(path)
-    except (zipfile.BadZipFile, OSError, ValueError) as exc:
+    except Exception as exc:  # a crafted central directory: BadZipFile, struct, version errors
         raise _refuse(path, f"not a readable zip archive, truncated or corrupt ({exc})") from None
-    with zf:
-        try:
-            bad = zf.testzip()
-        except (zipfile.BadZipFile, OSError, ValueError, EOFError, Exception) as exc:  # zlib.error
-            raise _refuse(path, f"corrupt archive ({type(exc).__name__}: {exc})") from None
-        if bad is not None:
-            raise _refuse(path, f"corrupt member {bad!r} (CRC mismatch)")
-        names = set(zf.namelist())
-        if HEADER_MEMBER not in names:
-            raise _refuse(path, f"no {HEADER_MEMBER} member (a foreign zip)")
-        try:
-            header = json.loads(zf.read(HEADER_MEMBER))
-        except (ValueError, UnicodeDecodeError) as exc:
-            raise _refuse(path, f"unreadable {HEADER_MEMBER} ({exc})") from None
-        if not isinstance(header, dict) or header.get("format") != FORMAT:
-            raise _refuse(path, "the header's format is not " + repr(FORMAT))
-        version = header.get("version")
-        if version != VERSION:
-            raise RolloutError(
-                f"{path}: rollout format version {version!r} is not supported; "
-                f"this mh_mujoco reads version {VERSION} (re-record it)"
-            )
-        missing = [key for key in HEADER_KEYS if key not in header]
-        if missing:
-            raise _refuse(path, f"header lacks {', '.join(missing)}")
-        arrays = {}
-        try:
-            for name, (dtype, _) in _schema(header).items():
-                member = ARRAY_PREFIX + name + ".npy"
-                if member not in names:
-                    raise _refuse(path, f"array {name!r} is missing")
-                array = np.lib.format.read_array(io.BytesIO(zf.read(member)), allow_pickle=False)
-                shape = expected_shape(name, header)
-                if array.shape != shape or array.dtype != np.dtype(dtype):
-                    raise _refuse(
-                        path,
-                        f"array {name!r} is {array.dtype}{list(array.shape)}, "
-                        f"the header says {dtype}{list(shape)}",
-                    )
-                arrays[name] = array
-            scene_xml = zf.read(SCENE_MEMBER).decode("utf-8")
-            assets = {name: zf.read(ASSET_PREFIX + name) for name in header["assets"]}
-        except (KeyError, ValueError, TypeError, UnicodeDecodeError) as exc:
-            raise _refuse(path, f"inconsistent contents ({exc})") from None
+    try:
+        with zf:
+            header, arrays, scene_xml, assets = _read_members(path, zf, max_mib)
+    except RolloutRuleError as exc:
+        raise _refuse(path, str(exc)) from None
     return Rollout(header=header, arrays=arrays, scene_xml=scene_xml, assets=assets, path=path)
+
+
+def _read_members(path: Path, zf: zipfile.ZipFile, max_mib: float):
+    infos = member_infos(zf)
+    if HEADER_MEMBER not in infos:
+        raise RolloutRuleError(f"no {HEADER_MEMBER} member (a foreign zip)")
+    try:
+        header = json.loads(read_member(zf, infos[HEADER_MEMBER], MAX_HEADER_BYTES))
+    except (ValueError, UnicodeDecodeError, RecursionError) as exc:
+        raise RolloutRuleError(f"unreadable {HEADER_MEMBER} ({exc})") from None
+    if not isinstance(header, dict) or header.get("format") != FORMAT:
+        raise RolloutRuleError("the header's format is not " + repr(FORMAT))
+    version = header.get("version")
+    if version != VERSION:
+        raise RolloutError(
+            f"{path}: rollout format version {version!r} is not supported; "
+            f"this mh_mujoco reads version {VERSION} (re-record it)"
+        )
+    missing = [key for key in HEADER_KEYS if key not in header]
+    if missing:
+        raise RolloutRuleError(f"header lacks {', '.join(missing)}")
+    shapes = {name: expected_shape(name, header) for name in _schema(header)}
+    check_header_values(header)
+    asset_names = check_asset_names(header["assets"])
+    wanted = [SCENE_MEMBER] + [ASSET_PREFIX + name for name in asset_names]
+    wanted += [ARRAY_PREFIX + name + ".npy" for name in shapes]
+    absent = [member for member in wanted if member not in infos]
+    if absent:
+        raise RolloutRuleError(f"member {absent[0]!r} is missing")
+    total = sum(array_bytes(dtype, shapes[name]) for name, (dtype, _) in _schema(header).items())
+    total += sum(infos[member].file_size for member in wanted[: 1 + len(asset_names)])
+    if total > max_mib * 2**20:
+        raise RolloutRuleError(
+            f"it would expand to {total / 2**20:,.1f} MiB, over the limit of {max_mib:g} MiB "
+            "(raise it with --max-rollout-mib)"
+        )
+    for name, (dtype, _) in _schema(header).items():
+        check_array_member(infos[ARRAY_PREFIX + name + ".npy"], dtype, shapes[name])
+    scene_xml = check_scene(read_member(zf, infos[SCENE_MEMBER], MAX_SCENE_BYTES), set(asset_names))
+    assets = {
+        name: read_member(zf, infos[ASSET_PREFIX + name], int(max_mib * 2**20))
+        for name in asset_names
+    }
+    arrays = {
+        name: read_array(zf, infos[ARRAY_PREFIX + name + ".npy"], dtype, shapes[name])
+        for name, (dtype, _) in _schema(header).items()
+    }
+    return header, arrays, scene_xml, assets
 
 
 class RolloutRecorder:

@@ -5,6 +5,7 @@ mh-mujoco rollout (RUN_DIR | TASK --policy random|heuristic) [--episodes N] [--s
 mh-mujoco render ROLLOUT --out FILE.mp4|FILE.gif|FILE.png [--frames 0,10,40] [--episode E]
                  [--width W] [--height H] [--fps F] [--trail S] [--view oblique|top] [--shadows]
 mh-mujoco view PATH [--host 127.0.0.1] [--port 8080] [--export FILE.html]
+(render and view: [--max-rollout-mib MIB], the cap on a rollout's expanded size)
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ import sys
 import time
 from pathlib import Path
 
+from mh_mujoco.cli_args import positive_float as _positive_float
 from mh_mujoco.cli_args import positive_int as _positive_int
 from mh_mujoco.cli_args import seed as seed_arg
 from mh_mujoco.errors import UserError
@@ -190,7 +192,7 @@ def cmd_render(args: argparse.Namespace) -> int:
     from mh_mujoco.record import read_rollout
     from mh_mujoco.sim.render import VIDEO_SUFFIXES, VideoWriter, render_episodes, render_strip
 
-    rollout = read_rollout(args.rollout)
+    rollout = read_rollout(args.rollout, max_mib=args.max_rollout_mib)
     if args.frames is not None:
         out = check_output_path(args.out, IMAGE_SUFFIXES)
         bad = [f for f in args.frames if f >= rollout.num_frames]
@@ -255,10 +257,12 @@ def cmd_view(args: argparse.Namespace) -> int:
         source = Path(args.path)
         if source.is_dir():
             raise UserError(f"--export takes one rollout file, and {source} is a directory")
-        export_html(read_rollout(source), out, episode=args.episode or 0)
+        export_html(
+            read_rollout(source, max_mib=args.max_rollout_mib), out, episode=args.episode or 0
+        )
         print(f"wrote {out}")
         return 0
-    serve(args.path, host=args.host, port=args.port)
+    serve(args.path, host=args.host, port=args.port, max_rollout_mib=args.max_rollout_mib)
     return 0
 
 
@@ -284,6 +288,18 @@ def _add_render_flags(p: argparse.ArgumentParser, video_only: bool = False) -> N
     )
     if not video_only:
         p.add_argument("--shadows", action="store_true", help="render shadows (about 3x slower)")
+
+
+def _add_max_rollout_flag(p: argparse.ArgumentParser) -> None:
+    from mh_mujoco.record_checks import DEFAULT_MAX_MIB
+
+    p.add_argument(
+        "--max-rollout-mib",
+        type=_positive_float,
+        default=DEFAULT_MAX_MIB,
+        metavar="MIB",
+        help=f"refuse a rollout that would expand to more (default {DEFAULT_MAX_MIB} MiB)",
+    )
 
 
 def register(subparsers) -> None:
@@ -314,6 +330,7 @@ def register(subparsers) -> None:
     )
     p.add_argument("--episode", type=int, help="only this episode (default: all; the strip: 0)")
     _add_render_flags(p)
+    _add_max_rollout_flag(p)
     p.set_defaults(func=cmd_render)
 
     p = subparsers.add_parser("view", help="browse rollouts in a viser web viewer")
@@ -326,6 +343,7 @@ def register(subparsers) -> None:
         "--export", help="write one standalone FILE.html that plays the rollout, and exit"
     )
     p.add_argument("--episode", type=int, help="the episode to export (default 0)")
+    _add_max_rollout_flag(p)
     p.set_defaults(func=cmd_view)
 
 

@@ -78,7 +78,9 @@ def test_viewer_reads_nothing_outside_its_root(tree, monkeypatch):
 
     read = []
     real_read = app_module.read_rollout
-    monkeypatch.setattr(app_module, "read_rollout", lambda p: read.append(p) or real_read(p))
+    monkeypatch.setattr(
+        app_module, "read_rollout", lambda p, **kw: read.append(p) or real_read(p, **kw)
+    )
     app = ViewerApp(root, port=0, verbose=False)
     try:
         assert set(app.files) == {"a..b.rollout.npz", "inner/good.rollout.npz"}

@@ -4,6 +4,7 @@ loaded with `torch.load(weights_only=True)`, and the metrics.csv checks `--resum
 from __future__ import annotations
 
 import csv
+import zipfile
 from pathlib import Path
 
 import torch
@@ -45,9 +46,24 @@ def latest_checkpoint(directory: Path) -> Path | None:
     return found[-1] if found else None
 
 
+def verify_checkpoint_archive(path: Path) -> None:
+    """Check every member's CRC-32 before torch reads it: torch's zip reader skips the check, so a
+    flipped byte in a weight would otherwise load silently. torch stores members uncompressed;
+    a compressed member (a crafted file, or one that would expand) is refused."""
+    with zipfile.ZipFile(path) as archive:
+        for info in archive.infolist():
+            if info.compress_type != zipfile.ZIP_STORED:
+                raise ValueError(f"member {info.filename!r} is compressed; torch stores members")
+            with archive.open(info) as stream:
+                while stream.read(1 << 22):  # zipfile checks the CRC at the member's end
+                    pass
+
+
 def load_checkpoint(path: Path) -> dict:
-    """Load a checkpoint (weights_only); UserError when it is corrupt, truncated or foreign."""
+    """Load a checkpoint (weights_only) whose archive passes its CRC checks; UserError when it is
+    corrupt, truncated or foreign."""
     try:
+        verify_checkpoint_archive(path)
         state = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as exc:  # zip, pickle, EOF and unpickler errors alike
         raise UserError(

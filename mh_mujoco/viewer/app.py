@@ -19,6 +19,7 @@ from typing import Any
 
 from mh_mujoco.errors import UserError
 from mh_mujoco.record import Rollout, RolloutError, read_rollout
+from mh_mujoco.record_checks import DEFAULT_MAX_MIB
 from mh_mujoco.viewer.browse import find_rollouts, inside
 from mh_mujoco.viewer.scene import RolloutScene, layer_names
 
@@ -73,10 +74,16 @@ class ViewerApp:
     """
 
     def __init__(
-        self, path: str | Path, host: str = "127.0.0.1", port: int = 8080, verbose: bool = True
+        self,
+        path: str | Path,
+        host: str = "127.0.0.1",
+        port: int = 8080,
+        verbose: bool = True,
+        max_rollout_mib: float = DEFAULT_MAX_MIB,
     ):
         import viser
 
+        self.max_rollout_mib = max_rollout_mib
         root = Path(path)
         if not root.exists():
             raise UserError(f"{path}: no such rollout file or directory")
@@ -89,7 +96,8 @@ class ViewerApp:
             )
         self.files = {str(f.relative_to(self.root)): f for f in files}
         if root.is_file():
-            read_rollout(root)  # a bad single file is refused before a server starts
+            # a bad single file is refused before a server starts
+            read_rollout(root, max_mib=max_rollout_mib).load_model()
         try:
             with quiet(not verbose):
                 self.server = viser.ViserServer(host=host, port=port, verbose=verbose)
@@ -153,7 +161,8 @@ class ViewerApp:
             )
             return
         try:
-            rollout = read_rollout(path)
+            rollout = read_rollout(path, max_mib=self.max_rollout_mib)
+            rollout.load_model()  # a scene that does not compile is refused here, not mid-build
         except RolloutError as exc:
             self.message.content = f"**cannot open** {name}: {exc}"
             return
@@ -249,9 +258,14 @@ def exposure_warning(host: str) -> str | None:
     )
 
 
-def serve(path: str | Path, host: str = "127.0.0.1", port: int = 8080) -> None:
+def serve(
+    path: str | Path,
+    host: str = "127.0.0.1",
+    port: int = 8080,
+    max_rollout_mib: float = DEFAULT_MAX_MIB,
+) -> None:
     """Run the viewer until Ctrl-C."""
-    app = ViewerApp(path, host=host, port=port, verbose=False)
+    app = ViewerApp(path, host=host, port=port, verbose=False, max_rollout_mib=max_rollout_mib)
     warning = exposure_warning(host)
     if warning:
         print(warning, file=sys.stderr, flush=True)

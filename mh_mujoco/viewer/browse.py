@@ -7,14 +7,24 @@ import zipfile
 from pathlib import Path
 
 from mh_mujoco.record import FORMAT, HEADER_MEMBER, SUFFIX
+from mh_mujoco.record_checks import MAX_HEADER_BYTES, RolloutRuleError, read_bounded
 
 
 def is_rollout(path: str | Path) -> bool:
-    """Cheap test: a zip whose header member names this format (no CRC check, no arrays read)."""
+    """Cheap test: a zip whose header member names this format (no arrays read; the header's
+    declared size is bounded before it is decompressed)."""
     try:
         with zipfile.ZipFile(path) as zf:
-            return json.loads(zf.read(HEADER_MEMBER)).get("format") == FORMAT
-    except (OSError, KeyError, ValueError, AttributeError, zipfile.BadZipFile):
+            data = read_bounded(zf, HEADER_MEMBER, MAX_HEADER_BYTES)
+            return data is not None and json.loads(data).get("format") == FORMAT
+    except (
+        OSError,
+        ValueError,
+        AttributeError,
+        RecursionError,
+        zipfile.BadZipFile,
+        RolloutRuleError,
+    ):
         return False
 
 
