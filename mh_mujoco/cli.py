@@ -282,7 +282,7 @@ def run_task_script(task) -> None:
     `python FILE.py [flags]` for a file with one TASK; `python FILE.py NAME [flags]` for a family
     file (its FAMILY), whose bare `python FILE.py` (or --help) prints the family's table.
     """
-    from mh_mujoco.task import TaskFamily
+    from mh_mujoco.task import TASKS_DIR, TaskFamily
 
     target, argv = sys.argv[0], sys.argv[1:]
     if isinstance(task, TaskFamily):
@@ -296,7 +296,8 @@ def run_task_script(task) -> None:
                 file=sys.stderr,
             )
             raise SystemExit(EXIT_USAGE)
-        target, argv = f"{target}:{argv[0]}", argv[1:]
+        registered = Path(target).resolve().parent == TASKS_DIR and argv[0] in task.tasks
+        target, argv = (argv[0] if registered else f"{target}:{argv[0]}"), argv[1:]
     if "--algo" not in argv:
         argv = ["--algo", "mhddpg", *argv]
     raise SystemExit(main(["train", target, *argv]))
