@@ -1,14 +1,18 @@
 """`mh-mujoco train --set FIELD=VALUE`: one run's changes of the profile and of the task's
-reward, kept in config.json, refused with one line when they do not fit, checked on resume."""
+reward, used by the learner (its checkpoint's networks and replay rows, its episodes' length),
+kept in config.json, refused with one line when they do not fit, checked on resume."""
 
+import csv
 import json
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from mh_mujoco.learn.overrides import apply_overrides, parse_overrides
 from mh_mujoco.learn.profiles import PROFILES
+from mh_mujoco.learn.rundir import latest_checkpoint, load_checkpoint
 from mh_mujoco.task import load_task
 
 
@@ -44,6 +48,17 @@ def test_changes_reach_the_run_and_its_config(tmp_path):
     assert config["task"]["reward"]["credit"] == "shared"
     assert config["task"]["reward"]["goal_distance"] == "geodesic"
     assert config["task"]["reward"]["goal_term"] == "matched"  # the task file's own
+    # the learner trained with them, not only the config: its networks are 32 units wide
+    # (the profile's 128) with no twin critic, and its replay rows were paid with shared
+    # credit (every robot the same reward but for its own target bonus; per-robot: never)
+    state = load_checkpoint(latest_checkpoint(run / "checkpoints"))
+    model = state["learner"]["model"]
+    assert PROFILES["strong"].hidden_units == 128 and PROFILES["strong"].twin_critics
+    assert model["levels.0.actor.weights.0"].shape[1] == 32
+    assert model["levels.0.critic.weights.1"].shape[1:] == (32, 32)
+    assert not [key for key in model if "critic2" in key]
+    rewards = state["buffers"][0]["reward"].numpy()  # (rows, N)
+    assert len(rewards) == 64 * 40 and np.mean(np.ptp(rewards, axis=1) < 1e-6) > 0.5
     # resume: the same changes (or none) continue the run; a different one is refused and
     # leaves the run dir as it was
     before = (run / "metrics.csv").read_text()
@@ -126,11 +141,15 @@ def test_dotted_paths_change_a_part_of_the_task_and_nothing_else():
 def test_resume_compares_a_dotted_change_with_the_stored_config(tmp_path):
     run = tmp_path / "run"
     result = train("--episodes", "64", "--out", str(run), "--set", "task.levels.0.horizon=10",
-                   "--set", "task.levels.1.horizon=4")  # fmt: skip
+                   "--set", "task.levels.1.horizon=5")  # fmt: skip
     assert result.returncode == 0, result.stderr
     config = json.loads((run / "config.json").read_text())
-    assert [level["horizon"] for level in config["task"]["levels"]] == [10, 4]
-    assert config["episode_steps"] == 40
+    assert [level["horizon"] for level in config["task"]["levels"]] == [10, 5]
+    assert config["episode_steps"] == 50
+    # the episodes were 50 real steps long (the task file's: 8 x 5 = 40), as the run played
+    # them: 64 episodes in one round of 64 envs
+    rows = list(csv.DictReader((run / "metrics.csv").open()))
+    assert len(rows) == 64 and int(rows[-1]["env_steps"]) == 64 * 50
     one_line_error(
         train(
             "--episodes", "128", "--out", str(run), "--resume", "--set", "task.levels.0.horizon=8"
@@ -138,5 +157,5 @@ def test_resume_compares_a_dotted_change_with_the_stored_config(tmp_path):
         "was trained with --set task.levels.0.horizon=10",
     )
     result = train("--episodes", "128", "--out", str(run), "--resume",
-                   "--set", "task.levels.0.horizon=10", "--set", "task.levels.1.horizon=4")  # fmt: skip
+                   "--set", "task.levels.0.horizon=10", "--set", "task.levels.1.horizon=5")  # fmt: skip
     assert result.returncode == 0, result.stderr
