@@ -224,7 +224,7 @@ def bootstrap_ci(rates: list[float], episodes: int, reps: int = 10_000) -> tuple
 
 
 def strong_table(results: dict) -> None:
-    """The table of docs/RESULTS.md, "Learners that solve the tasks": every cell and ablation
+    """The table of docs/RESULTS.md ("The configurations that solve the tasks"): every cell and ablation
     of a results file, with the 95 % bootstrap interval of the 0.1 m success."""
     protocol = results["protocol"]
     print(
