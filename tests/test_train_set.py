@@ -24,10 +24,11 @@ def train(*args: str) -> subprocess.CompletedProcess:
     )  # fmt: skip
 
 
-def one_line_error(result: subprocess.CompletedProcess, fragment: str) -> None:
+def one_line_error(result: subprocess.CompletedProcess, *fragments: str) -> None:
     assert result.returncode == 2, result.stderr
     lines = result.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("error: ") and fragment in lines[0], lines
+    assert len(lines) == 1 and lines[0].startswith("error: "), lines
+    assert all(fragment in lines[0] for fragment in fragments), lines
 
 
 def test_changes_reach_the_run_and_its_config(tmp_path):
@@ -64,7 +65,9 @@ def test_changes_reach_the_run_and_its_config(tmp_path):
     before = (run / "metrics.csv").read_text()
     one_line_error(
         train("--episodes", "128", "--out", str(run), "--resume", "--set", "twin_critics=True"),
-        "was trained with --set twin_critics=False",
+        "cannot resume",
+        "was trained with",
+        "twin_critics=False",
     )
     assert (run / "metrics.csv").read_text() == before
     result = train("--episodes", "128", "--out", str(run), "--resume", "--set", "hidden_units=32")
@@ -154,7 +157,9 @@ def test_resume_compares_a_dotted_change_with_the_stored_config(tmp_path):
         train(
             "--episodes", "128", "--out", str(run), "--resume", "--set", "task.levels.0.horizon=8"
         ),
-        "was trained with --set task.levels.0.horizon=10",
+        "cannot resume",
+        "was trained with",
+        "task.levels.0.horizon=10",
     )
     result = train("--episodes", "128", "--out", str(run), "--resume",
                    "--set", "task.levels.0.horizon=10", "--set", "task.levels.1.horizon=5")  # fmt: skip
