@@ -14,6 +14,7 @@ import mh_mujoco
 from mh_mujoco.learn import hindsight
 from mh_mujoco.learn.buffer import ReplayBuffer
 from mh_mujoco.learn.hindsight import add_hindsight_goals, relabel_goals
+from mh_mujoco.learn.rundir import latest_checkpoint, load_checkpoint
 
 
 def top_transitions(task, *, flat=False, num_envs=8, seed=1, goals=None):
@@ -114,8 +115,9 @@ def test_final_goals_make_the_last_step_a_success_and_keep_only_spread_out_ends(
 @pytest.mark.parametrize("flat", [False, True])
 def test_future_goals_are_where_the_robots_were_at_that_step_or_later(flat, monkeypatch):
     """Each "future" row's goals are the robots' positions after one step t' >= t of the
-    episode (all robots at the same t', as a set), spread out as the task's goals are; over
-    the rows both t' = t and t' > t occur; the last step's rows are the "final" goals."""
+    episode (all robots at the same t', as a set), spread out as the task's goals are; t' is
+    drawn uniformly from t to the last step (not the last step alone, as "final" has it); the
+    last step's rows are the "final" goals."""
     env, steps = top_transitions("spread_low_nearest", num_envs=32, flat=flat)
     buffer = ReplayBuffer(10_000, env.num_robots, env.obs_dim(env.num_levels - 1))
     seen = []
@@ -136,7 +138,7 @@ def test_future_goals_are_where_the_robots_were_at_that_step_or_later(flat, monk
             if len(where) < len(next_obs) and np.allclose(next_obs[len(where)], steps[t][3][b]):
                 where.append((b, t))
     assert len(where) == added
-    offsets = []
+    offsets, shares = [], []  # t' - t; and (t' - t) / (T - 1 - t) where t < T - 1
     for (b, t), goals in zip(where, new_goals, strict=True):
         matches = [
             later
@@ -149,7 +151,69 @@ def test_future_goals_are_where_the_robots_were_at_that_step_or_later(flat, monk
         assert apart.min() >= env.task.min_goal_separation
         if t == count - 1:
             assert matches[0] == count - 1
+        else:
+            shares.append((matches[0] - t) / (count - 1 - t))
     assert 0 in offsets and max(offsets) > 0
+    # uniform draws: the last step is drawn at rate 1 / (T - t) (about 0.3 here), the share of
+    # the way to the last step averages 1/2
+    last, mean = np.mean(np.equal(shares, 1.0)), np.mean(shares)
+    assert len(shares) > 50
+    assert last < 0.6, f"{last:.0%} of the rows before the last step drew the last step"
+    assert 0.3 < mean < 0.7, f"the draws went {mean:.0%} of the way to the last step"
+
+
+def order_free(points: np.ndarray) -> np.ndarray:
+    """(..., P) keys of points (..., P, 2) sorted by x, then y: equal for the same set."""
+    return np.sort(points[..., 0] * 1e3 + points[..., 1], axis=-1)
+
+
+def goals_seen(obs: np.ndarray) -> np.ndarray:
+    """(rows, M, 2) the goals that top-level rows (rows, N, D) of a straight goal view show
+    robot 0: its position plus each goal's (distance, angle) pair."""
+    pairs = obs[:, 0, 4 : 4 + 2 * 3].reshape(-1, 3, 2)
+    bearing = np.stack((np.cos(pairs[..., 1]), np.sin(pairs[..., 1])), axis=-1)
+    return obs[:, 0, None, :2] + pairs[..., :1] * bearing
+
+
+@pytest.mark.parametrize("mode", ["final", "future"])
+def test_a_training_episode_relabels_with_the_modes_goals(mode):
+    """The profile's option, through the learner's own episode (`run_episode`): after the
+    episode's B x T top-level rows, each relabelled row shows goals where the robots were
+    after one step t' of its env, t' >= the row's step t: the last step ("final"), or one
+    drawn uniformly from t on ("future", so mostly not the last)."""
+    b = 16
+    env, learning = one_training_episode(
+        "spread_low_nearest", "mhddpg", hindsight_profile(mode), num_envs=b
+    )
+    buffer, count = learning.buffers[env.num_levels - 1], env.task.levels[-1].horizon
+    rows = len(buffer)
+    obs, next_obs = buffer.obs[:rows], buffer.next_obs[:rows]
+    played = obs[: b * count].reshape(count, b, 3, -1)  # step-major: B rows per step
+    reached = next_obs[: b * count, :, :2].reshape(count, b, 3, 2)  # (T, B, N, 2)
+    np.testing.assert_array_equal(reached[:-1], played[1:, ..., :2])  # one row per env and step
+    assert rows - b * count > b * count / 2  # most rows are relabelled (goals spread out)
+    shares = []
+    for state, goals in zip(
+        obs[b * count :, :, :4], goals_seen(next_obs[b * count :]), strict=True
+    ):
+        same = np.abs(played[..., :4] - state).max(axis=(2, 3)) < 1e-6  # (T, B)
+        assert same.sum() == 1  # the played row it relabels
+        t, env_index = (int(i[0]) for i in np.nonzero(same))
+        drawn = [
+            later
+            for later in range(count)
+            if np.allclose(order_free(reached[later, env_index]), order_free(goals), atol=1e-3)
+        ]
+        assert drawn and drawn[0] >= t, (t, drawn)
+        if t < count - 1:
+            shares.append((drawn[0] - t) / (count - 1 - t))
+    if mode == "final":
+        assert shares and np.all(np.equal(shares, 1.0))
+    else:  # the last step at rate 1 / (T - t), about 0.3; half the way there on average
+        last, mean = np.mean(np.equal(shares, 1.0)), np.mean(shares)
+        assert len(shares) > 30
+        assert last < 0.6, f"{last:.0%} of the rows before the last step drew the last step"
+        assert 0.3 < mean < 0.7, f"the draws went {mean:.0%} of the way to the last step"
 
 
 def test_no_goal_order_is_leaked_by_the_relabelling():
@@ -216,3 +280,8 @@ def test_a_hindsight_run_trains_and_records_the_option(tmp_path, mode):
     assert result.returncode == 0, result.stderr
     config = (tmp_path / "run" / "config.json").read_text()
     assert f'"hindsight_goals": "{mode}"' in config
+    # the learner relabelled (not only the config): beyond the 64 episodes' 64 x 5 top-level
+    # rows, its checkpoint's top buffer holds relabelled ones
+    state = load_checkpoint(latest_checkpoint(tmp_path / "run" / "checkpoints"))
+    played = 64 * 5
+    assert played + played / 2 < int(state["buffers"][1]["size"]) <= 2 * played
