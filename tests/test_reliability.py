@@ -373,8 +373,8 @@ CORRUPTIONS = {
     "another algorithm's checkpoint": (_other_algo, "does not match"),
     "another task's checkpoint": (_other_task, "does not match"),
     "truncated config.json": (_config_truncated, "not valid JSON"),
-    "config.json a list": (_config_list, "not a run config"),
-    "config.json without task": (_config_no_task, "not a run config"),
+    "config.json a list": (_config_list, "not a valid run config: it is not a JSON object"),
+    "config.json without task": (_config_no_task, "not a valid run config: it lacks task"),
     "metrics.csv lost rows": (_metrics_lost_rows, "lacks 2 of the 8 episodes"),
     "no checkpoint": (_no_checkpoints, "no checkpoint"),
 }

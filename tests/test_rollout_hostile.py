@@ -7,22 +7,20 @@ Every crafted file is built here, in a temporary directory, from a good rollout.
 
 from __future__ import annotations
 
+import importlib.util
 import io
 import json
-import signal
 import zipfile
 from pathlib import Path
 
 import numpy as np
 import pytest
-import torch
 
 from mh_mujoco.cli import main
-from mh_mujoco.errors import UserError
-from mh_mujoco.learn.rundir import load_checkpoint
 from mh_mujoco.record import RolloutError, read_rollout
 
 MIB = 2**20
+TOOLS = Path(__file__).resolve().parents[1] / "tools"
 
 
 @pytest.fixture(scope="module")
@@ -261,81 +259,24 @@ def test_the_viewer_dropdown_refuses_a_crafted_file_with_its_line(good, tmp_path
         app.close()
 
 
-class Hang(Exception):
-    pass
+def load_fuzz_tool():
+    spec = importlib.util.spec_from_file_location("fuzz_files", TOOLS / "fuzz_files.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
-def _alarm(signum, frame):
-    raise Hang()
-
-
-def mutations(data: bytes, rng: np.random.Generator, cases: int):
-    """Seeded byte flips (1-8 bytes anywhere) and truncations of `data`."""
-    for case in range(cases):
-        if case % 4 == 3:
-            yield data[: int(rng.integers(0, len(data)))]
-        else:
-            out = bytearray(data)
-            for where in rng.integers(0, len(data), size=int(rng.integers(1, 9))):
-                out[where] ^= int(rng.integers(1, 256))
-            yield bytes(out)
-
-
-FUZZ_CASES = 160
-
-
-def assert_same(a, b, where) -> None:
-    """Equal nested dicts/lists of tensors, arrays and primitives (NaN equal to NaN)."""
-    assert type(a) is type(b), where
-    if isinstance(a, dict):
-        assert a.keys() == b.keys(), where
-        for key in a:
-            assert_same(a[key], b[key], (where, key))
-    elif isinstance(a, (list, tuple)):
-        assert len(a) == len(b), where
-        for i, (x, y) in enumerate(zip(a, b, strict=True)):
-            assert_same(x, y, (where, i))
-    elif isinstance(a, torch.Tensor):
-        assert torch.equal(a, b) or (
-            a.dtype.is_floating_point and torch.allclose(a, b, equal_nan=True, rtol=0, atol=0)
-        ), where
-    elif isinstance(a, np.ndarray):
-        assert np.array_equal(a, b, equal_nan=a.dtype.kind == "f"), where
-    else:
-        assert a == b or (a != a and b != b), where
+FUZZ_CASES = 160  # CI's size; `python tools/fuzz_files.py --cases 1000` gives the published figures
 
 
 def test_fuzzed_rollouts_are_refused_or_read_the_same(good, tmp_path):
-    reference = read_rollout(good)
-    data = good.read_bytes()
-    outcomes = {"refused": 0, "same": 0}
-    previous = signal.signal(signal.SIGALRM, _alarm)
-    try:
-        for case, mutated in enumerate(
-            mutations(data, np.random.default_rng(20261220), FUZZ_CASES)
-        ):
-            path = tmp_path / f"fuzz{case}.rollout.npz"
-            path.write_bytes(mutated)
-            signal.alarm(60)  # a hang guard, not a timing assertion
-            try:
-                rollout = read_rollout(path)
-                rollout.load_model()
-            except RolloutError as exc:
-                assert "\n" not in str(exc)
-                outcomes["refused"] += 1
-                continue
-            finally:
-                signal.alarm(0)
-            assert rollout.header == reference.header and rollout.scene_xml == reference.scene_xml
-            assert rollout.assets == reference.assets
-            for name, array in reference.arrays.items():
-                assert np.array_equal(rollout.arrays[name], array), (case, name)
-            outcomes["same"] += 1
-            path.unlink()
-    finally:
-        signal.signal(signal.SIGALRM, previous)
-    assert outcomes["refused"] + outcomes["same"] == FUZZ_CASES
-    assert outcomes["refused"] > FUZZ_CASES // 2, outcomes  # most flips land in deflated data
+    fuzz = load_fuzz_tool()
+    counts = fuzz.fuzz(
+        good.read_bytes(), ".rollout.npz", fuzz.read_rollout_data, FUZZ_CASES, 20261220, tmp_path
+    )
+    assert counts["failures"] == [] and counts["tried"] == FUZZ_CASES
+    assert counts["refused"] + counts["same"] == FUZZ_CASES
+    assert counts["refused"] > FUZZ_CASES // 2, counts  # most flips land in deflated data
 
 
 def test_fuzzed_checkpoints_are_refused_or_load_the_same(tmp_path):
@@ -343,25 +284,9 @@ def test_fuzzed_checkpoints_are_refused_or_load_the_same(tmp_path):
     argv = ["train", "spread_low", "--algo", "maddpg", "--episodes", "8", "--num-envs", "8"]
     assert main([*argv, "--out", str(run), "--no-progress"]) == 0
     checkpoint = sorted((run / "checkpoints").glob("ckpt_*.pt"))[-1]
-    reference = load_checkpoint(checkpoint)
-    data = checkpoint.read_bytes()
-    refused = 0
-    previous = signal.signal(signal.SIGALRM, _alarm)
-    try:
-        for case, mutated in enumerate(mutations(data, np.random.default_rng(7), FUZZ_CASES)):
-            path = tmp_path / f"fuzz{case}.pt"
-            path.write_bytes(mutated)
-            signal.alarm(60)
-            try:
-                state = load_checkpoint(path)
-            except UserError as exc:
-                refused += 1
-                assert "\n" not in str(exc).strip()
-                continue
-            finally:
-                signal.alarm(0)
-            assert_same(state, reference, case)
-            path.unlink()
-    finally:
-        signal.signal(signal.SIGALRM, previous)
-    assert refused > FUZZ_CASES // 2
+    fuzz = load_fuzz_tool()
+    counts = fuzz.fuzz(
+        checkpoint.read_bytes(), ".pt", fuzz.read_checkpoint_data, FUZZ_CASES, 7, tmp_path
+    )
+    assert counts["failures"] == [] and counts["tried"] == FUZZ_CASES
+    assert counts["refused"] > FUZZ_CASES // 2, counts

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -58,24 +57,13 @@ def load_run_policy(run_dir: Path, num_envs: int, seed: int) -> RunPolicy:
             corrupt or does not match the config.
     """
     import mh_mujoco
-    from mh_mujoco.learn.maddpg import Profile
     from mh_mujoco.learn.mhddpg import make_learner
+    from mh_mujoco.learn.run_checks import read_stored_run
     from mh_mujoco.learn.rundir import latest_checkpoint, load_checkpoint
-    from mh_mujoco.task import TaskSpec
 
     run_dir = Path(run_dir)
-    config_path = run_dir / "config.json"
-    if not config_path.is_file():
-        raise UserError(
-            f"{run_dir} is not a run dir (no config.json); train one with `mh-mujoco train`"
-        )
-    try:
-        stored = json.loads(config_path.read_text())
-        task = TaskSpec.from_dict(stored["task"])
-        profile = Profile(**stored["profile"])
-        algo = stored["algo"]
-    except (OSError, ValueError, KeyError, TypeError) as exc:
-        raise UserError(f"{config_path} is not a valid run config ({exc})") from exc
+    stored = read_stored_run(run_dir)
+    task, profile, algo = stored.task, stored.profile, stored.algo
     latest = latest_checkpoint(run_dir / "checkpoints")
     if latest is None:
         raise UserError(f"{run_dir / 'checkpoints'} holds no checkpoint")

@@ -3,13 +3,72 @@ algorithm) and the named `PROFILES` (`--profile`)."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+import math
+from dataclasses import dataclass, fields, replace
+
+from mh_mujoco.errors import UserError
 
 EXPLORATIONS = ("gumbel", "gaussian")
 ACTION_HEADS = ("softmax", "tanh")
 HINDSIGHT_GOALS = ("off", "final", "future")
 HINDSIGHT_SUBGOALS = ("off", "final", "future")
 UPPER_TRANSITIONS = ("plan", "achieved", "hindsight", "both")
+
+
+class ProfileError(UserError):
+    """A profile field of the wrong type or out of range (from --set, a recipe or a stored
+    config.json alike); the message names the field and what is valid."""
+
+
+FIELD_RANGES: dict[str, tuple[float, float, bool]] = {
+    # name: (low, high, low included); every number must also be finite
+    "hidden_layers": (1, 64, True),
+    "hidden_units": (1, 65_536, True),
+    "lr": (0, 1, False),
+    "gamma": (0, 1, True),
+    "tau": (0, 1, False),
+    "batch_size": (1, 1 << 24, True),
+    "buffer_capacity": (1, 1 << 34, True),
+    "grad_clip": (0, math.inf, False),
+    "update_every": (1, 1 << 34, True),
+    "update_every_upper": (1, 1 << 34, True),
+    "learning_starts": (0, 1 << 34, True),
+    "actor_logit_reg": (0, math.inf, True),
+    "exploration_std": (0, math.inf, False),
+    "target_noise": (0, math.inf, True),
+    "target_noise_clip": (0, math.inf, False),
+    "policy_delay": (1, 1 << 20, True),
+    "upper_noise_scale": (0, math.inf, False),
+}
+"""The valid range of every numeric Profile field."""
+
+
+def _shown(bound: float) -> str:
+    return f"{bound:,}" if isinstance(bound, int) else f"{bound:g}"
+
+
+def check_field_types(profile) -> None:
+    """Each field holds its annotated type: int (not bool), float (an int is taken, made
+    float; finite), bool, str, or None where the annotation allows it. ProfileError otherwise."""
+    for item in fields(profile):
+        value = getattr(profile, item.name)
+        kinds = [part.strip() for part in str(item.type).split("|")]
+        if value is None and "None" in kinds:
+            continue
+        if "bool" in kinds:
+            ok = isinstance(value, bool)
+        elif "int" in kinds:
+            ok = isinstance(value, int) and not isinstance(value, bool)
+        elif "float" in kinds:
+            ok = isinstance(value, int | float) and not isinstance(value, bool)
+            if ok and not math.isfinite(value):
+                raise ProfileError(f"{item.name} must be a finite number, got {value!r}")
+            if ok and isinstance(value, int):
+                object.__setattr__(profile, item.name, float(value))
+        else:
+            ok = isinstance(value, str)
+        if not ok:
+            raise ProfileError(f"{item.name} must be of type {item.type}, got {value!r}")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -137,6 +196,23 @@ class Profile:
     rows, only the first counting toward `update_every`. "hindsight" and "both" write the
     command in the tanh head's encoding and need action_head "tanh"."""
 
+    @staticmethod
+    def from_dict(data) -> Profile:
+        """A profile from a stored config.json's "profile" object: unknown keys, missing
+        fields and bad values are a ProfileError (fields added since the run keep their
+        defaults)."""
+        if not isinstance(data, dict):
+            raise ProfileError(f"a profile must be an object of fields, got {data!r}")
+        known = {item.name for item in fields(Profile)}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise ProfileError(
+                f"unknown profile field(s) {', '.join(unknown)}; valid: {', '.join(sorted(known))}"
+            )
+        if "name" not in data or "hidden_layers" not in data:
+            raise ProfileError("a profile needs at least 'name' and 'hidden_layers'")
+        return Profile(**data)
+
     def upper_level(self) -> Profile:
         """The profile of an abstract level k > 0: the noise scaled by `upper_noise_scale`."""
         if self.upper_noise_scale == 1.0:
@@ -150,55 +226,65 @@ class Profile:
         )
 
     def __post_init__(self) -> None:
+        check_field_types(self)
+        for name, (low, high, closed_low) in FIELD_RANGES.items():
+            value = getattr(self, name)
+            if value is None:
+                continue
+            if not (value >= low if closed_low else value > low) or value > high:
+                bracket = "[" if closed_low else "("
+                raise ProfileError(
+                    f"{name} must be in {bracket}{_shown(low)}, {_shown(high)}], got {value!r}"
+                )
         if self.exploration not in EXPLORATIONS:
-            raise ValueError(
+            raise ProfileError(
                 f"exploration must be one of {', '.join(EXPLORATIONS)}, got {self.exploration!r}"
             )
         if not self.exploration_std > 0:
-            raise ValueError(f"exploration_std must be > 0, got {self.exploration_std!r}")
+            raise ProfileError(f"exploration_std must be > 0, got {self.exploration_std!r}")
         if self.action_head not in ACTION_HEADS:
-            raise ValueError(
+            raise ProfileError(
                 f"action_head must be one of {', '.join(ACTION_HEADS)}, got {self.action_head!r}"
             )
         if self.action_head == "tanh" and self.exploration != "gaussian":
-            raise ValueError("action_head 'tanh' explores with exploration='gaussian'")
+            raise ProfileError("action_head 'tanh' explores with exploration='gaussian'")
         if self.target_noise < 0 or (self.target_noise > 0 and self.action_head != "tanh"):
-            raise ValueError("target_noise must be >= 0, and > 0 only with action_head 'tanh'")
+            raise ProfileError("target_noise must be >= 0, and > 0 only with action_head 'tanh'")
         if not self.target_noise_clip > 0:
-            raise ValueError(f"target_noise_clip must be > 0, got {self.target_noise_clip!r}")
+            raise ProfileError(f"target_noise_clip must be > 0, got {self.target_noise_clip!r}")
         if not (isinstance(self.policy_delay, int) and self.policy_delay >= 1):
-            raise ValueError(f"policy_delay must be an integer >= 1, got {self.policy_delay!r}")
+            raise ProfileError(f"policy_delay must be an integer >= 1, got {self.policy_delay!r}")
         if self.hindsight_goals not in HINDSIGHT_GOALS:
-            raise ValueError(
+            raise ProfileError(
                 f"hindsight_goals must be one of {', '.join(HINDSIGHT_GOALS)}, "
                 f"got {self.hindsight_goals!r}"
             )
         if self.hindsight_subgoals not in HINDSIGHT_SUBGOALS:
-            raise ValueError(
+            raise ProfileError(
                 f"hindsight_subgoals must be one of {', '.join(HINDSIGHT_SUBGOALS)}, "
                 f"got {self.hindsight_subgoals!r}"
             )
         if self.upper_transitions not in UPPER_TRANSITIONS:
-            raise ValueError(
+            raise ProfileError(
                 f"upper_transitions must be one of {', '.join(UPPER_TRANSITIONS)}, "
                 f"got {self.upper_transitions!r}"
             )
         if self.upper_transitions in ("hindsight", "both") and self.action_head != "tanh":
-            raise ValueError(
+            raise ProfileError(
                 f"upper_transitions {self.upper_transitions!r} writes hindsight commands in "
                 "the tanh head's encoding: it needs action_head 'tanh'"
             )
         if not self.upper_noise_scale > 0:
-            raise ValueError(f"upper_noise_scale must be > 0, got {self.upper_noise_scale!r}")
+            raise ProfileError(f"upper_noise_scale must be > 0, got {self.upper_noise_scale!r}")
         if self.upper_noise_scale != 1.0 and self.exploration != "gaussian":
-            raise ValueError(
+            raise ProfileError(
                 "upper_noise_scale scales Gaussian noise: it needs exploration='gaussian'"
             )
 
 
 PROFILES: dict[str, Profile] = {
     # Table I: 1 hidden layer of 64, lr 1e-2, gamma 0.97, minibatch 1024, tau 0.01. The rest is
-    # not in Table I and was chosen by measurement with tools/tune_learn.py on the one-robot
+    # not in Table I and was chosen by measurement with tools/experiments/tune_learn.py on the one-robot
     # easy task of tests/test_learn_learns.py (eval success, 64 episodes):
     # - update_every=64: one update round per batched step of B = 64 envs, i.e. Algorithm 1's
     #   one update per step of a level (per env: 1/64 of it). The former 512 (one round per 8
@@ -227,8 +313,8 @@ PROFILES: dict[str, Profile] = {
         actor_on_sample=False,
         cartesian_inputs=True,
     ),
-    # Beyond Table I, for learning the 3-robot tasks (docs/RESULTS.md, "Learners that solve the
-    # tasks"; every field measured with tools/parts.py, see docs/LEARNING_LOG.md): TD3's twin
+    # Beyond Table I, for learning the 3-robot tasks (docs/RESULTS.md, "The configurations that
+    # solve the tasks"; every field measured with tools/parts.py, see docs/LOG.md): TD3's twin
     # critics, target smoothing and delayed actor updates, a tanh head on u, two layers of
     # 128 at lr 1e-3, one network per level shared by the identical robots.
     "strong": Profile(

@@ -1,15 +1,17 @@
 """Training runs: the run dir contract of docs/FORMATS.md (evaluation: `commands.evaluate`).
 
 A run dir holds `config.json` (resolved task, algorithm, profile, seed, versions), `metrics.csv`
-(one row per finished episode), `commands.jsonl` (one line per start or resume: `record_command`), `checkpoints/ckpt_<episodes>.pt` (written atomically: tmp file,
-fsync, os.replace; only tensors and primitive containers, loaded with `weights_only=True`),
+(one row per finished episode), `commands.jsonl` (one line per start or resume:
+`record_command`), `checkpoints/ckpt_<episodes>.pt` (written atomically: tmp file, fsync,
+os.replace; only tensors and primitive containers, loaded with `weights_only=True`),
 TensorBoard events when `tensorboard` is importable, and `eval.json` after `commands.evaluate`.
 
 Episodes run in rounds of B synchronous envs. Every algorithm gets the same real-step budget per
 episode, T = prod(H_k) (DDPG and MADDPG run the flat task, T real steps against the goals).
 With `--episodes` not a multiple of B the last round's surplus episodes are played (and learned
-from) but not recorded; resuming is bit-identical to training straight through when each
-chunk's total is a multiple of B.
+from) but not yet recorded: the checkpoint keeps their metrics rows (`pending_metrics`), and a
+resume records them first, so that resuming to any total is bit-identical to training straight
+through (a checkpoint from before that record, inside a round, is refused for --resume).
 
 Surviving a kill (SIGKILL included): metrics rows are appended one write() per round and
 fsynced before each checkpoint; `--resume` loads the newest checkpoint, keeps exactly the rows
@@ -46,7 +48,12 @@ from mh_mujoco.learn.mhddpg import (
     run_episode,
 )
 from mh_mujoco.learn.overrides import apply_overrides
-from mh_mujoco.learn.run_checks import exclusive, prepare_run_dir
+from mh_mujoco.learn.run_checks import (
+    StoredRun,
+    check_run_options,
+    exclusive,
+    prepare_run_dir,
+)
 from mh_mujoco.learn.rundir import (
     CHECKPOINT_FORMAT,
     atomic_write_text,
@@ -132,7 +139,7 @@ class TrainConfig:
     num_threads: int = 1
     """torch.set_num_threads. 1: the minibatches are small, and OpenMP threads spinning
     against MuJoCo's batch threads on a 2-core machine made MH-DDPG training 17-31x slower
-    with 2 threads, measured under load (`python tools/bench_torch_threads.py`;
+    with 2 threads, measured under load (`python tools/experiments/bench_torch_threads.py`;
     docs/BENCHMARKS.md)."""
 
 
@@ -182,31 +189,7 @@ def resolve_profile(config: TrainConfig, task: TaskSpec) -> tuple[Profile, TaskS
     }
     profile = dataclasses.replace(PROFILES[config.profile], **overrides)
     profile, task = apply_overrides(profile, task, config.overrides)
-    if profile.hindsight_goals != "off":
-        if task.num_goals != task.num_robots:
-            raise UserError(
-                f"hindsight_goals {profile.hindsight_goals!r} relabels the goals with where the "
-                f"robots ended: it needs as many goals as robots, got {task.num_goals} goals "
-                f"for {task.num_robots} robots"
-            )
-    if profile.hindsight_subgoals != "off" and (config.algo != "mhddpg" or len(task.levels) < 2):
-        raise UserError(
-            f"hindsight_subgoals {profile.hindsight_subgoals!r} relabels the subgoals of the "
-            f"levels below the top: it needs --algo mhddpg on a task with 2 or more levels, got "
-            f"--algo {config.algo} with {len(task.levels)} level(s)"
-        )
-    if profile.upper_transitions != "plan":
-        if config.algo != "mhddpg" or len(task.levels) < 2:
-            raise UserError(
-                f"upper_transitions {profile.upper_transitions!r} changes what MH-DDPG's "
-                f"abstract levels learn from: it needs --algo mhddpg on a task with 2 or more "
-                f"levels, got --algo {config.algo} with {len(task.levels)} level(s)"
-            )
-        if not task.anchor:
-            raise UserError(
-                f"upper_transitions {profile.upper_transitions!r} stores where the level below "
-                "got, which the level starts from only in anchor mode: add --set task.anchor=True"
-            )
+    check_run_options(profile, task, config.algo)
     return profile, task
 
 
@@ -269,6 +252,9 @@ class Run:
         self.rounds = 0
         self.episodes = 0
         self.wall_s = 0.0
+        self.pending_rows: list[str] = []
+        """metrics.csv lines of episodes played but past the run's total (the last round's
+        overshoot): a resume records them before it plays on, as a straight run would have."""
 
     def play_round(self) -> dict[str, np.ndarray]:
         """One training round of B episodes."""
@@ -292,6 +278,7 @@ class Run:
             "rounds": self.rounds,
             "episodes": self.episodes,
             "wall_s": self.wall_s,
+            "pending_metrics": list(self.pending_rows),
             "learner": self.learner.training_state(),
             "buffers": [b.state_dict() for b in self.learning.buffers],
             "counters": self.learning.counters(),
@@ -302,6 +289,8 @@ class Run:
         """Inverse of state(); UserError when the checkpoint does not fit this run."""
         try:
             self._load(state)
+        except InexactResume as exc:
+            raise UserError(f"cannot resume: {exc}; train a new run instead") from None
         except (KeyError, TypeError, ValueError, RuntimeError, IndexError) as exc:
             raise UserError(
                 f"the checkpoint does not match the run's config.json ({one_line(exc)}); "
@@ -319,6 +308,17 @@ class Run:
         self.sample_rng.bit_generator.state = state["rng"]["sample"]
         self.rounds, self.episodes = int(state["rounds"]), int(state["episodes"])
         self.wall_s = float(state["wall_s"])
+        self.pending_rows = [str(line) for line in state.get("pending_metrics", [])]
+        if "pending_metrics" not in state and self.episodes % self.env.num_envs:
+            raise InexactResume(
+                f"its checkpoint at {self.episodes} episodes ends inside a round of "
+                f"B = {self.env.num_envs} and predates the record of that round's other "
+                "episodes, so a resume would differ from a straight run"
+            )
+
+
+class InexactResume(Exception):
+    """A checkpoint from which no resume can equal a straight run."""
 
 
 def train(config: TrainConfig) -> Path:
@@ -342,7 +342,9 @@ def train(config: TrainConfig) -> Path:
         raise
 
 
-def _train_locked(config: TrainConfig, task: TaskSpec, run_dir: Path, stored: dict | None) -> Path:
+def _train_locked(
+    config: TrainConfig, task: TaskSpec, run_dir: Path, stored: StoredRun | None
+) -> Path:
     checkpoint_state = None
     if stored is not None:
         latest = latest_checkpoint(run_dir / "checkpoints")
@@ -357,9 +359,7 @@ def _train_locked(config: TrainConfig, task: TaskSpec, run_dir: Path, stored: di
                 f"cannot resume: {run_dir} is an exported policy (weights only, no replay "
                 "buffers or optimiser state); train a new run with another --out"
             )
-        task = TaskSpec.from_dict(stored["task"])
-        profile = Profile(**stored["profile"])
-        num_envs = int(stored["num_envs"])
+        task, profile, num_envs = stored.task, stored.profile, stored.num_envs
         if config.episodes < checkpoint_state["episodes"]:
             raise UserError(
                 f"--episodes {config.episodes} is below the {checkpoint_state['episodes']} episodes "
@@ -388,7 +388,7 @@ def _train_locked(config: TrainConfig, task: TaskSpec, run_dir: Path, stored: di
             stray.unlink(missing_ok=True)
         atomic_write_text(metrics_path, metrics_text)
     else:
-        stored = {
+        record = {
             "task": task.to_dict(),
             "algo": config.algo,
             "profile": dataclasses.asdict(profile),
@@ -400,8 +400,8 @@ def _train_locked(config: TrainConfig, task: TaskSpec, run_dir: Path, stored: di
             "episode_steps": task.episode_steps,
         }
         if config.recipe is not None:
-            stored.update(recipe=config.recipe["name"], recipe_resolved=config.recipe)
-        atomic_write_text(run_dir / "config.json", json.dumps(stored, indent=2) + "\n")
+            record.update(recipe=config.recipe["name"], recipe_resolved=config.recipe)
+        atomic_write_text(run_dir / "config.json", json.dumps(record, indent=2) + "\n")
         atomic_write_text(metrics_path, ",".join(METRIC_COLUMNS) + "\n")
         (run_dir / "checkpoints").mkdir(exist_ok=True)
     record_command(run_dir, config, run.episodes)
@@ -460,21 +460,28 @@ def _train_loop(run: Run, config: TrainConfig, run_dir: Path, metrics_path: Path
         # torn last line, past the last checkpoint, which a resume drops.
         with metrics_path.open("ab", buffering=0) as metrics_file:
             while run.episodes < config.episodes:
-                start = time.perf_counter()
-                stats = run.play_round()
-                run.wall_s += time.perf_counter() - start
-                keep = min(run.env.num_envs, config.episodes - run.episodes)
-                lines = []
-                for b in range(keep):
-                    run.episodes += 1
-                    row = [str(run.episodes), str(run.learning.env_steps)]
-                    row += [f"{float(stats[k][b]):.6g}" for k in STAT_KEYS]
-                    lines.append(",".join(row + [f"{run.wall_s:.3f}"]) + "\n")
+                if run.pending_rows:  # a resume inside the last round: record its episodes
+                    lines = run.pending_rows[: config.episodes - run.episodes]
+                    run.pending_rows = run.pending_rows[len(lines) :]
+                    stats = None
+                else:
+                    start = time.perf_counter()
+                    stats = run.play_round()
+                    run.wall_s += time.perf_counter() - start
+                    lines = []
+                    for b in range(run.env.num_envs):
+                        row = [str(run.episodes + b + 1), str(run.learning.env_steps)]
+                        row += [f"{float(stats[k][b]):.6g}" for k in STAT_KEYS]
+                        lines.append(",".join(row + [f"{run.wall_s:.3f}"]) + "\n")
+                    keep = min(run.env.num_envs, config.episodes - run.episodes)
+                    lines, run.pending_rows = lines[:keep], lines[keep:]
                 _write_all(metrics_file, "".join(lines).encode())
-                success, ret = float(stats["success"].mean()), float(stats["return"].mean())
-                bar.update(keep)
-                bar.set_postfix(success=f"{success:.2f}", ret=f"{ret:.1f}")
-                if writer is not None:
+                run.episodes += len(lines)
+                bar.update(len(lines))
+                if stats is not None:
+                    success, ret = float(stats["success"].mean()), float(stats["return"].mean())
+                    bar.set_postfix(success=f"{success:.2f}", ret=f"{ret:.1f}")
+                if writer is not None and stats is not None:
                     writer.add_scalar("perf/return", ret, run.episodes)
                     writer.add_scalar("perf/success", success, run.episodes)
                     for key, value in run.learning.last_stats.items():
