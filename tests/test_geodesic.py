@@ -1,5 +1,6 @@
 """The "geodesic" goal distance (RewardSpec.goal_distance, mh_mujoco/sim/geodesic.py): the
-straight line where it is free, the way round where an obstacle is in it, 0 at the goal."""
+straight line where it is free, the way round where an obstacle is in it, 0 at the goal; held
+to path lengths computed by hand (a hand-made grid, an inline arena with a divider)."""
 
 import dataclasses
 
@@ -7,10 +8,9 @@ import numpy as np
 import pytest
 
 import mh_mujoco
-from mh_mujoco import rewards
 from mh_mujoco.sim.geodesic import OCTILE_BOUND, GoalDistance
 from mh_mujoco.sim.grid import FreeSpaceGrid
-from mh_mujoco.task import TaskError, load_task
+from mh_mujoco.task import TaskError, TaskSpec, load_task
 
 RESOLUTION = 0.05
 
@@ -79,23 +79,73 @@ def _with_geodesic(name: str):
     )
 
 
-def test_env_reward_follows_the_path_length_in_the_obstacle_arena():
-    task = _with_geodesic("spread_high_matched")
-    env = mh_mujoco.make_env(task, num_envs=32, seed=0, flat=True)
-    env.reset(seed=5)
-    positions = env.real.positions()
-    path = env._paths(positions)
-    straight = rewards.goal_distances(positions, env.goals)
-    assert (path >= straight - 1e-9).all()
-    assert (path > straight + 0.3).any()  # the high arena's barriers force detours
-    step = env.step(np.full((32, 3, 5), 0.0))
-    after = env.real.positions()
-    match = rewards.matching(positions, env.goals, path)  # the step's start, by path length
-    own = np.take_along_axis(env._paths(after), match[..., None], axis=2)[..., 0]
-    # per-robot matched credit: each robot's reward is minus its own path length (no contacts
-    # with zero actions from the spawn)
-    contact = task.reward.obstacle_hit * 0  # zero actions touch nothing
-    np.testing.assert_allclose(step.reward, -own + contact, rtol=1e-5, atol=1e-5)
+DOOR_ARENA = """<mujoco>
+  <worldbody>
+    <geom name="floor" type="plane" size="2 1 0.1"/>
+    <site name="bounds" type="box" size="2 1 0.01"/>
+    <site name="spawn_region" type="box" pos="-0.975 -0.525 0" size="0.2 0.2 0.01"/>
+    <site name="goal_region" type="box" pos="{goal} 0" size="0.2 0.2 0.01"/>
+    <body name="walls">
+      <geom name="wall_south" type="box" pos="0 -1.05 0.15" size="2.1 0.05 0.15"/>
+      <geom name="wall_north" type="box" pos="0 1.05 0.15" size="2.1 0.05 0.15"/>
+      <geom name="wall_west" type="box" pos="-2.05 0 0.15" size="0.05 1.1 0.15"/>
+      <geom name="wall_east" type="box" pos="2.05 0 0.15" size="0.05 1.1 0.15"/>
+    </body>
+    <body name="obstacles">
+      <geom name="divider" type="box" pos="0 -0.3 0.15" size="0.05 0.7 0.15"/>
+    </body>
+  </worldbody>
+</mujoco>
+"""
+"""A 4 x 2 m room split by a divider (x in [-0.05, 0.05], from the south wall up to y = 0.4;
+the door above it); robots spawn left of it, low; the goal region is `goal` (its centre)."""
+CLEARANCE = 0.12  # m: the planner keeps a robot's centre this far from obstacles (arena rules)
+
+
+def way_over_the_divider(point: np.ndarray) -> np.ndarray:
+    """(B,) the shortest way from `point` (B, 2), left of the divider and below its top, to
+    the top of the divider's clearance zone (0, 0.4 + CLEARANCE): the tangent to the zone's
+    rounded corner (a circle of radius CLEARANCE about (-0.05, 0.4)), the arc over it to its
+    top, then 0.05 m along the flat top."""
+    centre = np.array([-0.05, 0.4])
+    away = point - centre
+    far = np.linalg.norm(away, axis=-1)
+    tangent = np.sqrt(far**2 - CLEARANCE**2)
+    towards = np.arctan2(away[:, 1], away[:, 0]) % (2 * np.pi)  # in (pi / 2, 3 pi / 2) here
+    touch = towards - np.arccos(CLEARANCE / far)  # where the tangent meets the circle
+    return tangent + CLEARANCE * (touch - np.pi / 2) + 0.05
+
+
+@pytest.mark.parametrize("behind", [True, False])
+def test_env_reward_is_minus_the_hand_computed_way_round_a_divider(tmp_path, behind):
+    """One robot, one goal, per-robot credit: its reward is minus its distance to the goal,
+    |p - g| + max(0, G - OCTILE_BOUND |p - g|) (sim/geodesic.py) with G the grid's path
+    length. With the goal behind the divider the shortest path L goes over the divider's
+    rounded top, computed here in closed form; G lies between L and OCTILE_BOUND L (an
+    8-connected path) but for a cell's snapping. With the goal on the robot's side the line
+    is free and the reward is minus the straight distance, exactly."""
+    arena = tmp_path / "door.xml"
+    arena.write_text(DOOR_ARENA.format(goal="0.975 -0.525" if behind else "-0.975 0.6"))
+    reward = dataclasses.replace(
+        load_task("spread_low_matched").reward, goal_distance="geodesic", target_bonus=0.0
+    )
+    task = TaskSpec(name="door", arena=str(arena), num_robots=1, num_goals=1, reward=reward)
+    env = mh_mujoco.make_env(task, num_envs=16, seed=0, flat=True)
+    env.reset(seed=1)
+    robot, goal = env.real.positions()[:, 0], env.goals[:, 0]  # (B, 2) as sampled
+    paid = -env.step(np.zeros((16, 1, 5))).reward[:, 0]
+    np.testing.assert_allclose(env.real.positions()[:, 0], robot, atol=1e-3)  # at rest
+    straight = np.linalg.norm(robot - goal, axis=-1)
+    if not behind:
+        np.testing.assert_allclose(paid, straight, rtol=1e-5, atol=1e-3)
+        return
+    mirrored = goal * np.array([-1.0, 1.0])  # the way down to the goal, by symmetry
+    shortest = way_over_the_divider(robot) + way_over_the_divider(mirrored)
+    low = straight + shortest - OCTILE_BOUND * straight
+    high = straight + OCTILE_BOUND * shortest - OCTILE_BOUND * straight
+    cell = RESOLUTION  # the grid snaps the ends to cell centres
+    assert ((low - cell <= paid) & (paid <= high + cell)).all(), np.stack((low, paid, high))
+    assert (paid > straight + 0.5).all()  # far from the straight line's 1.8-2.3 m
 
 
 def test_open_arena_matches_the_euclidean_reward():
