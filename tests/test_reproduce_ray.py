@@ -4,9 +4,9 @@ The slow test runs a tiny sweep (2 cells, 96 episodes each) three times: once on
 without Ray (the uninterrupted reference), once on local Ray where one cell's trainer is killed
 (Ray reruns the cell, which resumes from its checkpoint) and then the driver itself is killed
 mid-run, and once more with the same command, which finishes the rest without redoing a
-finished cell. The gathered results file must equal the reference's but for the wall times and
-the command line. (With every cell finished Ray is not started at all: tests/test_reproduce.py
-checks that nothing is redone then.)
+finished cell. The gathered results file must equal the reference's but for the wall times,
+the command lines and the record of which cells were resumed. (With every cell finished Ray is
+not started at all: tests/test_reproduce.py checks that nothing is redone then.)
 """
 
 from __future__ import annotations
@@ -137,10 +137,11 @@ def wait_for(condition, what: str, driver: subprocess.Popen, timeout: float = 30
 
 
 def comparable(results: dict) -> dict:
-    """The results file without what differs between runs of one protocol: wall times and the
-    command line."""
+    """The results file without what differs between runs of one protocol: wall times, the
+    command lines and which cells were collected."""
     results = json.loads(json.dumps(results))
-    del results["protocol"]["command"]
+    for key in ("command", "trained_by", "collected", "collected_cells"):
+        results["protocol"].pop(key, None)
     for section in [results.get("ablations", {}), results]:
         for task, algos in section.items():
             if task not in ("protocol", "references", "ablations"):
@@ -213,4 +214,11 @@ def test_killed_cell_and_driver_resume_to_the_uninterrupted_table(tmp_path):
     assert len(trains) == 3 and [("--resume" in line) for line in trains] == [False, True, True]
     results = json.loads((tmp_path / "ray" / "results.json").read_text())
     assert "--ray" in results["protocol"]["command"]
+    # the killed cell was resumed twice: the file says it collected it, with its three commands
+    assert results["protocol"]["collected"] is True
+    assert "spread_low/ddpg/s0" in results["protocol"]["collected_cells"]
+    commands = results["protocol"]["trained_by"]["spread_low/ddpg/s0"]
+    assert [c["command"] for c in commands] == [line.removeprefix("$ ") for line in trains]
+    assert commands[0]["from_episodes"] == 0 < commands[1]["from_episodes"]
+    assert "collected" not in expected["protocol"]  # the uninterrupted run trained straight
     assert comparable(results) == comparable(expected)

@@ -9,7 +9,7 @@ At the last real step of each evaluation episode (deterministic policy) it measu
 - and the fraction of episodes whose abstract robots cover all goals within the success radius.
 Over the whole episode it also measures
 - tracking_segments: d(real robot i, its subgoal) at the end of every level-0 segment (every
-  robot, every segment), the tracking error of issue 11's comparison;
+  robot, every segment), the tracking error of the obstacle-feature comparison (docs/RESULTS.md);
 - tracking_last_segment: per robot, level 0's last segment split by where the robot started
   it: "settled" (already within the success radius of its last subgoal) or "moved" (still
   on its way to it); each with its share of the robots, the fraction of
@@ -48,9 +48,7 @@ from mh_mujoco.rewards import goal_distances  # noqa: E402
 from mh_mujoco.sim.robots import ROBOT_RADIUS  # noqa: E402
 
 
-def failure_modes(
-    distances: np.ndarray, radius: float, near: float = 0.3
-) -> dict[str, float]:
+def failure_modes(distances: np.ndarray, radius: float, near: float = 0.3) -> dict[str, float]:
     """(E, N, M) robot-goal distances at the last step -> fractions of the E episodes that
     succeed or fail as imprecise / doubled / stranded (the module docstring says which is which)."""
     success = distances.min(axis=1).max(axis=1) <= radius

@@ -1,4 +1,4 @@
-"""Train one level of MH-DDPG alone and measure it: the parts-up figures of docs/RESULTS.md.
+"""Train one level of MH-DDPG alone and measure it: the parts-up figures of docs/LOG.md.
 
     python tools/parts.py top TASK [--profile P] [--set key=value ...] [--task-set key=value ...]
         [--reward-set key=value ...] [--episodes 3200] [--seed 0] [--num-envs 64]
@@ -48,27 +48,18 @@ import numpy as np
 import torch
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "tools"))
+sys.path.insert(0, str(ROOT))  # run from a checkout
 
 import mh_mujoco  # noqa: E402,F401  (sets MUJOCO_GL)
+from mh_mujoco.errors import UserError  # noqa: E402
+from mh_mujoco.evaluate import EVAL_SEED  # noqa: E402
 from mh_mujoco.learn.mhddpg import run_episode  # noqa: E402
-from mh_mujoco.learn.overrides import parse_value  # noqa: E402
+from mh_mujoco.learn.overrides import apply_overrides, parse_overrides  # noqa: E402
 from mh_mujoco.learn.profiles import PROFILES  # noqa: E402
 from mh_mujoco.learn.trainer import Run, episode_seed  # noqa: E402
 from mh_mujoco.rewards import goal_distances  # noqa: E402
 from mh_mujoco.sim.robots import action_from_command  # noqa: E402
 from mh_mujoco.task import LevelSpec, TaskError, load_task  # noqa: E402
-
-EVAL_SEED = 100_000
-
-
-def overrides(pairs: list[str]) -> dict:
-    """`key=value` strings -> {key: parsed value}."""
-    out = {}
-    for pair in pairs:
-        key, _, value = pair.partition("=")
-        out[key] = parse_value(value)
-    return out
 
 
 def parse_levels(text: str, level0: LevelSpec) -> tuple[LevelSpec, ...]:
@@ -210,16 +201,22 @@ def main() -> int:
         args.episodes, args.eval_every = 0, 0
     torch.set_num_threads(1)
 
-    task = load_task(args.task)
-    reward = dataclasses.replace(task.reward, **overrides(args.reward_set))
-    task = dataclasses.replace(task, reward=reward, **overrides(args.task_set))
+    try:
+        changes = {
+            **parse_overrides(args.profile_set),
+            **{f"reward.{k}": v for k, v in parse_overrides(args.reward_set).items()},
+            **{f"task.{k}": v for k, v in parse_overrides(args.task_set).items()},
+        }
+        profile, task = apply_overrides(PROFILES[args.profile], load_task(args.task), changes)
+    except UserError as err:
+        print(f"error: {' '.join(str(err).split())}", file=sys.stderr)
+        return 2
     if args.levels:
         try:
             task = dataclasses.replace(task, levels=parse_levels(args.levels, task.levels[0]))
         except (ValueError, TaskError) as err:
             print(f"error: {err}", file=sys.stderr)
             return 2
-    profile = dataclasses.replace(PROFILES[args.profile], **overrides(args.profile_set))
     run = Run(task, "mhddpg", profile, args.seed, args.num_envs)
     noise_rng = np.random.default_rng(args.seed)
     fixed = fixed_levels(args.part, run.env.num_levels, noise_rng)
@@ -245,9 +242,9 @@ def main() -> int:
         "part": args.part,
         "task": task.name,
         "profile": args.profile,
-        "profile_set": overrides(args.profile_set),
-        "task_set": overrides(args.task_set),
-        "reward_set": overrides(args.reward_set),
+        "profile_set": parse_overrides(args.profile_set),
+        "task_set": parse_overrides(args.task_set),
+        "reward_set": parse_overrides(args.reward_set),
         "levels": [[level.horizon, level.sensitivity] for level in task.levels],
         "seed": args.seed,
         "episodes": rounds * args.num_envs,

@@ -24,8 +24,9 @@ import imageio.v3 as iio
 import numpy as np
 from PIL import Image, ImageDraw
 
+from mh_mujoco.evaluate import EVAL_SEED
+
 ROOT = Path(__file__).resolve().parents[1]
-EVAL_SEED = 100_000
 
 
 def mh(*args: str) -> None:

@@ -7,7 +7,7 @@ arena geom in `MARKER_GROUP`, so rays see the arena's obstacles and walls (any o
 and the other robots too when asked. Readings are distance / max_range, capped at 1 (a miss
 or anything farther reads 1).
 
-`tools/bench_rays.py` measured this against MuJoCo `rangefinder` sensors (which the batch
+`tools/experiments/bench_rays.py` measured this against MuJoCo `rangefinder` sensors (which the batch
 would evaluate in every physics substep): docs/BENCHMARKS.md.
 """
 

@@ -26,7 +26,7 @@ TRAVEL_FRACTION = 0.60
 """Mean speed of the scripted heuristic's point masses from spawn to their goal, as a fraction of
 the top speed (acceleration, turns and the final approach included): 1.21 m/s of 2 m/s over 379
 robots in tests/data/arenas/two_gates.xml, measured by
-`MUJOCO_GL=egl python tools/measure_travel_rate.py tests/data/arenas/two_gates.xml --episodes 128`
+`MUJOCO_GL=egl python tools/experiments/measure_travel_rate.py tests/data/arenas/two_gates.xml --episodes 128`
 (1.33 m/s in the open low.xml, so the gated figure is the cautious one). Used for every robot
 kind: the diff-drive heuristic's pure-pursuit steering travels at 0.60 of its top speed there
 too (`... measure_travel_rate.py tests/data/arenas/two_gates.xml --robot diff_drive`), and the

@@ -1,6 +1,6 @@
 """Range sensing: one `Batch.ray` call per step against MuJoCo `rangefinder` sensors.
 
-    python tools/bench_rays.py [--num-envs 64] [--rays 8] [--steps 200]
+    python tools/experiments/bench_rays.py [--num-envs 64] [--rays 8] [--steps 200]
 
 Both read R horizontal rays per robot in spread_mid's scene (3 point masses, B envs).
 `Batch.ray` casts them once per real step, after the physics; rangefinder sensors (sites on
@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
 import mujoco  # noqa: E402

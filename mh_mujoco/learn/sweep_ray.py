@@ -1,56 +1,41 @@
-"""The reproduction's cells as Ray tasks, for `python tools/reproduce.py --ray [--address ADDR]`.
+"""A sweep's cells as Ray tasks, for `python tools/reproduce.py --ray [--address ADDR]` (needs
+the optional extra `mh_mujoco[ray]`; only the sweep's CLI imports this module).
 
 Each cell (task, algorithm, seed under the protocol's profile and budget) is one Ray task that
-runs `reproduce.run_cell` on a worker: `mh-mujoco train ... [--resume]` into its own run dir under
-`--out`, then `mh-mujoco eval` on the fixed evaluation episodes. A task reserves
-`--cpus-per-cell` CPUs and caps its OpenMP/BLAS and MuJoCo threads to them (torch trains on one
-thread), so a node runs CPUs / cpus-per-cell cells at a time. A cell whose worker or trainer died (a kill, the
-OOM killer, a lost node) is rerun up to `--retries` times and resumes from its latest checkpoint;
-the driver hands Ray only the cells without a finished eval.json, so finished cells are never
-redone, and rerunning the same command after the driver itself was killed picks up the rest.
+runs `sweep.run_cell` on a worker: `mh-mujoco train ... [--resume]` into its own run dir under
+the protocol's `out`, then `mh-mujoco eval` on the fixed evaluation episodes. A task reserves
+`cpus_per_cell` CPUs and caps its OpenMP/BLAS and MuJoCo threads to them (torch trains on one
+thread), so a node runs CPUs / cpus-per-cell cells at a time. A cell whose worker or trainer
+died (a kill, the OOM killer, a lost node) is rerun up to `retries` times and resumes from its
+latest checkpoint; the driver hands Ray only the cells without a finished eval.json, so finished
+cells are never redone, and rerunning the same command after the driver itself was killed picks
+up the rest.
 
-Without `--address` Ray starts on this machine, a fresh instance with `--jobs` x cpus-per-cell
-CPUs (it never joins a cluster started beside it). With `--address` the driver joins a running
-cluster (`ray start --head` on one node, `ray start --address HEAD:6379` on the others); every
-node must have this checkout and its virtual environment at the same path, and `--out` must be
-on storage every node sees (the driver reads the run dirs to write the results file).
+Without an address Ray starts on this machine, a fresh instance with `local_slots` x
+cpus-per-cell CPUs (it never joins a cluster started beside it). With an address the driver
+joins a running cluster (`ray start --head` on one node, `ray start --address HEAD:6379` on the
+others); every node must have this checkout and its virtual environment at the same path, and
+`out` must be on storage every node sees (the driver reads the run dirs to write the results
+file).
 """
 
 from __future__ import annotations
 
-import argparse
 import logging
 import socket
-import sys
 import time
 from collections.abc import Callable
-from pathlib import Path
 
 import ray
-import ray.cloudpickle
 
-TOOLS = Path(__file__).resolve().parent
+from mh_mujoco.learn.sweep import Job, Protocol, run_cell
+
 PROGRESS_EVERY_S = 60.0
 """A progress line at least this often (and after every cell)."""
 
-Job = tuple[str, str, int]
-
 
 class SweepError(Exception):
-    """A user's mistake in the Ray flags (no cluster at the address): exit status 2."""
-
-
-def run_cell_on_worker(tools: str, args: argparse.Namespace, job: Job) -> float | None:
-    """The Ray task: `reproduce.run_cell` on the worker (the code is read from the worker's
-    checkout, at the driver's path)."""
-    if tools not in sys.path:
-        sys.path.insert(0, tools)
-    import reproduce
-
-    return reproduce.run_cell(args, *job)
-
-
-ray.cloudpickle.register_pickle_by_value(sys.modules[__name__])  # workers need no import path
+    """A user's mistake in the Ray settings (no cluster at the address): exit status 2."""
 
 
 def check_address(address: str) -> None:
@@ -72,30 +57,32 @@ def check_address(address: str) -> None:
         ) from None
 
 
-def connect(args: argparse.Namespace) -> int:
-    """Start local Ray or join the cluster at --address; returns the cells it runs at a time."""
+def connect(address: str | None, *, local_slots: int, cpus_per_cell: int) -> int:
+    """Start local Ray (`local_slots` cells at a time) or join the cluster at `address`;
+    returns the cells it runs at a time. Raises SweepError when that fails."""
     options = {"include_dashboard": False, "log_to_driver": False, "logging_level": logging.ERROR}
-    if args.address is None:
+    if address is None:
         ray.init(
             address="local",
-            num_cpus=args.jobs * args.cpus_per_cell,
-            object_store_memory=100 * 2**20,  # cells return a number; their files go to --out
+            num_cpus=local_slots * cpus_per_cell,
+            object_store_memory=100 * 2**20,  # cells return a number; their files go to out
             **options,
         )
     else:
-        check_address(args.address)
+        check_address(address)
         try:
-            ray.init(address=args.address, **options)
+            ray.init(address=address, **options)
         except (ConnectionError, RuntimeError, ValueError) as exc:
             raise SweepError(
-                f"cannot join the Ray cluster at {args.address}: {' '.join(str(exc).split())}"
+                f"cannot join the Ray cluster at {address}: {' '.join(str(exc).split())}"
             ) from None
-    slots = int(ray.cluster_resources().get("CPU", 0) // args.cpus_per_cell)
+    slots = int(ray.cluster_resources().get("CPU", 0) // cpus_per_cell)
     if slots < 1:
+        cpus = ray.cluster_resources().get("CPU", 0)
         ray.shutdown()
         raise SweepError(
-            f"the Ray cluster has {ray.cluster_resources().get('CPU', 0):g} CPUs, fewer than "
-            f"--cpus-per-cell {args.cpus_per_cell}; lower --cpus-per-cell"
+            f"the Ray cluster has {cpus:g} CPUs, fewer than --cpus-per-cell {cpus_per_cell}; "
+            "lower --cpus-per-cell"
         )
     return slots
 
@@ -106,22 +93,26 @@ def clock(seconds: float) -> str:
 
 
 def run_cells(
-    args: argparse.Namespace,
+    protocol: Protocol,
     jobs: list[Job],
     *,
+    address: str | None,
+    local_slots: int,
+    retries: int,
     cost: Callable[[Job], float],
     report: Callable[[Job, float], None],
 ) -> list[tuple[Job, str]]:
-    """Run `jobs` as Ray tasks, longest first; `report(job, seconds)` as each finishes, with a
-    progress line (done / running / queued / failed, ETA). Returns the cells that failed after
-    their retries, each with the reason. Raises SweepError when Ray cannot start or join."""
-    slots = connect(args)
-    where = "local Ray" if args.address is None else f"the Ray cluster at {args.address}"
+    """Run `jobs` as Ray tasks, in the order given (the longest first); `report(job, seconds)`
+    as each finishes, with a progress line (done / running / queued / failed, ETA). Returns the
+    cells that failed after their retries, each with the reason. Raises SweepError when Ray
+    cannot start or join."""
+    slots = connect(address, local_slots=local_slots, cpus_per_cell=protocol.cpus_per_cell)
+    where = "local Ray" if address is None else f"the Ray cluster at {address}"
     print(f"{len(jobs)} cells on {where}, {slots} at a time", flush=True)
-    task = ray.remote(num_cpus=args.cpus_per_cell, max_retries=args.retries, retry_exceptions=True)(
-        run_cell_on_worker
+    task = ray.remote(num_cpus=protocol.cpus_per_cell, max_retries=retries, retry_exceptions=True)(
+        run_cell
     )
-    pending = {task.remote(str(TOOLS), args, job): job for job in jobs}
+    pending = {task.remote(protocol, job): job for job in jobs}
     failed: list[tuple[Job, str]] = []
     seconds_per_cost: list[float] = []  # of the cells trained in this sweep
     start = last_line = time.monotonic()

@@ -1,12 +1,14 @@
 """Train + evaluate one configuration and print one JSON line (learner tuning experiments).
 
-    python tools/tune_learn.py TASK ALGO EPISODES [--profile P] [--set key=value ...]
+    python tools/experiments/tune_learn.py TASK ALGO EPISODES [--profile P] [--set key=value ...]
         [--seed S] [--eval-episodes E] [--anchor]
 
 TASK: a task name or `easy` (one robot, one goal, the low arena: tests/test_learn_learns.py).
-`--set` overrides any Profile field (int/float/None/bool parsed); the result records the
-overrides, the training wall time and `eval` (deterministic policy) of the final checkpoint,
-plus the training success of the last 10 % of episodes.
+`--set` changes a Profile field, `reward.FIELD` or `task.FIELD` for this run, as `mh-mujoco
+train --set` does (`mh_mujoco.learn.overrides`); the result records the overrides, the training
+wall time and `eval` (deterministic policy, 200 episodes from seed 123, the episodes of
+tests/test_learn_learns.py) of the final checkpoint, plus the training success of the last 10 %
+of episodes.
 """
 
 from __future__ import annotations
@@ -21,16 +23,16 @@ import time
 from pathlib import Path
 
 import mh_mujoco  # noqa: F401  (sets MUJOCO_GL)
+from mh_mujoco.errors import UserError
 from mh_mujoco.learn.commands import evaluate
-from mh_mujoco.learn.maddpg import PROFILES
-from mh_mujoco.learn.overrides import parse_value
-from mh_mujoco.learn.trainer import TrainConfig, train
+from mh_mujoco.learn.overrides import parse_overrides
+from mh_mujoco.learn.trainer import TrainConfig, resolve_profile, train
 from mh_mujoco.task import TaskSpec, load_task
 
 EASY = TaskSpec(name="easy_one_robot", arena="low", num_robots=1, num_goals=1)
 
 
-def main() -> None:
+def main() -> int:
     parser = argparse.ArgumentParser()
     parser.add_argument("task")
     parser.add_argument("algo")
@@ -43,32 +45,31 @@ def main() -> None:
     parser.add_argument("--num-envs", type=int, default=64)
     parser.add_argument("--keep", type=Path, help="train into this run dir and keep it")
     args = parser.parse_args()
-    task = EASY if args.task == "easy" else load_task(args.task)
-    if args.anchor:
-        task = dataclasses.replace(task, anchor=True)
-    overrides = dict(item.split("=", 1) for item in args.set)
-    overrides = {k: parse_value(v) for k, v in overrides.items()}
-    name = args.profile
-    if overrides:
-        name = "tune"
-        PROFILES[name] = dataclasses.replace(PROFILES[args.profile], name=name, **overrides)
+    try:
+        task = EASY if args.task == "easy" else load_task(args.task)
+        if args.anchor:
+            task = dataclasses.replace(task, anchor=True)
+        overrides = parse_overrides(args.set)  # train applies them (kept in config.json)
+        config = TrainConfig(
+            task=task,
+            algo=args.algo,
+            episodes=args.episodes,
+            seed=args.seed,
+            num_envs=args.num_envs,
+            profile=args.profile,
+            overrides=overrides,
+            progress=False,
+            checkpoint_seconds=1e9,
+            checkpoint_every=10**9,
+        )
+        resolve_profile(config, task)  # a bad --set is refused before any training
+    except UserError as exc:
+        print(f"error: {' '.join(str(exc).split())}", file=sys.stderr)
+        return 2
     with tempfile.TemporaryDirectory() as tmp:
         out = args.keep if args.keep is not None else Path(tmp) / "run"
         start = time.perf_counter()
-        train(
-            TrainConfig(
-                task=task,
-                algo=args.algo,
-                episodes=args.episodes,
-                seed=args.seed,
-                num_envs=args.num_envs,
-                out=out,
-                profile=name,
-                progress=False,
-                checkpoint_seconds=1e9,
-                checkpoint_every=10**9,
-            )
-        )
+        train(dataclasses.replace(config, out=out))
         wall = time.perf_counter() - start
         with (out / "metrics.csv").open() as handle:
             rows = list(csv.DictReader(handle))
@@ -95,7 +96,8 @@ def main() -> None:
         )
     )
     sys.stdout.flush()
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

@@ -3,8 +3,8 @@ records the contact sensors of all 5 substeps) against the same env sampling the
 only (one `Batch.step(nstep=5)`, the sampling before the fix), against raw physics
 (`Batch.step(nstep=5)` alone, as `mh-mujoco bench`), in interleaved rounds, best of each.
 
-    python tools/bench_contacts.py [--task spread_mid] [--envs 64] [--steps 400] [--repeats 5]
-    python tools/bench_contacts.py --nthread 1 --cpu-time --steps 200 --repeats 10
+    python tools/experiments/bench_contacts.py [--task spread_mid] [--envs 64] [--steps 400] [--repeats 5]
+    python tools/experiments/bench_contacts.py --nthread 1 --cpu-time --steps 200 --repeats 10
 
 spread_mid, B = 64, random actions. Also prints how many obstacle and robot contacts each
 sampling counted over the same steps (the same trajectories: the any-substep env sees more).

@@ -3,7 +3,7 @@
 one torch thread) eager against compiled (inductor, its C++ kernels; the fused Adam step and the
 scalar reads stay eager, as graph breaks), timed in alternating chunks, median of each.
 
-    python tools/bench_compile.py [--profile paper] [--chunks 6] [--seconds 0.5]
+    python tools/experiments/bench_compile.py [--profile paper] [--chunks 6] [--seconds 0.5]
 
 Prints the compile time (the first calls) and both rates. The compiled group and the eager one
 start from the same weights and see the same minibatch.

@@ -10,7 +10,7 @@ lazily by the OS), so the training figures are also given as RSS minus the bytes
 filled rows, and the buffers are small (`--buffer-capacity`, 100k rows per level by default) so
 that most of them fill early. A leak shows as `rss_minus_buffers_mb` rising after warm-up.
 
-    .venv/bin/python tools/bench_memory.py            # spread_mid, mhddpg, B=64, 10,000 episodes
+    .venv/bin/python tools/experiments/bench_memory.py            # spread_mid, mhddpg, B=64, 10,000 episodes
 
 Prints one JSON object (figures with units in the key names).
 """
@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
 import mh_mujoco  # noqa: E402  (sets MUJOCO_GL before mujoco is imported)
 

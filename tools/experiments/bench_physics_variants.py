@@ -1,7 +1,7 @@
 """Where the physics time goes: raw `mujoco.batch` speed of spread_mid's scene with parts of
 the model switched off (one thread, B = 64, 5 substeps, interleaved rounds, best of 5).
 
-    python tools/bench_physics_variants.py
+    python tools/experiments/bench_physics_variants.py
 """
 
 import re

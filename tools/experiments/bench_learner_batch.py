@@ -2,7 +2,7 @@
 `mh-mujoco bench`'s 1024 (`mh_mujoco.learn.bench.update_rates`, one torch thread, the timings
 interleaved in chunks, median of each).
 
-    python tools/bench_learner_batch.py [--batch 1 --batch 1024] [--seconds 4.5]
+    python tools/experiments/bench_learner_batch.py [--batch 1 --batch 1024] [--seconds 4.5]
 
 At a small minibatch the update is bound by per-call overhead, which batching the agents
 removes; at 1024 it is bound by arithmetic, which batching does not reduce.

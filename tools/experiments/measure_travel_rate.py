@@ -6,7 +6,7 @@ by the time it took, acceleration, turns and the final approach included. Prints
 distance-weighted mean rate in m/s and as a fraction of the top speed, and, with --horizons,
 the heuristic's success at each episode length (the flat task, one level of that many steps).
 
-    MUJOCO_GL=egl python tools/measure_travel_rate.py tests/data/arenas/two_gates.xml \\
+    MUJOCO_GL=egl python tools/experiments/measure_travel_rate.py tests/data/arenas/two_gates.xml \\
         --robot point_mass --episodes 128 --horizons 40,60,80
 """
 

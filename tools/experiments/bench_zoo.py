@@ -1,8 +1,9 @@
 """The algorithm zoo's figures: BenchMARL on mh_mujoco, batched env against the PettingZoo path.
 
-    python tools/bench_zoo.py envs --json                 # env steps/s of each door, random actions
-    python tools/bench_zoo.py speed --json                # a BenchMARL MAPPO run on each backend
-    python tools/bench_zoo.py train --minutes 12 --out docs/results/benchmarl_mappo_spread_low.json
+    python tools/experiments/bench_zoo.py envs --json    # env steps/s of each door, random actions
+    python tools/experiments/bench_zoo.py speed --json   # a BenchMARL MAPPO run on each backend
+    python tools/experiments/bench_zoo.py train --minutes 12 \
+        --out docs/results/benchmarl_mappo_spread_low.json
 
 `speed` runs the same BenchMARL MAPPO experiment (same config, same seed) on the task's
 `batched` backend (mh_mujoco.torchrl_env, B envs in one call) and on its `pettingzoo` backend
@@ -25,10 +26,11 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
-EVAL_SEED = 100_000  # tools/reproduce.py's evaluation seed
+from mh_mujoco.evaluate import EVAL_SEED  # noqa: E402  (tools/reproduce.py's evaluation seed)
+
 EVAL_EPISODES = 200
 
 

@@ -1,6 +1,6 @@
-"""The obstacle-feature table of docs/RESULTS.md from run dirs made by tools/obstacle_cell.sh.
+"""The obstacle-feature table of docs/RESULTS.md, from run dirs made by obstacle_cell.sh (beside it).
 
-    python tools/feature_table.py RUN_DIR [RUN_DIR ...]
+    python tools/experiments/feature_table.py RUN_DIR [RUN_DIR ...]
 
 One markdown row per run dir (its eval.json and diagnose.json): the task's features (range
 sensing at which levels, abstract moves), success and coverage, the real robots' worst goal,
@@ -14,7 +14,7 @@ import json
 import sys
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
 from mh_mujoco.task import TaskSpec  # noqa: E402

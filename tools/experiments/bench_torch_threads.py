@@ -3,7 +3,7 @@ profile, collection and updates on one learner thread: `mh_mujoco.learn.bench.tr
 update alone (minibatch 1024), with torch on 1 thread against more, in alternating rounds
 (MuJoCo's batch keeps its own threads, one per CPU, in both).
 
-    python tools/bench_torch_threads.py [--threads 1 --threads 2] [--rounds 2] [--train-rounds 2]
+    python tools/experiments/bench_torch_threads.py [--threads 1 --threads 2] [--rounds 2] [--train-rounds 2]
 
 Prints each figure's best over the rounds and its ratio to the 1-thread figure.
 """

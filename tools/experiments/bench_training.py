@@ -3,7 +3,7 @@
 the training runs, and real env steps per second of training (`Run.play_round`, collection and
 updates) for each learner-thread count, in alternating passes.
 
-    python tools/bench_training.py [--algo mhddpg] [--profile paper] [--threads 2 --threads 1]
+    python tools/experiments/bench_training.py [--algo mhddpg] [--profile paper] [--threads 2 --threads 1]
                                    [--passes 2] [--rounds 2] [--warmup-rounds 4]
 
 Prints, per thread count, env steps/s and its ratio to the mean env figure (`train_over_env`).

@@ -1,7 +1,7 @@
 """The wall time of a sweep on 1..n nodes, from the per-cell times a results file measured.
 
-    python tools/sweep_ray_plan.py docs/results/paper.json --eval-s 15 --ray-s 10 --nodes 1,2,4,8,16
-    python tools/sweep_ray_plan.py --measure-ray    # local Ray's fixed cost, as --ray starts it
+    python tools/experiments/sweep_ray_plan.py docs/results/paper.json --eval-s 15 --ray-s 10 --nodes 1,2,4,8,16
+    python tools/experiments/sweep_ray_plan.py --measure-ray    # local Ray's fixed cost, as --ray starts it
 
 Each cell of the file (main table and ablations, `seeds` cells of `train_wall_s_mean` each)
 costs its training time plus `--eval-s` (its `eval` of the protocol's episodes); the cells are
@@ -22,7 +22,6 @@ import json
 import sys
 import time
 from pathlib import Path
-from types import SimpleNamespace
 
 
 def cell_times(results: dict, episodes: int | None, seeds: int | None) -> list[float]:
@@ -50,12 +49,12 @@ def measure_ray(tasks: int = 20) -> None:
     """Print the seconds local Ray takes to start (as `reproduce.py --ray` starts it), to run
     `tasks` no-op tasks one CPU each, and to shut down."""
     start = time.monotonic()
-    sys.path.insert(0, str(Path(__file__).resolve().parent))
     import ray
-    from sweep_ray import connect
+
+    from mh_mujoco.learn.sweep_ray import connect
 
     imported = time.monotonic()
-    connect(SimpleNamespace(address=None, jobs=2, cpus_per_cell=1))
+    connect(None, local_slots=2, cpus_per_cell=1)
     started = time.monotonic()
     ray.get([ray.remote(num_cpus=1)(lambda i: i).remote(i) for i in range(tasks)])
     ran = time.monotonic()

@@ -1,12 +1,12 @@
 #!/usr/bin/env bash
 # One cell of the obstacle-feature comparison (docs/RESULTS.md, "Obstacles"): train MH-DDPG
 # with the strong profile on TASK, evaluate it on the fixed evaluation episodes and measure
-# where it loses its goals (tools/diagnose_hierarchy.py). Then `python tools/feature_table.py
-# runs/issue11/*/s0` prints the table.
+# where it loses its goals (tools/diagnose_hierarchy.py). Then `python tools/experiments/feature_table.py
+# runs/obstacles/*/s0` prints the table.
 #
-#   bash tools/obstacle_cell.sh TASK [SEED=0] [EPISODES=3000] [OUT=runs/issue11]
+#   bash tools/experiments/obstacle_cell.sh TASK [SEED=0] [EPISODES=3000] [OUT=runs/obstacles]
 set -euo pipefail
-task=$1; seed=${2:-0}; episodes=${3:-3000}; out=${4:-runs/issue11}
+task=$1; seed=${2:-0}; episodes=${3:-3000}; out=${4:-runs/obstacles}
 dir=$out/$task/s$seed
 bin=${BIN:-.venv/bin}
 mkdir -p "$out"
