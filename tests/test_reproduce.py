@@ -309,3 +309,33 @@ def test_tiny_protocol_writes_results_and_resumes(tmp_path):
         assert "--resume" not in commands[0]["command"].split()
         assert commands[1]["command"].split()[-1] == "--resume"
     assert resumed["spread_low"]["ddpg"]["episodes"] == 16
+
+
+def stored_reproduce_commands() -> list[tuple[str, str]]:
+    """(results file, its protocol.command) of every docs/results/ file made by reproduce.py."""
+    found = []
+    for path in sorted((ROOT / "docs" / "results").glob("*.json")):
+        protocol = json.loads(path.read_text()).get("protocol")
+        command = protocol.get("command") if isinstance(protocol, dict) else None
+        if isinstance(command, str) and command.startswith("python tools/reproduce.py"):
+            found.append((path.name, command))
+    return found
+
+
+def test_every_stored_command_parses_with_dry_run(capsys):
+    """What a results file stores is a command that runs: each one, split as a shell would,
+    parses and prints its cells with --dry-run."""
+    reproduce_module = load_reproduce()
+    stored = stored_reproduce_commands()
+    assert len(stored) >= 20 and "paper.json" in dict(stored)
+    failed = []
+    for name, command in stored:
+        words = shlex.split(command)
+        try:
+            code = reproduce_module.main([*words[2:], "--dry-run"])
+        except SystemExit as exc:
+            code = exc.code
+        output = capsys.readouterr()
+        if code != 0 or " cells, " not in output.out.splitlines()[0]:
+            failed.append(f"{name}: exit {code} {output.err.strip()}")
+    assert failed == []
