@@ -1,7 +1,8 @@
 """The "path" goal and subgoal views and the "geodesic" subgoal distance (TaskSpec.goal_view,
 TaskSpec.subgoal_view, RewardSpec.subgoal_distance): a robot is shown the path length and the
-way round obstacles, the same pair as the straight line's where that line is free, and a
-level 0 that steers along what it is shown reaches subgoals behind barriers."""
+way round obstacles (held to hand-computed shortest paths), the same pair as the straight
+line's where that line is free, and a level 0 that steers along what it is shown reaches
+subgoals behind barriers."""
 
 import dataclasses
 import json
@@ -11,13 +12,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_geodesic import walled_grid
+from test_geodesic import CLEARANCE, DOOR_ARENA, RESOLUTION, walled_grid, way_over_the_divider
 
 import mh_mujoco
 from mh_mujoco.env import polar
-from mh_mujoco.sim.geodesic import GoalDistance
+from mh_mujoco.sim.geodesic import OCTILE_BOUND, GoalDistance
 from mh_mujoco.sim.robots import action_from_command, command_from_velocity
-from mh_mujoco.task import TaskError, load_task
+from mh_mujoco.task import TaskError, TaskSpec, load_task
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -52,16 +53,65 @@ def test_walking_the_way_gets_round_the_wall_to_the_goal():
     assert 2.3 < walked < 2.6
 
 
-def test_any_goals_give_the_same_lengths_as_the_reset_goals_and_the_cache_keeps_its_fields():
+WALL_CORNERS = np.array([[-0.1, 0.5], [0.1, 0.5]])  # the top corners of walled_grid's wall
+
+
+def crosses_the_wall(a: np.ndarray, b: np.ndarray) -> bool:
+    """Whether the segment a-b passes through walled_grid's wall (|x| < 0.1, y < 0.5)."""
+    points = a + np.linspace(0.0, 1.0, 2001)[:, None] * (b - a)
+    return bool(((np.abs(points[:, 0]) < 0.1 - 1e-9) & (points[:, 1] < 0.5 - 1e-9)).any())
+
+
+def shortest_path(a: np.ndarray, b: np.ndarray) -> float:
+    """The shortest path from a to b round walled_grid's wall, by hand: the visibility graph
+    of a, b and the wall's two top corners (a shortest path bends only at corners)."""
+    nodes = [a, b, *WALL_CORNERS]
+    way = np.full((4, 4), np.inf)
+    for i, j in np.ndindex(4, 4):
+        if i != j and not crosses_the_wall(nodes[i], nodes[j]):
+            way[i, j] = np.linalg.norm(nodes[i] - nodes[j])
+    best = way[0].copy()
+    best[0] = 0.0
+    for _ in range(3):  # relax over paths of up to 3 legs
+        best = np.minimum(best, (best[:, None] + way).min(axis=0))
+    return float(best[1])
+
+
+def clear_of_the_wall(rng: np.random.Generator, shape: tuple) -> np.ndarray:
+    """Uniform points in [-0.9, 0.9]^2 at least 0.1 m from walled_grid's wall."""
+    points = rng.uniform(-0.9, 0.9, shape)
+    while (near := (np.abs(points[..., 0]) < 0.2) & (points[..., 1] < 0.6)).any():
+        points[near] = rng.uniform(-0.9, 0.9, (int(near.sum()), 2))
+    return points
+
+
+def expect_hand_lengths(found: np.ndarray, robots: np.ndarray, goals: np.ndarray) -> None:
+    """`found` (B, N, M) distances lie where the hand's shortest paths L put them: d = |p - g|
+    where the line is free, and |p - g| + G - OCTILE_BOUND |p - g| with G, the grid's
+    8-connected path, between L and OCTILE_BOUND L, where the wall is in the way."""
+    shortest = np.array(
+        [[[shortest_path(r, g) for g in goals[b]] for r in robots[b]] for b in range(len(goals))]
+    )
+    straight = np.linalg.norm(robots[:, :, None] - goals[:, None], axis=-1)
+    low = np.maximum(straight, straight + shortest - OCTILE_BOUND * straight)
+    high = straight + OCTILE_BOUND * shortest - OCTILE_BOUND * straight
+    assert ((low - 1e-6 <= found) & (found <= high + RESOLUTION)).all(), (low, found, high)
+    free = shortest < straight + 1e-9
+    np.testing.assert_allclose(found[free], straight[free], atol=1e-9)
+    assert free.any() and (found > straight + 0.2).any()  # both kinds occur
+
+
+def test_any_goals_and_the_reset_goals_give_the_hand_computed_lengths_and_the_cache_keeps():
     distance = GoalDistance(walled_grid())
     rng = np.random.default_rng(0)
-    goals = rng.uniform(-0.9, 0.9, (4, 3, 2))
-    robots = rng.uniform(-0.9, 0.9, (4, 2, 2))
+    goals = clear_of_the_wall(rng, (4, 3, 2))
+    robots = clear_of_the_wall(rng, (4, 2, 2))
     distance.set_goals(goals)
     before = distance(robots)
-    np.testing.assert_allclose(distance.to(robots, goals), before, atol=1e-12)
-    many = rng.uniform(-0.9, 0.9, (50, 6, 2))  # grows the cache several times over
-    distance.to(rng.uniform(-0.9, 0.9, (50, 2, 2)), many)
+    expect_hand_lengths(before, robots, goals)
+    expect_hand_lengths(distance.to(robots, goals), robots, goals)
+    many, others = clear_of_the_wall(rng, (50, 6, 2)), clear_of_the_wall(rng, (50, 2, 2))
+    expect_hand_lengths(distance.to(others, many), others, many)  # grows the cache many times
     assert distance.cached_fields > 100
     np.testing.assert_allclose(distance(robots), before, atol=1e-12)  # earlier rows intact
 
@@ -119,6 +169,40 @@ def test_the_top_level_sees_the_path_to_the_goals_in_the_goal_order():
     # from the spawn side every goal is behind a barrier: longer than the straight line
     straight = polar(positions, np.broadcast_to(env.goals[:, None], (3, 3, 3, 2)))[..., 0]
     assert (obs[..., 4:10:2] > straight + 0.2).any()
+
+
+@pytest.mark.parametrize("behind", [True, False])
+def test_the_path_view_shows_the_hand_computed_way_over_a_divider(tmp_path, behind):
+    """The flat task's path view of one goal (test_geodesic's inline arena with a divider):
+    behind the divider the distance shown follows the hand-computed shortest path L over the
+    divider's rounded top (as the geodesic reward does) and the angle leads up over it, at
+    least as steeply as the tangent to its rounded corner (the grid's 8-connected field turns
+    it up to 20 degrees steeper), never straight at the goal; on the robot's side of the
+    divider the pair is the straight line's."""
+    arena = tmp_path / "door.xml"
+    arena.write_text(DOOR_ARENA.format(goal="0.975 -0.525" if behind else "-0.975 0.6"))
+    task = TaskSpec(name="door", arena=str(arena), num_robots=1, num_goals=1, goal_view="path")
+    env = mh_mujoco.make_env(task, num_envs=16, seed=0, flat=True)
+    shown = env.reset(seed=1)[:, 0, 4:6].astype(np.float64)  # (B, 2): distance, angle
+    robot, goal = env.real.positions()[:, 0], env.goals[:, 0]
+    delta = goal - robot
+    straight = np.stack((np.linalg.norm(delta, axis=-1), np.arctan2(delta[:, 1], delta[:, 0])), -1)
+    if not behind:
+        np.testing.assert_allclose(shown, straight, atol=1e-5)
+        return
+    shortest = way_over_the_divider(robot) + way_over_the_divider(goal * np.array([-1.0, 1.0]))
+    length = straight[:, 0]
+    low = length + shortest - OCTILE_BOUND * length
+    high = length + OCTILE_BOUND * shortest - OCTILE_BOUND * length
+    assert ((low - RESOLUTION <= shown[:, 0]) & (shown[:, 0] <= high + RESOLUTION)).all()
+    # the tangent from the robot to the rounded corner (radius CLEARANCE about (-0.05, 0.4))
+    away = robot - np.array([-0.05, 0.4])
+    far = np.linalg.norm(away, axis=-1)
+    touch = np.arctan2(away[:, 1], away[:, 0]) % (2 * np.pi) - np.arccos(CLEARANCE / far)
+    point = np.array([-0.05, 0.4]) + CLEARANCE * np.stack((np.cos(touch), np.sin(touch)), -1)
+    tangent = np.arctan2(point[:, 1] - robot[:, 1], point[:, 0] - robot[:, 0])
+    assert (tangent - np.radians(10) <= shown[:, 1]).all() and (shown[:, 1] < np.pi / 2).all()
+    assert (shown[:, 1] > straight[:, 1] + np.radians(35)).all()  # turned well off the line
 
 
 def scripted_success(task, episodes=64, seed=100000):
