@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 import re
 import struct
+import tokenize
 import xml.etree.ElementTree as ET
 import zipfile
 import zlib
@@ -153,7 +154,7 @@ def read_array(
                 raise RolloutRuleError(f"array member {info.filename!r} has the wrong length")
     except RolloutRuleError:
         raise
-    except (ValueError, SyntaxError, TypeError) as exc:  # a malformed npy header
+    except (ValueError, SyntaxError, TypeError, tokenize.TokenError) as exc:  # a bad npy header
         raise RolloutRuleError(f"unreadable array member {info.filename!r} ({exc})") from None
     except _open_errors() as exc:
         raise RolloutRuleError(

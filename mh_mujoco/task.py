@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from mh_mujoco.errors import UserError
+from mh_mujoco.fields import check_field_types
 
 PACKAGE_ROOT = Path(__file__).resolve().parent
 REPO_ROOT = PACKAGE_ROOT.parent
@@ -44,6 +45,7 @@ class LevelSpec:
     """H_k: steps this level takes per step of the level above (per episode for the top)."""
 
     def __post_init__(self) -> None:
+        check_field_types(self, TaskError)
         if not (math.isfinite(self.sensitivity) and self.sensitivity > 0):
             raise TaskError(
                 f"level sensitivity must be a finite number > 0, got {self.sensitivity}"
@@ -138,6 +140,7 @@ class RangeSensing:
     abstract level's rays start from its abstract robots."""
 
     def __post_init__(self) -> None:
+        check_field_types(self, TaskError)
         if not (isinstance(self.num_rays, int) and self.num_rays >= 0):
             raise TaskError(f"sensing num_rays must be an integer >= 0, got {self.num_rays!r}")
         if not (math.isfinite(self.max_range) and self.max_range > 0):
@@ -208,6 +211,10 @@ class TaskSpec:
     moves a subgoal may lie behind an obstacle; "path" shows the robot the way round to it."""
 
     def __post_init__(self) -> None:
+        check_field_types(self, TaskError)
+        check_field_types(self.reward, TaskError)  # its choices and ranges: below
+        if not self.reward.goal_weight > 0:
+            raise TaskError(f"reward goal_weight must be > 0, got {self.reward.goal_weight!r}")
         if self.robot not in ROBOT_KINDS:
             raise TaskError(f"unknown robot kind {self.robot!r}; valid: {', '.join(ROBOT_KINDS)}")
         for what, value in (("num_robots", self.num_robots), ("num_goals", self.num_goals)):

@@ -110,7 +110,7 @@ def test_subgoal_bonus_replaces_the_target_bonus_below_the_top_only():
 
 
 def test_a_subgoal_bonus_that_is_not_finite_is_refused():
-    with pytest.raises(TaskError, match="subgoal_bonus must be finite"):
+    with pytest.raises(TaskError, match="subgoal_bonus must be a finite number"):
         dataclasses.replace(load_task("spread_low"), reward=RewardSpec(subgoal_bonus=float("nan")))
 
 
@@ -137,7 +137,7 @@ def test_team_share_mixes_level_0s_goal_rewards_and_leaves_the_top_and_contacts_
 def test_a_team_share_out_of_range_or_without_per_robot_credit_is_refused():
     spec = load_task("spread_low")
     for share in (-0.1, 1.5, float("nan")):
-        with pytest.raises(TaskError, match="subgoal_team_share must be in"):
+        with pytest.raises(TaskError, match="subgoal_team_share must be (in|a finite number)"):
             dataclasses.replace(
                 spec, reward=RewardSpec(credit="per_robot", subgoal_team_share=share)
             )

@@ -7,6 +7,7 @@ import math
 from dataclasses import dataclass, fields, replace
 
 from mh_mujoco.errors import UserError
+from mh_mujoco.fields import check_field_types
 
 EXPLORATIONS = ("gumbel", "gaussian")
 ACTION_HEADS = ("softmax", "tanh")
@@ -45,30 +46,6 @@ FIELD_RANGES: dict[str, tuple[float, float, bool]] = {
 
 def _shown(bound: float) -> str:
     return f"{bound:,}" if isinstance(bound, int) else f"{bound:g}"
-
-
-def check_field_types(profile) -> None:
-    """Each field holds its annotated type: int (not bool), float (an int is taken, made
-    float; finite), bool, str, or None where the annotation allows it. ProfileError otherwise."""
-    for item in fields(profile):
-        value = getattr(profile, item.name)
-        kinds = [part.strip() for part in str(item.type).split("|")]
-        if value is None and "None" in kinds:
-            continue
-        if "bool" in kinds:
-            ok = isinstance(value, bool)
-        elif "int" in kinds:
-            ok = isinstance(value, int) and not isinstance(value, bool)
-        elif "float" in kinds:
-            ok = isinstance(value, int | float) and not isinstance(value, bool)
-            if ok and not math.isfinite(value):
-                raise ProfileError(f"{item.name} must be a finite number, got {value!r}")
-            if ok and isinstance(value, int):
-                object.__setattr__(profile, item.name, float(value))
-        else:
-            ok = isinstance(value, str)
-        if not ok:
-            raise ProfileError(f"{item.name} must be of type {item.type}, got {value!r}")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -226,7 +203,7 @@ class Profile:
         )
 
     def __post_init__(self) -> None:
-        check_field_types(self)
+        check_field_types(self, ProfileError)
         for name, (low, high, closed_low) in FIELD_RANGES.items():
             value = getattr(self, name)
             if value is None:
