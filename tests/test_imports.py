@@ -18,7 +18,7 @@ PACKAGE = ROOT / "mh_mujoco"
 
 
 def module_name(path: Path, root: Path) -> str:
-    """`mh_mujoco/sim/arena.py` -> `mh_mujoco.sim.arena`; a package's `__init__.py` -> the package."""
+    """`mh_mujoco/sim/arena.py` -> `mh_mujoco.sim.arena`; a package's `__init__.py` -> its name."""
     parts = path.relative_to(root).with_suffix("").parts
     return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
 
@@ -116,7 +116,7 @@ def test_the_package_never_imports_tools():
         # a circle closed only under TYPE_CHECKING, as the arena loader and its rules once were
         (
             {
-                "a.py": "from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    from p.b import B\n",
+                "a.py": "import typing\nif typing.TYPE_CHECKING:\n    from p.b import B\n",
                 "b.py": "from p import c\n",
                 "c.py": "def f():\n    from p.a import A\n",
             },

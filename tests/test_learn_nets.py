@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 
 import numpy as np
@@ -218,27 +219,78 @@ def test_random_numbers_drawn_ahead_give_the_same_update_rounds(profile_name):
     assert torch.equal(torch.rand(4, generator=one_by_one), torch.rand(4, generator=ahead))
 
 
-def test_fused_adam_equals_torch_adam():
-    from mh_mujoco.learn.nets import FusedAdam
-
-    g = torch.Generator().manual_seed(9)
-    a = [
+def adam_parameters(seed: int = 9) -> list[torch.nn.Parameter]:
+    g = torch.Generator().manual_seed(seed)
+    return [
         torch.nn.Parameter(torch.randn(3, 4, 5, generator=g)),
         torch.nn.Parameter(torch.randn(3, 4, 1, generator=g)),
     ]
-    b = [torch.nn.Parameter(p.detach().clone()) for p in a]
-    mine, reference = FusedAdam(a, lr=1e-2), torch.optim.Adam(b, lr=1e-2)
-    for _ in range(5):
-        grads = [torch.randn(p.shape, generator=g) for p in a]
-        for p, q, grad in zip(a, b, grads, strict=True):
-            p.grad, q.grad = grad.clone(), grad.clone()
-        mine.step()
-        reference.step()
-    for p, q in zip(a, b, strict=True):
+
+
+def adam_steps(optimizers, params, count: int, seed: int) -> list[list[torch.Tensor]]:
+    """`count` steps of each optimizer over its own copy of the parameters, the same gradients
+    (returned, one list per step)."""
+    g = torch.Generator().manual_seed(seed)
+    steps = []
+    for _ in range(count):
+        grads = [torch.randn(p.shape, generator=g) for p in params[0]]
+        for own in params:
+            for p, grad in zip(own, grads, strict=True):
+                p.grad = grad.clone()
+        for optimizer in optimizers:
+            optimizer.step()
+        steps.append(grads)
+    return steps
+
+
+def test_the_learners_adam_is_torchs_fused_adam_with_adams_maths():
+    """`make_adam` is torch's public Adam on the fused kernel; it steps as the plain
+    (for-loop) Adam and as Adam's update written out here (betas 0.9, 0.999, eps 1e-8)."""
+    from mh_mujoco.learn.nets import make_adam
+
+    params = [adam_parameters() for _ in range(2)]
+    start = [p.detach().clone() for p in params[0]]
+    fused = make_adam(params[0], lr=1e-2)
+    assert isinstance(fused, torch.optim.Adam) and fused.defaults["fused"] is True
+    plain = torch.optim.Adam(params[1], lr=1e-2, foreach=False, fused=False)
+    grads = adam_steps([fused, plain], params, 5, seed=1)
+    for p, q in zip(*params, strict=True):
         torch.testing.assert_close(p, q)
-    restored = FusedAdam([torch.nn.Parameter(p.detach().clone()) for p in a], lr=1e-2)
-    restored.load_state_dict(mine.state_dict())
-    torch.testing.assert_close(restored.exp_avg_sq[0], mine.exp_avg_sq[0])
+    for index, value in enumerate(start):
+        m, v, x = torch.zeros_like(value), torch.zeros_like(value), value.clone()
+        for t, step in enumerate(grads, start=1):
+            m = 0.9 * m + 0.1 * step[index]
+            v = 0.999 * v + 0.001 * step[index] ** 2
+            x = x - 1e-2 * (m / (1 - 0.9**t)) / ((v / (1 - 0.999**t)).sqrt() + 1e-8)
+        torch.testing.assert_close(params[0][index].detach(), x)
+        assert (params[0][index] - value).abs().max() > 1e-2  # it moved
+
+
+def test_an_adam_state_restores_in_either_format():
+    """A restored optimiser steps on exactly as the one it was saved from: from torch's
+    state_dict, and from the former hand-written fused Adam's lists (older run dirs)."""
+    from mh_mujoco.learn.nets import load_adam_state, make_adam
+
+    trained = adam_parameters()
+    optimizer = make_adam(trained, lr=1e-2)
+    adam_steps([optimizer], [trained], 3, seed=2)
+    # as read from checkpoints: tensors of their own (an optimiser steps its state in place)
+    state, moments = (copy.deepcopy(optimizer.state_dict()) for _ in range(2))
+    legacy = {
+        "exp_avg": [moments["state"][i]["exp_avg"] for i in range(2)],
+        "exp_avg_sq": [moments["state"][i]["exp_avg_sq"] for i in range(2)],
+        "steps": [moments["state"][i]["step"] for i in range(2)],
+        "lr": 1e-2,
+    }
+    copies = [[torch.nn.Parameter(p.detach().clone()) for p in trained] for _ in range(2)]
+    restored = [make_adam(own, lr=5e-1) for own in copies]  # the state's lr wins
+    load_adam_state(restored[0], state)
+    load_adam_state(restored[1], legacy)
+    adam_steps([optimizer, *restored], [trained, *copies], 2, seed=3)
+    for p, q, r in zip(trained, *copies, strict=True):
+        assert torch.equal(p, q) and torch.equal(p, r)
+    with pytest.raises(ValueError, match="does not match"):
+        load_adam_state(make_adam(adam_parameters()[:1], lr=1e-2), legacy)
 
 
 def test_gaussian_exploration_is_noise_around_the_deterministic_action():

@@ -107,8 +107,11 @@ def test_the_helper_thread_trains_exactly_what_one_thread_trains(tmp_path, profi
         one["learner"]["optimizers"], two["learner"]["optimizers"], strict=True
     ):
         for name in ("actor", "critic"):
-            for a, b in zip(mine[name]["exp_avg_sq"], theirs[name]["exp_avg_sq"], strict=True):
-                assert torch.equal(a, b)
+            states = mine[name]["state"], theirs[name]["state"]
+            assert states[0] and states[0].keys() == states[1].keys()
+            for index, moments in states[0].items():
+                for key, value in moments.items():  # step, exp_avg, exp_avg_sq
+                    assert torch.equal(states[1][index][key], value), (name, index, key)
     assert one["counters"] == two["counters"] and one["counters"]["updates"][1] > 0
     assert torch.equal(one["rng"]["noise"], two["rng"]["noise"])
 

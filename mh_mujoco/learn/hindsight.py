@@ -147,7 +147,8 @@ def add_hindsight_goals(
     the rows added."""
     if env.num_goals != env.num_robots:
         raise ValueError(
-            f"hindsight goals need as many goals as robots, got {env.num_goals} and {env.num_robots}"
+            "hindsight goals need as many goals as robots, "
+            f"got {env.num_goals} and {env.num_robots}"
         )
     obs, action, reward, next_obs = (np.stack(part, axis=1) for part in zip(*steps, strict=True))
     num_envs, count = obs.shape[:2]

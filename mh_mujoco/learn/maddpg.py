@@ -15,14 +15,14 @@ evaluates the critic at a Gumbel-softmax sample (the reference, `maddpg-referenc
 deterministic action softmax(logits) (Algorithm 1 line 23, the `paper` profile). The critic target is `y_i = r_i + gamma * Q'_i(x', a'_1..a'_N)` with
 `a'_j = pi'_j(o'_j)`; bootstrapping never stops at the time limit (done = False throughout).
 
-The update, `update_group`, runs through autograd with a fused Adam (`nets.FusedAdam`). Within
-an update round all N agents share one minibatch; the critic is stepped first, then the actor
-against the updated critic, then the targets (the MADDPG reference order). Its random numbers
-can be drawn before it runs (`update_draws`), which lets MH-DDPG run the upper levels' rounds
-on a helper thread with the same result (`mhddpg`). A hand-written backward beside autograd
-was removed: it was 1-10 % faster for the paper's networks and the 2 x 128 ones, and did not
-implement twin critics, the tanh head or sharing (`tools/bench_update_implementations.py` at
-commit 3bf4351; docs/BENCHMARKS.md, "Training throughput").
+The update, `update_group`, runs through autograd with torch's fused Adam (`nets.make_adam`).
+Within an update round all N agents share one minibatch; the critic is stepped first, then the
+actor against the updated critic, then the targets (the MADDPG reference order). Its random
+numbers can be drawn before it runs (`update_draws`), which lets MH-DDPG run the upper levels'
+rounds on a helper thread with the same result (`mhddpg`). A hand-written backward beside
+autograd was removed: it was 1-10 % faster for the paper's networks and the 2 x 128 ones, and
+did not implement twin critics, the tanh head or sharing (docs/BENCHMARKS.md, "Training
+throughput"; the benchmark script is in commit 3bf4351).
 
 The hyper-parameter profiles live in `learn/profiles.py` (`Profile`, `PROFILES`; re-exported here).
 """
@@ -37,9 +37,9 @@ from torch import nn
 
 from mh_mujoco.learn.nets import (
     BatchedMLP,
-    FusedAdam,
     clip_grad_per_member,
     gumbel_softmax,
+    make_adam,
     soft_update,
 )
 from mh_mujoco.learn.profiles import EXPLORATIONS, PROFILES, Profile  # noqa: F401 (re-exported)
@@ -95,8 +95,8 @@ class ActorCriticGroup(nn.Module):
             num_agents
         )
         # One Adam over the batched parameters == N independent Adams (Adam is elementwise).
-        self.actor_optimizer = FusedAdam(self.actor.parameters(), lr=profile.lr)
-        self.critic_optimizer = FusedAdam(critic_params, lr=profile.lr)
+        self.actor_optimizer = make_adam(self.actor.parameters(), lr=profile.lr)
+        self.critic_optimizer = make_adam(critic_params, lr=profile.lr)
 
     def run(self, net: BatchedMLP, x: torch.Tensor) -> torch.Tensor:
         """Evaluate a network of this group on per-agent inputs `(N, in, S)` (or one input

@@ -42,7 +42,7 @@ from mh_mujoco.learn.maddpg import (
     update_draws,
     update_group,
 )
-from mh_mujoco.learn.nets import cartesian_dim, cartesian_features
+from mh_mujoco.learn.nets import cartesian_dim, cartesian_features, load_adam_state
 
 ALGORITHMS = ("ddpg", "maddpg", "mhddpg")
 
@@ -136,8 +136,8 @@ class HierarchicalLearner(nn.Module):
         """Inverse of `training_state()`."""
         self.load_state_dict(state["model"])
         for group, optim_state in zip(self.groups, state["optimizers"], strict=True):
-            group.actor_optimizer.load_state_dict(optim_state["actor"])
-            group.critic_optimizer.load_state_dict(optim_state["critic"])
+            load_adam_state(group.actor_optimizer, optim_state["actor"])
+            load_adam_state(group.critic_optimizer, optim_state["critic"])
 
 
 def make_learner(

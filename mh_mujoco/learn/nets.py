@@ -111,75 +111,29 @@ class BatchedMLP(nn.Module):
         return modules
 
 
-class FusedAdam:
-    """Adam with torch.optim.Adam(fused=True)'s maths and kernel (`torch._fused_adam_`), without
-    the Optimizer machinery, whose Python overhead (~0.3 ms a step here) was a large part of a
-    whole update of 3 small agents. Default betas and eps; no weight decay.
+def make_adam(params, lr: float) -> torch.optim.Adam:
+    """torch's Adam on its fused kernel (`fused=True`): default betas and eps, no weight decay.
+    One Adam over a batched network's parameters is N independent Adams (Adam is elementwise)."""
+    return torch.optim.Adam(params, lr=lr, fused=True)
 
-    Args:
-        params: the parameters (leaf tensors), stepped together.
-        lr: learning rate.
-    """
 
-    def __init__(
-        self, params, lr: float, betas: tuple[float, float] = (0.9, 0.999), eps: float = 1e-8
-    ) -> None:
-        self.params: list[torch.Tensor] = list(params)
-        self.lr, self.betas, self.eps = lr, betas, eps
-        self.exp_avg = [
-            torch.zeros_like(p, memory_format=torch.preserve_format) for p in self.params
-        ]
-        self.exp_avg_sq = [
-            torch.zeros_like(p, memory_format=torch.preserve_format) for p in self.params
-        ]
-        self.steps = [torch.zeros((), dtype=torch.float32) for _ in self.params]
-
-    def zero_grad(self, set_to_none: bool = True) -> None:
-        """Drop the gradients."""
-        for param in self.params:
-            param.grad = None
-
-    @torch.no_grad()
-    def step(self) -> None:
-        """One Adam step on every parameter with a gradient."""
-        live = [i for i, p in enumerate(self.params) if p.grad is not None]
-        if not live:
-            return
-        grads: list[torch.Tensor] = [self.params[i].grad for i in live]  # type: ignore[misc]
-        steps = [self.steps[i] for i in live]
-        torch._foreach_add_(steps, 1)
-        torch._fused_adam_(
-            [self.params[i] for i in live],
-            grads,
-            [self.exp_avg[i] for i in live],
-            [self.exp_avg_sq[i] for i in live],
-            [],
-            steps,
-            amsgrad=False,
-            lr=self.lr,
-            beta1=self.betas[0],
-            beta2=self.betas[1],
-            weight_decay=0.0,
-            eps=self.eps,
-            maximize=False,
-        )
-
-    def state_dict(self) -> dict:
-        """Moments and step counts (tensors), torch.load(weights_only=True)-safe."""
-        return {
-            "exp_avg": self.exp_avg,
-            "exp_avg_sq": self.exp_avg_sq,
-            "steps": self.steps,
-            "lr": self.lr,
+def load_adam_state(optimizer: torch.optim.Adam, state: dict) -> None:
+    """Restore `optimizer` from its `state_dict()`, or from the state of the hand-written fused
+    Adam that training used before 2026-12-20 (lists "exp_avg", "exp_avg_sq", "steps", one
+    entry per parameter, and "lr"), so older run dirs still resume, to the same result."""
+    if "exp_avg" in state:  # the former format: the same moments and step counts
+        moments = zip(state["exp_avg"], state["exp_avg_sq"], state["steps"], strict=True)
+        groups = optimizer.state_dict()["param_groups"]
+        if len(groups) != 1 or len(groups[0]["params"]) != len(state["steps"]):
+            raise ValueError("the optimiser state does not match the network's parameters")
+        state = {
+            "state": {
+                index: {"step": step, "exp_avg": exp_avg, "exp_avg_sq": exp_avg_sq}
+                for index, (exp_avg, exp_avg_sq, step) in enumerate(moments)
+            },
+            "param_groups": [{**groups[0], "lr": float(state["lr"])}],
         }
-
-    def load_state_dict(self, state: dict) -> None:
-        """Restore from `state_dict()` (shapes must match)."""
-        with torch.no_grad():
-            for name in ("exp_avg", "exp_avg_sq", "steps"):
-                for mine, theirs in zip(getattr(self, name), state[name], strict=True):
-                    mine.copy_(theirs)
-        self.lr = float(state["lr"])
+    optimizer.load_state_dict(state)
 
 
 def gumbel_softmax(

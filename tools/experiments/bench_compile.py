@@ -56,8 +56,8 @@ def main() -> int:
     parser.add_argument("--seconds", type=float, default=0.5, help="per chunk and variant")
     args = parser.parse_args()
     torch.set_num_threads(1)
-    # _fused_adam_ mutates its inputs in a way inductor refuses; the step stays eager
-    nets.FusedAdam.step = torch.compiler.disable(nets.FusedAdam.step)
+    # the fused Adam kernel mutates its inputs in a way inductor refuses; the step stays eager
+    torch.optim.Adam.step = torch.compiler.disable(torch.optim.Adam.step)
     # the reported scalars (.item()) in the graph, not constants that recompile every call
     torch._dynamo.config.capture_scalar_outputs = True
     profile = PROFILES[args.profile]
