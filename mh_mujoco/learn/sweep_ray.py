@@ -25,6 +25,7 @@ import logging
 import socket
 import time
 from collections.abc import Callable
+from typing import Any
 
 import ray
 
@@ -60,7 +61,11 @@ def check_address(address: str) -> None:
 def connect(address: str | None, *, local_slots: int, cpus_per_cell: int) -> int:
     """Start local Ray (`local_slots` cells at a time) or join the cluster at `address`;
     returns the cells it runs at a time. Raises SweepError when that fails."""
-    options = {"include_dashboard": False, "log_to_driver": False, "logging_level": logging.ERROR}
+    options: dict[str, Any] = {
+        "include_dashboard": False,
+        "log_to_driver": False,
+        "logging_level": logging.ERROR,
+    }
     if address is None:
         ray.init(
             address="local",
