@@ -1,4 +1,4 @@
-"""What the library adapters (`pettingzoo.py`, `torchrl_env.py`) read off a flat HierarchyEnv:
+"""What the library adapters (`pettingzoo.py`, `torchrl.py`) read off a flat HierarchyEnv:
 the flat task of a given episode length, observation bounds, the global state and the goal
 figures (success, coverage, worst-goal distance) of every environment at the current step.
 

@@ -3,7 +3,8 @@
 Public API:
 - `train(TrainConfig(...)) -> run_dir`, `evaluate(run_dir, episodes, seed) -> dict` (commands)
 - `plot_runs(run_dirs, out_png)` (plot), `bench_learners(quick) -> dict` (bench)
-- `PROFILES`, `Profile` (maddpg): the `paper` and `maddpg-reference` hyper-parameters
+- `PROFILES`, `Profile` (profiles): the hyper-parameter profiles `paper` (the paper's Table I),
+  `strong` (the learners that solve the 3-robot tasks) and `maddpg-reference`
 - `ALGORITHMS`, `make_learner`, `run_episode` (mhddpg); `ActorCriticGroup`, `update_group`
   (maddpg); `ReplayBuffer` (buffer); `BatchedMLP` (nets)
 
@@ -20,8 +21,8 @@ _EXPORTS = {
     "TrainConfig": "trainer",
     "plot_runs": "plot",
     "bench_learners": "bench",
-    "PROFILES": "maddpg",
-    "Profile": "maddpg",
+    "PROFILES": "profiles",
+    "Profile": "profiles",
     "ActorCriticGroup": "maddpg",
     "update_group": "maddpg",
     "ALGORITHMS": "mhddpg",
