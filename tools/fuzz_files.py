@@ -9,6 +9,8 @@ docs/BENCHMARKS.md); tests/test_rollout_hostile.py runs the same cases at a CI s
 from __future__ import annotations
 
 import argparse
+import contextlib
+import io
 import json
 import signal
 import sys
@@ -146,7 +148,8 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     with tempfile.TemporaryDirectory() as tmp:
         workdir = Path(tmp)
-        rollout, checkpoint = good_files(workdir)
+        with contextlib.redirect_stdout(io.StringIO()):  # the commands' own lines
+            rollout, checkpoint = good_files(workdir)
         report = {
             "cases": args.cases,
             "seed": args.seed,
