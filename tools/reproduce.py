@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import shlex
 import sys
 from pathlib import Path
@@ -219,15 +220,9 @@ def dry_run(args: argparse.Namespace, protocol: sweep.Protocol) -> None:
     jobs = protocol.jobs()
     states = {job: sweep.cell_state(protocol, sweep.cell_dir(protocol.out, job)) for job in jobs}
     todo = [job for job in jobs if states[job] != "done"]
-    where = (
-        "on local Ray"
-        if args.ray and args.address is None
-        else (
-            f"on the Ray cluster at {args.address}"
-            if args.ray
-            else f"here, {args.jobs} side by side"
-        )
-    )
+    where = f"here, {args.jobs} side by side"
+    if args.ray:
+        where = "on local Ray" if args.address is None else f"on the Ray cluster at {args.address}"
     print(f"# {len(jobs)} cells, {len(todo)} to run {where}; run dirs in {protocol.out}")
     notes = {
         "done": "done (its eval.json is this protocol's), kept",
@@ -291,7 +286,11 @@ def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     protocol = protocol_of(args)
     if args.dry_run:
-        dry_run(args, protocol)
+        try:
+            dry_run(args, protocol)
+            sys.stdout.flush()
+        except BrokenPipeError:  # `--dry-run | head`
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
     todo = [  # finished cells are never redone
         job
