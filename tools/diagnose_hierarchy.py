@@ -42,6 +42,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 import mh_mujoco  # noqa: E402,F401  (sets MUJOCO_GL)
+from mh_mujoco.evaluate import EVAL_SEED  # noqa: E402
 from mh_mujoco.learn.policy import load_run_policy  # noqa: E402
 from mh_mujoco.policies import assign_goals  # noqa: E402
 from mh_mujoco.rewards import goal_distances  # noqa: E402
@@ -70,7 +71,7 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("run_dir", type=Path)
     parser.add_argument("--episodes", type=int, default=200)
-    parser.add_argument("--seed", type=int, default=100_000)
+    parser.add_argument("--seed", type=int, default=EVAL_SEED)
     parser.add_argument(
         "--near", type=float, default=0.3, help="the distance (m) the failure modes call near"
     )
