@@ -10,6 +10,24 @@ from mh_mujoco.env import HierarchyEnv
 
 EVAL_SEED = 100_000
 """Test episodes start here; never used for training or selection."""
+VALIDATION_SEED = 50_000
+"""Validation episodes start here: the evaluations during training (`train --eval-every`), which
+may select a run or a checkpoint. Their rounds' reset seeds VALIDATION_SEED, VALIDATION_SEED + 1,
+... stay below EVAL_SEED (`validation_seeds`), so no validation episode is a test episode."""
+
+
+def validation_seeds(episodes: int, num_envs: int) -> range:
+    """The reset seeds of `episodes` validation episodes run in rounds of `num_envs` envs
+    (`run_episodes` with seed VALIDATION_SEED); ValueError when they would reach EVAL_SEED."""
+    seeds = range(VALIDATION_SEED, VALIDATION_SEED + -(-episodes // num_envs))
+    if seeds.stop > EVAL_SEED:
+        raise ValueError(
+            f"{episodes} validation episodes in rounds of {num_envs} would use reset seeds up to "
+            f"{seeds.stop - 1}, reaching the test episodes' seeds ({EVAL_SEED} on); at most "
+            f"{(EVAL_SEED - VALIDATION_SEED) * num_envs} episodes"
+        )
+    return seeds
+
 
 EPISODE_KEYS = (
     "return",

@@ -31,6 +31,8 @@ def cmd_train(args: argparse.Namespace) -> int:
         out=Path(args.out) if args.out is not None else None,
         resume=args.resume,
         checkpoint_every=args.checkpoint_every,
+        eval_every=args.eval_every,
+        eval_episodes=args.eval_episodes,
         progress=not args.no_progress,
         physics_threads=args.threads,
         command=("mh-mujoco", *args.argv) if hasattr(args, "argv") else (),
@@ -191,6 +193,22 @@ def register(subparsers) -> None:
         metavar="EPISODES",
         help="checkpoint after the round that crosses each multiple of this many episodes, at "
         "the end and at least every 5 minutes (default 10000); a kill loses at most this much",
+    )
+    p.add_argument(
+        "--eval-every",
+        type=int,
+        default=None,
+        metavar="EPISODES",
+        help="evaluate the greedy policy on the validation episodes (reset seeds 50000 on, "
+        "never the test seeds) after the round that crosses each multiple of EPISODES, into "
+        "the run dir's evals.csv (default: never; --resume keeps the run's own)",
+    )
+    p.add_argument(
+        "--eval-episodes",
+        type=int,
+        default=None,
+        metavar="N",
+        help="validation episodes per evaluation (default 64)",
     )
     p.add_argument(
         "--threads",

@@ -3,7 +3,10 @@
 Runs are grouped by (task, algorithm) from their `config.json`; each group's line is the mean
 over its seeds of the smoothed per-episode curve, with a min-max band over seeds. Curves are
 smoothed by a moving average over about 2% of the episodes (at least 1). Seeds of one group are
-cut to the shortest run. matplotlib's Agg backend: no display needed.
+cut to the shortest run. These curves are the exploring (training) policy's. Where a group's runs
+have evaluations during training (`train --eval-every`, `learn.evals`), each panel also shows the
+greedy policy's evaluated figure on the validation episodes (dashed, with markers; the mean over
+the seeds at the evaluations they all made). matplotlib's Agg backend: no display needed.
 """
 
 from __future__ import annotations
@@ -17,8 +20,27 @@ from pathlib import Path
 import numpy as np
 
 from mh_mujoco.errors import UserError
+from mh_mujoco.learn.evals import read_evals
 
 SMOOTH_FRACTION = 0.02
+PANELS = (("return", "return_mean"), ("coverage", "coverage"), ("success", "success_rate"))
+"""Each panel's metrics.csv column (exploring) and evals.csv column (evaluated)."""
+EXPLORING_LABEL = "exploring"
+EVALUATED_LABEL = "evaluated (validation seeds)"
+
+
+def _read_evals(run_dir: Path) -> dict[int, dict]:
+    try:
+        return {int(row["episode"]): row for row in read_evals(run_dir)}
+    except UserError as exc:
+        raise UserError(f"{run_dir} has an unreadable evals.csv ({exc})") from None
+
+
+def _evaluated(evals: list[dict[int, dict]], key: str) -> tuple[np.ndarray, np.ndarray]:
+    """The episodes every run of a group evaluated at and the mean of `key` over the runs."""
+    common = sorted(set.intersection(*(set(e) for e in evals))) if all(evals) else []
+    values = [np.mean([e[episode][key] for e in evals]) for episode in common]
+    return np.array(common, dtype=float), np.array(values, dtype=float)
 
 
 def _read_run(run_dir: Path) -> tuple[str, str, dict[str, np.ndarray]]:
@@ -49,13 +71,11 @@ def smooth(values: np.ndarray, window: int) -> np.ndarray:
     return (cumulative[index] - cumulative[start]) / (index - start)
 
 
-def plot_runs(run_dirs: list[Path], out_png: Path) -> Path:
-    """Write learning curves of `run_dirs` to `out_png`; returns it.
-
-    Args:
-        run_dirs: run dirs (any tasks, algorithms, seeds).
-        out_png: the figure to write (atomically).
-    """
+def learning_figure(run_dirs: list[Path]):
+    """The learning-curve figure of `run_dirs` (a matplotlib Figure of three panels: return,
+    coverage, success). Each group's exploring line is labelled "<algo> (<task>, n seeds)", with
+    ", exploring" added where the group has evaluations, whose line is labelled "<algo>
+    (<task>) evaluated (validation seeds)"."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -63,19 +83,35 @@ def plot_runs(run_dirs: list[Path], out_png: Path) -> Path:
 
     if not run_dirs:
         raise UserError("give at least one run dir to plot")
-    groups: dict[tuple[str, str], list[dict[str, np.ndarray]]] = defaultdict(list)
+    groups: dict[tuple[str, str], list[tuple[dict[str, np.ndarray], dict[int, dict]]]]
+    groups = defaultdict(list)
     for run_dir in run_dirs:
         task, algo, curves = _read_run(Path(run_dir))
-        groups[(task, algo)].append(curves)
+        groups[(task, algo)].append((curves, _read_evals(Path(run_dir))))
     figure, axes = plt.subplots(1, 3, figsize=(15, 4), constrained_layout=True)
-    for (task, algo), runs in sorted(groups.items()):
+    evaluated_any = False
+    for (task, algo), group in sorted(groups.items()):
+        runs, evals = [curves for curves, _ in group], [e for _, e in group]
         length = min(len(r["episode"]) for r in runs)
         window = max(1, int(round(SMOOTH_FRACTION * length)))
         episodes = runs[0]["episode"][:length]
         label = f"{algo} ({task}, {len(runs)} seed{'s' if len(runs) > 1 else ''})"
-        for axis, key in zip(axes, ("return", "coverage", "success"), strict=True):
+        for axis, (key, eval_key) in zip(axes, PANELS, strict=True):
             stacked = np.stack([smooth(r[key][:length], window) for r in runs])
-            (line,) = axis.plot(episodes, stacked.mean(axis=0), label=label)
+            eval_episodes, eval_values = _evaluated(evals, eval_key)
+            exploring = f"{label}, {EXPLORING_LABEL}" if len(eval_episodes) else label
+            (line,) = axis.plot(episodes, stacked.mean(axis=0), label=exploring)
+            if len(eval_episodes):
+                evaluated_any = True
+                axis.plot(
+                    eval_episodes,
+                    eval_values,
+                    linestyle="--",
+                    marker="o",
+                    markersize=3,
+                    color=line.get_color(),
+                    label=f"{algo} ({task}) {EVALUATED_LABEL}",
+                )
             if len(runs) > 1:
                 axis.fill_between(
                     episodes,
@@ -92,6 +128,22 @@ def plot_runs(run_dirs: list[Path], out_png: Path) -> Path:
     for axis in axes[1:]:
         axis.set_ylim(-0.02, 1.02)
     axes[0].legend(fontsize=8)
+    if evaluated_any:
+        axes[2].set_title("success rate (smoothed, min-max; evaluated: mean)")
+        axes[2].legend(fontsize=8)
+    return figure
+
+
+def plot_runs(run_dirs: list[Path], out_png: Path) -> Path:
+    """Write learning curves of `run_dirs` to `out_png` (`learning_figure`); returns it.
+
+    Args:
+        run_dirs: run dirs (any tasks, algorithms, seeds).
+        out_png: the figure to write (atomically).
+    """
+    import matplotlib.pyplot as plt
+
+    figure = learning_figure(run_dirs)
     out_png = Path(out_png)
     out_png.parent.mkdir(parents=True, exist_ok=True)
     tmp = out_png.with_name(f".{out_png.name}.tmp{os.getpid()}.png")

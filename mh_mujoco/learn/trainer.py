@@ -4,7 +4,9 @@ A run dir holds `config.json` (resolved task, algorithm, profile, seed, versions
 (one row per finished episode), `commands.jsonl` (one line per start or resume:
 `record_command`), `checkpoints/ckpt_<episodes>.pt` (written atomically: tmp file, fsync,
 os.replace; only tensors and primitive containers, loaded with `weights_only=True`),
-TensorBoard events when `tensorboard` is importable, and `eval.json` after `commands.evaluate`.
+TensorBoard events when `tensorboard` is importable, `evals.csv` with `--eval-every` (one row per
+evaluation during training on the validation episodes: `learn.evals`), and `eval.json` after
+`commands.evaluate`.
 
 Episodes run in rounds of B synchronous envs. Every algorithm gets the same real-step budget per
 episode, T = prod(H_k) (DDPG and MADDPG run the flat task, T real steps against the goals).
@@ -17,7 +19,9 @@ Surviving a kill (SIGKILL included): metrics rows are appended one write() per r
 fsynced before each checkpoint; `--resume` loads the newest checkpoint, keeps exactly the rows
 of its episodes (dropping later rows and a torn last line), deletes temp files a killed writer
 left, and replays the lost rounds, so at most one checkpoint interval (`checkpoint_every`
-episodes or `checkpoint_seconds`) is lost. Every check (config, checkpoint, metrics) runs before
+episodes or `checkpoint_seconds`) is lost. evals.csv is kept the same way: its rows are fsynced
+before each checkpoint and a resume keeps the evaluations made at or before the checkpoint's
+episodes, then continues the schedule. Every check (config, checkpoint, metrics) runs before
 anything in the run dir changes. A trainer holds an flock on the run dir for its lifetime, so a
 second trainer on the same dir is refused; the kernel releases it when the process dies.
 """
@@ -38,6 +42,15 @@ import numpy as np
 import torch
 
 from mh_mujoco.errors import UserError
+from mh_mujoco.learn.evals import (
+    DEFAULT_EVAL_EPISODES,
+    EVAL_COLUMNS,
+    EVALS_FILE,
+    Validation,
+    check_eval_options,
+    checked_evals,
+    eval_line,
+)
 from mh_mujoco.learn.maddpg import PROFILES, Profile
 from mh_mujoco.learn.mhddpg import (
     ALGORITHMS,
@@ -119,6 +132,12 @@ class TrainConfig:
     "recipe_resolved"."""
     checkpoint_every: int = 10_000
     """Checkpoint after the round that crosses each multiple of this many episodes (and at the end)."""
+    eval_every: int | None = None
+    """Evaluate the greedy policy on the validation episodes after the round that reaches or
+    crosses each multiple of this many episodes, into evals.csv (`learn.evals`); None: never
+    (on resume: the run's own, which a different value may not change)."""
+    eval_episodes: int | None = None
+    """Validation episodes per evaluation (None: 64; on resume: the run's own)."""
     checkpoint_seconds: float = 300.0
     """Also checkpoint when this much wall time has passed since the last one. A checkpoint
     holds the replay buffers (up to ~0.4 GB per full level-0 buffer of 3 robots)."""
@@ -175,6 +194,9 @@ def _validate(config: TrainConfig) -> None:
         )
     if config.learner_threads not in (1, 2):
         raise UserError(f"learner_threads must be 1 or 2, got {config.learner_threads!r}")
+    check_eval_options(config.eval_every, config.eval_episodes)
+    if config.eval_episodes is not None and config.eval_every is None and not config.resume:
+        raise UserError("--eval-episodes needs --eval-every EPISODES (how often to evaluate)")
     if not config.checkpoint_seconds > 0:
         raise UserError(f"checkpoint_seconds must be > 0, got {config.checkpoint_seconds!r}")
 
@@ -207,6 +229,41 @@ def _versions() -> dict[str, str]:
     }
 
 
+PATH_CACHE_BUDGET_MB = 1024.0
+"""The path fields that a run's training arenas cache, all together (each arena gets an equal
+share; `sim.geodesic`). A run on one arena keeps the env's own, uncapped cache."""
+ARENA_STREAM = 0x41524E41
+"""Mixed into the seed of the arena draws, so they are a stream of their own."""
+
+
+def training_arena(seed: int, round_index: int, count: int) -> int:
+    """The index of the training arena that round `round_index` of a run of `seed` plays: a
+    function of the two alone, so that a resume draws exactly as a straight run."""
+    return int(np.random.default_rng([seed, round_index, ARENA_STREAM]).integers(count))
+
+
+def arena_env(task, arena, obs_dims, num_envs, seed, algo, physics_threads, cache_mb):
+    """The training env of one of the task's arenas; UserError when the arena breaks a rule or
+    its observations would not fit the run's networks."""
+    import mh_mujoco
+
+    env = mh_mujoco.make_env(
+        dataclasses.replace(task, arena=arena, training_arenas=()),
+        num_envs=num_envs,
+        seed=seed,
+        flat=algo != "mhddpg",
+        nthread=physics_threads,
+        path_cache_mb=cache_mb,
+    )
+    dims = [env.obs_dim(k) for k in range(env.num_levels)]
+    if dims != obs_dims:
+        raise UserError(
+            f"training arena {arena!r} gives observations of {dims} values per level, the run's "
+            f"networks take {obs_dims}"
+        )
+    return env
+
+
 class Run:
     """Everything live in a training run: env, learner, buffers, random states
     (`learner_threads`: see `TrainConfig`)."""
@@ -228,6 +285,13 @@ class Run:
             task, num_envs=num_envs, seed=seed, flat=algo != "mhddpg", nthread=physics_threads
         )
         obs_dims = [self.env.obs_dim(k) for k in range(self.env.num_levels)]
+        self.training_envs = [self.env]
+        if task.training_arenas:  # one env per arena, built (and checked) before training
+            cache_mb = PATH_CACHE_BUDGET_MB / len(task.training_arenas)
+            self.training_envs = [
+                arena_env(task, arena, obs_dims, num_envs, seed, algo, physics_threads, cache_mb)
+                for arena in task.training_arenas
+            ]
         init_seed, noise_seed, sample_seed = np.random.SeedSequence(seed).generate_state(
             3, np.uint64
         )
@@ -257,7 +321,11 @@ class Run:
         overshoot): a resume records them before it plays on, as a straight run would have."""
 
     def play_round(self) -> dict[str, np.ndarray]:
-        """One training round of B episodes."""
+        """One training round of B episodes (in the round's arena: `training_arena`)."""
+        if self.task.training_arenas:
+            self.env = self.training_envs[
+                training_arena(self.seed, self.rounds, len(self.training_envs))
+            ]
         stats = run_episode(
             self.env,
             self.learner,
@@ -360,6 +428,7 @@ def _train_locked(
                 "buffers or optimiser state); train a new run with another --out"
             )
         task, profile, num_envs = stored.task, stored.profile, stored.num_envs
+        eval_every, eval_episodes = stored_eval_options(run_dir, stored.config, config)
         if config.episodes < checkpoint_state["episodes"]:
             raise UserError(
                 f"--episodes {config.episodes} is below the {checkpoint_state['episodes']} episodes "
@@ -368,6 +437,10 @@ def _train_locked(
     else:
         profile, task = resolve_profile(config, task)
         num_envs = config.num_envs if config.num_envs is not None else min(64, config.episodes)
+        eval_every = config.eval_every
+        eval_episodes = (
+            None if eval_every is None else config.eval_episodes or DEFAULT_EVAL_EPISODES
+        )
 
     torch.set_num_threads(config.num_threads)
     run = Run(
@@ -379,14 +452,31 @@ def _train_locked(
         config.learner_threads,
         config.physics_threads,
     )
-    metrics_path = run_dir / "metrics.csv"
+    metrics_path, evals_path = run_dir / "metrics.csv", run_dir / EVALS_FILE
+    validation = None
+    if eval_every is not None:
+        validation = Validation(
+            task,
+            flat=config.algo != "mhddpg",
+            every=eval_every,
+            episodes=eval_episodes,
+            nthread=config.physics_threads,
+        )
     if checkpoint_state is not None:
         run.load(checkpoint_state)  # UserError when it does not fit the config
         metrics_text = checked_metrics(metrics_path, run.episodes, METRIC_COLUMNS)
+        evals_text = None
+        if validation is not None:
+            try:
+                evals_text = checked_evals(evals_path, run.episodes)
+            except UserError as exc:
+                raise UserError(f"cannot resume: {exc}; restore it or delete it") from None
         # Everything is checked: from here on the run dir may change.
         for stray in stray_temp_files(run_dir):  # left by a writer that was killed
             stray.unlink(missing_ok=True)
         atomic_write_text(metrics_path, metrics_text)
+        if evals_text is not None:
+            atomic_write_text(evals_path, evals_text)
     else:
         record = {
             "task": task.to_dict(),
@@ -398,18 +488,45 @@ def _train_locked(
             "versions": _versions(),
             "flat": config.algo != "mhddpg",
             "episode_steps": task.episode_steps,
+            "eval_every": eval_every,
+            "eval_episodes": eval_episodes,
         }
         if config.recipe is not None:
             record.update(recipe=config.recipe["name"], recipe_resolved=config.recipe)
         atomic_write_text(run_dir / "config.json", json.dumps(record, indent=2) + "\n")
         atomic_write_text(metrics_path, ",".join(METRIC_COLUMNS) + "\n")
+        if validation is not None:
+            atomic_write_text(evals_path, ",".join(EVAL_COLUMNS) + "\n")
         (run_dir / "checkpoints").mkdir(exist_ok=True)
     record_command(run_dir, config, run.episodes)
     try:
-        _train_loop(run, config, run_dir, metrics_path)
+        _train_loop(run, config, run_dir, metrics_path, validation)
     finally:
         run.learner.close()
     return run_dir
+
+
+def stored_eval_options(
+    run_dir: Path, stored: dict, config: TrainConfig
+) -> tuple[int | None, int | None]:
+    """A resumed run's eval_every and eval_episodes from its config.json (None, None for a run
+    without evaluations); UserError when they are malformed or the config asks for others."""
+    every, episodes = stored.get("eval_every"), stored.get("eval_episodes")
+    invalid = f"cannot resume: {run_dir / 'config.json'} is not a valid run config: "
+    check_eval_options(every, episodes, invalid)
+    if (every is None) != (episodes is None):
+        raise UserError(
+            f"{invalid}eval_every {every!r} with eval_episodes {episodes!r} (both are set or "
+            "both null)"
+        )
+    for flag, asked, value in (
+        ("--eval-every", config.eval_every, every),
+        ("--eval-episodes", config.eval_episodes, episodes),
+    ):
+        if asked is not None and asked != value:
+            trained = f"{flag} {value}" if value is not None else f"no {flag}"
+            raise UserError(f"cannot resume: {run_dir} was trained with {trained}, not {asked}")
+    return every, episodes
 
 
 def record_command(run_dir: Path, config: TrainConfig, from_episodes: int) -> None:
@@ -441,7 +558,13 @@ def _write_all(handle, data: bytes) -> None:
         view = view[handle.write(view) :]
 
 
-def _train_loop(run: Run, config: TrainConfig, run_dir: Path, metrics_path: Path) -> None:
+def _train_loop(
+    run: Run,
+    config: TrainConfig,
+    run_dir: Path,
+    metrics_path: Path,
+    validation: Validation | None,
+) -> None:
     from tqdm import tqdm
 
     writer = _tensorboard(run_dir)
@@ -455,10 +578,17 @@ def _train_loop(run: Run, config: TrainConfig, run_dir: Path, metrics_path: Path
     )
     next_checkpoint = (run.episodes // config.checkpoint_every + 1) * config.checkpoint_every
     last_checkpoint = time.monotonic()
+    if validation is not None:
+        validation.start(run.episodes)
+    evals_path = run_dir / EVALS_FILE
     try:
         # Unbuffered appends, one write() of whole lines per round: a kill leaves at most a
         # torn last line, past the last checkpoint, which a resume drops.
-        with metrics_path.open("ab", buffering=0) as metrics_file:
+        with contextlib.ExitStack() as files:
+            metrics_file = files.enter_context(metrics_path.open("ab", buffering=0))
+            evals_file = None
+            if validation is not None:
+                evals_file = files.enter_context(evals_path.open("ab", buffering=0))
             while run.episodes < config.episodes:
                 if run.pending_rows:  # a resume inside the last round: record its episodes
                     lines = run.pending_rows[: config.episodes - run.episodes]
@@ -486,9 +616,23 @@ def _train_loop(run: Run, config: TrainConfig, run_dir: Path, metrics_path: Path
                     writer.add_scalar("perf/success", success, run.episodes)
                     for key, value in run.learning.last_stats.items():
                         writer.add_scalar(key, value, run.episodes)
+                if validation is not None and validation.due(run.episodes):
+                    # its own env and clock: the training's state and wall_s are untouched
+                    evaluation = validation.evaluate(
+                        run.learner,
+                        episode=run.episodes,
+                        env_steps=run.learning.env_steps,
+                        wall_s=run.wall_s,
+                    )
+                    _write_all(evals_file, eval_line(evaluation).encode())
+                    if writer is not None:
+                        for key in ("success_rate", "coverage", "return_mean"):
+                            writer.add_scalar(f"eval/{key}", evaluation[key], run.episodes)
                 overdue = time.monotonic() - last_checkpoint >= config.checkpoint_seconds
                 if run.episodes >= next_checkpoint or run.episodes >= config.episodes or overdue:
                     os.fsync(metrics_file.fileno())  # its rows are on disk before the checkpoint
+                    if evals_file is not None:
+                        os.fsync(evals_file.fileno())
                     save_checkpoint(run_dir / "checkpoints", run.episodes, run.state())
                     last_checkpoint = time.monotonic()
                     next_checkpoint = (
