@@ -131,13 +131,15 @@ def cmd_eval(args: argparse.Namespace) -> int:
             from mh_mujoco.learn.commands import eval_run_dir
         except ImportError as exc:
             raise UserError(f"evaluating a run dir needs the learners ({exc})") from exc
-        summary = eval_run_dir(target, args.episodes, args.seed)
+        summary = eval_run_dir(target, args.episodes, args.seed, arena=args.arena)
     else:
         if args.policy is None:
             raise UserError(
                 f"{args.target!r} is not a run dir; to evaluate a task pass --policy {{random,heuristic}}"
             )
-        summary = evaluate_scripted(args.target, args.policy, args.episodes, args.seed)
+        summary = evaluate_scripted(
+            args.target, args.policy, args.episodes, args.seed, arena=args.arena
+        )
     if args.json:
         _print_json(summary)
     else:
@@ -147,14 +149,68 @@ def cmd_eval(args: argparse.Namespace) -> int:
     return 0
 
 
-def evaluate_scripted(task_name: str, policy_name: str, episodes: int, seed: int) -> dict:
-    """Success and friends of a scripted policy on a task (the flat real level)."""
+def evaluate_scripted(
+    task_name: str, policy_name: str, episodes: int, seed: int, arena: str | None = None
+) -> dict:
+    """Success and friends of a scripted policy on a task (the flat real level); with `arena`,
+    the task with only its arena replaced (the result then names it)."""
     from mh_mujoco.evaluate import run_episodes, summarise
     from mh_mujoco.policies import scripted_env_policy
 
-    env, policy = scripted_env_policy(task_name, policy_name, min(episodes, 64), seed)
+    task = task_name if arena is None else _task_with_arena(task_name, arena)
+    env, policy = scripted_env_policy(task, policy_name, min(episodes, 64), seed)
     summary = summarise(run_episodes(env, policy, episodes, seed))
-    return {"task": env.task.name, "policy": policy_name, "seed": seed, **summary}
+    named = {} if arena is None else {"arena": arena}
+    return {"task": env.task.name, "policy": policy_name, "seed": seed, **named, **summary}
+
+
+def _task_with_arena(task_name, arena: str):
+    """The TaskSpec of a task name or file with only its arena replaced (UserError if bad)."""
+    from mh_mujoco.arenas import with_arena
+    from mh_mujoco.task import load_task
+
+    return with_arena(load_task(task_name), arena)
+
+
+# -- make-arena ------------------------------------------------------------------------------
+def cmd_make_arena(args: argparse.Namespace) -> int:
+    """`mh-mujoco make-arena --seed S [--style ...] [--meshes] [--tries K] [--count N] --out
+    FILE.xml | DIR`: generate arenas that pass check-arena and play (`mh_mujoco.arenas`)."""
+    from mh_mujoco.arenas import arena_name, generate_arena
+    from mh_mujoco.files import atomic_write_text
+
+    out = Path(args.out)
+    if args.count is None:
+        if out.suffix != ".xml" or out.is_dir():
+            raise UserError(f"--out must be an .xml file (or a directory with --count), got {out}")
+        targets = [(args.seed, out)]
+    else:
+        if out.suffix == ".xml" or out.is_file():
+            raise UserError(f"--count N writes N files into a directory; --out {out} is a file")
+        targets = [
+            (seed, out / f"{arena_name(args.style, seed)}.xml")
+            for seed in range(args.seed, args.seed + args.count)
+        ]
+    existing = [str(path) for _, path in targets if path.exists()]
+    if existing and not args.force:
+        raise UserError(f"{existing[0]} exists; remove it, name another --out, or pass --force")
+    if not targets[0][1].parent.exists() and args.count is None:
+        raise UserError(f"--out {out}: directory {out.parent} does not exist")
+    made = [
+        (path, generate_arena(seed, args.style, args.meshes, args.tries)) for seed, path in targets
+    ]  # every arena first: a refused one leaves nothing written
+    if args.count is not None:
+        out.mkdir(parents=True, exist_ok=True)
+    for path, arena in made:
+        atomic_write_text(path, arena.xml)
+        check = arena.check
+        print(
+            f"wrote {path}: {arena.style} arena, seed {arena.seed} (draw {arena.draw}); heuristic "
+            f"{100 * check.heuristic_success:.1f} % of {check.episodes} check episodes; farthest "
+            f"goal {check.farthest_goal_m:.1f} m of the {check.reach_m:.1f} m a 40-step episode "
+            "covers"
+        )
+    return 0
 
 
 # -- bench -----------------------------------------------------------------------------------
@@ -195,8 +251,48 @@ def build_parser() -> argparse.ArgumentParser:
         "--episodes", type=_positive_int, default=50, help="episodes to run (default 50)"
     )
     p.add_argument("--seed", type=_seed, default=0, help="seed of the evaluation episodes")
+    p.add_argument(
+        "--arena",
+        default=None,
+        metavar="NAME|FILE.xml",
+        help="run the task (or the run's task) with only its arena replaced: a shipped arena "
+        "or an arena file; prints the figures, never writes the run's eval.json",
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_eval)
+
+    p = sub.add_parser(
+        "make-arena", help="generate arenas that pass check-arena and the heuristic's 95 % check"
+    )
+    p.add_argument("--seed", type=_seed, required=True, help="the layout's seed (>= 0)")
+    p.add_argument(
+        "--style",
+        choices=("doors", "pillars", "aisles", "mixed"),
+        default="mixed",
+        help="walls with doors, a pillar field, warehouse aisles, or a door wall with scattered "
+        "obstacles (default mixed)",
+    )
+    p.add_argument(
+        "--meshes", action="store_true", help="use the convex meshes of assets/meshes/ too"
+    )
+    p.add_argument(
+        "--tries",
+        type=_positive_int,
+        default=10,
+        metavar="K",
+        help="draws of the seed to try before refusing (default 10): draw d uses "
+        "numpy.random.default_rng([SEED, d])",
+    )
+    p.add_argument(
+        "--count",
+        type=_positive_int,
+        default=None,
+        metavar="N",
+        help="make N arenas, seeds SEED..SEED+N-1, as --out DIR/<style>_<seed>.xml",
+    )
+    p.add_argument("--out", required=True, help="FILE.xml, or a directory with --count")
+    p.add_argument("--force", action="store_true", help="overwrite existing files")
+    p.set_defaults(func=cmd_make_arena)
 
     p = sub.add_parser("bench", help="env (and learner) speed, against raw mujoco.batch and mpe2")
     p.add_argument("--json", action="store_true", help="print one JSON object")
@@ -236,11 +332,14 @@ def _command_task(args: argparse.Namespace):
         return None
     target = Path(getattr(args, argument))
     if not target.is_dir():
-        return load_task(str(target))
-    try:
-        return TaskSpec.from_dict(json.loads((target / "config.json").read_text())["task"])
-    except (OSError, ValueError, KeyError, TypeError):
-        return None  # the command itself has read it; nothing to check
+        task = load_task(str(target))
+    else:
+        try:
+            task = TaskSpec.from_dict(json.loads((target / "config.json").read_text())["task"])
+        except (OSError, ValueError, KeyError, TypeError):
+            return None  # the command itself has read it; nothing to check
+    arena = getattr(args, "arena", None)
+    return task if arena is None else _task_with_arena(task, arena)
 
 
 def warn_task_length(args: argparse.Namespace) -> None:

@@ -1,12 +1,15 @@
 """`mh-mujoco demo`: the front door. A bundled MH-DDPG policy, evaluated, rolled out, filmed.
 
-    mh-mujoco demo [--policy NAME] [--out DIR] [--episodes N]
+    mh-mujoco demo [--policy NAME] [--out DIR] [--episodes N] [--arena NAME|FILE.xml]
 
 1. loads `assets/checkpoints/NAME/` (a weights-only run dir, `learn.export`) and prints the
    figures it was shipped with (its eval.json, from tools/reproduce.py);
 2. re-evaluates it on other seeds, beside the scripted heuristic on the same episodes;
 3. writes a rollout file and an mp4 of it, and the heuristic's for comparison;
 4. prints how to open them in the viewer.
+
+With --arena (a user's arena file, a generated one or a shipped name), steps 2-4 play the
+policy's task with only its arena replaced.
 
 Nothing is overwritten: each demo writes a new `runs/demo/<time>/` unless --out names a new or
 empty directory.
@@ -67,7 +70,7 @@ def _figures(result: dict) -> str:
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
-    from mh_mujoco.cli import build_parser, evaluate_scripted
+    from mh_mujoco.cli import _task_with_arena, build_parser, evaluate_scripted
     from mh_mujoco.learn.commands import evaluate
 
     names = bundled_policies()
@@ -76,16 +79,21 @@ def cmd_demo(args: argparse.Namespace) -> int:
             f"no bundled policy {args.policy!r}; bundled: {', '.join(names) or '(none)'}"
         )
     policy_dir = CHECKPOINTS_DIR / args.policy
-    out = _output_dir(args.out)
     shipped = json.loads((policy_dir / "eval.json").read_text())
+    if args.arena is not None:
+        _task_with_arena(shipped["task"], args.arena)  # a bad arena: one error, nothing made
+    out = _output_dir(args.out)
     print(
         f"policy {args.policy}: {shipped['algo']} on {shipped['task']}, "
         f"{shipped['trained_episodes']} training episodes"
     )
     rows = [(f"shipped eval ({shipped['episodes']} episodes, seed {shipped['seed']})", shipped)]
-    result = evaluate(policy_dir, args.episodes, DEMO_SEED)
-    rows.append((f"re-evaluated ({args.episodes} episodes, seed {DEMO_SEED})", result))
-    heuristic = evaluate_scripted(shipped["task"], "heuristic", args.episodes, DEMO_SEED)
+    result = evaluate(policy_dir, args.episodes, DEMO_SEED, arena=args.arena)
+    where = "" if args.arena is None else f" on arena {args.arena}"
+    rows.append((f"re-evaluated{where} ({args.episodes} episodes, seed {DEMO_SEED})", result))
+    heuristic = evaluate_scripted(
+        shipped["task"], "heuristic", args.episodes, DEMO_SEED, arena=args.arena
+    )
     rows.append(("scripted heuristic, the same episodes", heuristic))
     width = max(len(label) for label, _ in rows)
     for label, figures in rows:
@@ -96,6 +104,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
         argv += ["--out", str(out / f"{label}.rollout.npz"), "--video", str(out / f"{label}.mp4")]
         if label == "heuristic":
             argv += ["--policy", "heuristic"]
+        if args.arena is not None:
+            argv += ["--arena", args.arena]
         rollout_args = parser.parse_args(argv)
         rollout_args.func(rollout_args)
     exe = sys.argv[0] if Path(sys.argv[0]).name == "mh-mujoco" else "mh-mujoco"
@@ -115,5 +125,12 @@ def register(subparsers) -> None:
     p.add_argument("--out", default=None, help="a new directory (default runs/demo/<time>/)")
     p.add_argument(
         "--episodes", type=positive_int, default=200, help="evaluation episodes (default 200)"
+    )
+    p.add_argument(
+        "--arena",
+        default=None,
+        metavar="NAME|FILE.xml",
+        help="play the policy (and the heuristic) on another arena: your own file, a generated "
+        "one (`mh-mujoco make-arena`) or a shipped name",
     )
     p.set_defaults(func=cmd_demo)

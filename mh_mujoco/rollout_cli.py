@@ -2,6 +2,7 @@
 
 mh-mujoco rollout (RUN_DIR | TASK --policy random|heuristic) [--episodes N] [--seed S]
                   --out FILE.rollout.npz [--video FILE.mp4|.gif] [--view oblique|top]
+                  [--arena NAME|FILE.xml]
 mh-mujoco render ROLLOUT --out FILE.mp4|FILE.gif|FILE.png [--frames 0,10,40] [--episode E]
                  [--width W] [--height H] [--fps F] [--trail S] [--view oblique|top] [--shadows]
 mh-mujoco view PATH [--host 127.0.0.1] [--port 8080] [--export FILE.html]
@@ -86,19 +87,29 @@ def check_output_path(path: str | Path, suffixes: tuple[str, ...]) -> Path:
 
 
 # -- policies -------------------------------------------------------------------------------------
-def run_dir_env_policy(run_dir: Path, num_envs: int, seed: int):
-    """(env, policy, label) of a run dir's latest checkpoint, acting deterministically."""
+def run_dir_env_policy(run_dir: Path, num_envs: int, seed: int, arena: str | None = None):
+    """(env, policy, label) of a run dir's latest checkpoint, acting deterministically (with
+    `arena`: on the run's task with only its arena replaced)."""
     from mh_mujoco.learn.policy import load_run_policy
 
-    run = load_run_policy(run_dir, num_envs, seed)
+    run = load_run_policy(run_dir, num_envs, seed, arena=arena)
     return run.env, run.policy, f"{run.algo}:{Path(run_dir).name}/{run.checkpoint.name}"
 
 
-def scripted_env_policy(task_name: str, policy_name: str, num_envs: int, seed: int):
-    """(env, policy, label) of a scripted policy on a task's flat env."""
+def scripted_env_policy(
+    task_name: str, policy_name: str, num_envs: int, seed: int, arena: str | None = None
+):
+    """(env, policy, label) of a scripted policy on a task's flat env (with `arena`: the task
+    with only its arena replaced)."""
     from mh_mujoco.policies import scripted_env_policy as build
 
-    env, policy = build(task_name, policy_name, num_envs, seed)
+    task = task_name
+    if arena is not None:
+        from mh_mujoco.arenas import with_arena
+        from mh_mujoco.task import load_task
+
+        task = with_arena(load_task(task_name), arena)
+    env, policy = build(task, policy_name, num_envs, seed)
     return env, policy, policy_name
 
 
@@ -132,14 +143,16 @@ def cmd_rollout(args: argparse.Namespace) -> int:
     if target.is_dir():
         if args.policy is not None:
             raise UserError("--policy applies to a TASK; a RUN_DIR rolls out its trained policy")
-        env, policy, label = run_dir_env_policy(target, num_envs, args.seed)
+        env, policy, label = run_dir_env_policy(target, num_envs, args.seed, args.arena)
     else:
         if args.policy is None:
             raise UserError(
                 f"{args.target!r} is not a run dir; to roll out a task pass "
                 f"--policy {{{','.join(POLICIES)}}}"
             )
-        env, policy, label = scripted_env_policy(args.target, args.policy, num_envs, args.seed)
+        env, policy, label = scripted_env_policy(
+            args.target, args.policy, num_envs, args.seed, args.arena
+        )
 
     writer: VideoWriter | None = None
     renderer = None
@@ -315,6 +328,12 @@ def register(subparsers) -> None:
     p.add_argument("--seed", type=seed_arg, default=0, help="seed of the episodes (>= 0)")
     p.add_argument("--out", required=True, help="the rollout file to write (NAME.rollout.npz)")
     p.add_argument("--video", help="also render a video as it goes (.mp4 or .gif)")
+    p.add_argument(
+        "--arena",
+        default=None,
+        metavar="NAME|FILE.xml",
+        help="roll out the task (or the run's task) with only its arena replaced",
+    )
     _add_render_flags(p, video_only=True)
     p.set_defaults(func=cmd_rollout)
 

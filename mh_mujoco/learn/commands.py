@@ -89,18 +89,22 @@ def cmd_plot(args: argparse.Namespace) -> int:
     return 0
 
 
-def eval_run_dir(run_dir: Path, episodes: int, seed: int) -> dict:
-    """Evaluate a run dir's latest checkpoint (the `eval RUN_DIR` figures; writes eval.json)."""
-    return evaluate(Path(run_dir), episodes, seed)
+def eval_run_dir(run_dir: Path, episodes: int, seed: int, arena: str | None = None) -> dict:
+    """Evaluate a run dir's latest checkpoint (the `eval RUN_DIR` figures; writes eval.json,
+    but not with `arena`)."""
+    return evaluate(Path(run_dir), episodes, seed, arena=arena)
 
 
-def evaluate(run_dir: Path, episodes: int, seed: int) -> dict:
+def evaluate(run_dir: Path, episodes: int, seed: int, arena: str | None = None) -> dict:
     """Evaluate a run's latest checkpoint deterministically (softmax of the logits, no noise).
 
     Episodes run in rounds of B = min(64, episodes) envs reset with seeds seed, seed + 1, ...
     (`mh_mujoco.evaluate.run_episodes`, the same episodes as the scripted policies' eval).
     Writes (not for an exported, weights-only run dir) and returns `eval.json`: success_rate, coverage, return_mean, return_std,
     collisions_mean, obstacle_hits_mean, episodes, seed, task, algo, checkpoint, trained_episodes.
+    With `arena` (`mh-mujoco eval RUN_DIR --arena NAME|FILE.xml`) the run's task runs with only
+    its arena replaced, and the result (with "arena") is returned only: eval.json stays the
+    run's own figure on its own arena.
     """
     from mh_mujoco.evaluate import run_episodes, summarise
     from mh_mujoco.learn.policy import load_run_policy
@@ -112,7 +116,7 @@ def evaluate(run_dir: Path, episodes: int, seed: int) -> dict:
     if not (isinstance(seed, int) and seed >= 0):
         raise UserError(f"--seed must be a non-negative integer, got {seed!r}")
     try:
-        loaded = load_run_policy(run_dir, num_envs=min(64, episodes), seed=seed)
+        loaded = load_run_policy(run_dir, num_envs=min(64, episodes), seed=seed, arena=arena)
     except UserError as exc:  # torch's load_state_dict messages span several lines
         raise UserError(" ".join(str(exc).split())) from exc
     result: dict = summarise(run_episodes(loaded.env, loaded.policy, episodes, seed))
@@ -125,6 +129,9 @@ def evaluate(run_dir: Path, episodes: int, seed: int) -> dict:
             "trained_episodes": loaded.trained_episodes,
         }
     )
+    if arena is not None:  # another arena's figures are not the run's: printed, never stored
+        result["arena"] = arena
+        return result
     if not loaded.exported:  # a bundled policy keeps the eval.json it was shipped with
         atomic_write_text(run_dir / "eval.json", json.dumps(result, indent=2) + "\n")
     return result
