@@ -81,7 +81,15 @@ def polar(origins: np.ndarray, targets: np.ndarray) -> np.ndarray:
 class HierarchyEnv:
     """B environments x N robots x K levels. Build it with `make_env`."""
 
-    def __init__(self, task: TaskSpec, *, num_envs: int, seed: int, nthread: int = 0):
+    def __init__(
+        self,
+        task: TaskSpec,
+        *,
+        num_envs: int,
+        seed: int,
+        nthread: int = 0,
+        path_cache_mb: float | None = None,
+    ):
         if not (isinstance(num_envs, int) and num_envs >= 1):
             raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
         self.task = task
@@ -126,7 +134,7 @@ class HierarchyEnv:
             grid = free_space_grid(self.arena, clearance=clearance)
         free_space = grid if slide else None
         # path lengths to goals and subgoals (their fields cached), for distances and views
-        self._paths = GoalDistance(grid) if uses_paths else None
+        self._paths = GoalDistance(grid, path_cache_mb) if uses_paths else None
         self.abstract = [
             AbstractLevel(
                 num_envs=num_envs,
@@ -569,6 +577,7 @@ def make_env(
     *,
     flat: bool = False,
     nthread: int = 0,
+    path_cache_mb: float | None = None,
 ) -> HierarchyEnv:
     """The batched HierarchyEnv of a task (name, task file or TaskSpec).
 
@@ -579,8 +588,11 @@ def make_env(
         flat: use one level (task.flat()): the real level runs all T steps against the task
             goals, as DDPG and MADDPG do.
         nthread: threads for MuJoCo's batch (0: all CPUs).
+        path_cache_mb: cap on the path fields the env caches (`sim.geodesic`; None: none).
     """
     spec = load_task(task)
     if flat:
         spec = spec.flat()
-    return HierarchyEnv(spec, num_envs=num_envs, seed=seed, nthread=nthread)
+    return HierarchyEnv(
+        spec, num_envs=num_envs, seed=seed, nthread=nthread, path_cache_mb=path_cache_mb
+    )

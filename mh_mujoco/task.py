@@ -209,10 +209,20 @@ class TaskSpec:
     """How the levels below the top observe their subgoals (their own first, then the other
     robots'): "straight" (the paper) or "path", as `goal_view`. With the paper's free abstract
     moves a subgoal may lie behind an obstacle; "path" shows the robot the way round to it."""
+    training_arenas: tuple[str, ...] = ()
+    """Arenas (names or MJCF paths, as `arena`) that training draws from, one per round of B
+    envs: round r of a run of seed s plays `training_arenas[i]`, i drawn from (s, r) alone, so
+    a resume draws as a straight run does. Empty (the paper): `arena` alone. Evaluation,
+    rollouts and demos play `arena` (or `--arena`); the arenas must share the robots' playable
+    bounds only as far as the task's goals and spawns need (check-arena's rules)."""
 
     def __post_init__(self) -> None:
         check_field_types(self, TaskError)
         check_field_types(self.reward, TaskError)  # its choices and ranges: below
+        if not all(isinstance(a, str) and a for a in self.training_arenas):
+            raise TaskError(
+                f"training_arenas must be arena names or .xml paths, got {self.training_arenas!r}"
+            )
         if not self.reward.goal_weight > 0:
             raise TaskError(f"reward goal_weight must be > 0, got {self.reward.goal_weight!r}")
         if self.robot not in ROBOT_KINDS:
@@ -341,6 +351,8 @@ class TaskSpec:
         data = dict(data)
         data["levels"] = tuple(LevelSpec(**level) for level in data["levels"])
         data["reward"] = RewardSpec(**data["reward"])
+        if "training_arenas" in data:  # JSON lists; absent from run dirs made before it
+            data["training_arenas"] = tuple(data["training_arenas"])
         if "sensing" in data:  # absent from run dirs made before range sensing
             sensing = dict(data["sensing"])
             sensing["levels"] = tuple(sensing.get("levels", (0,)))

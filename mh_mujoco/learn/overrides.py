@@ -7,7 +7,8 @@ A key names a `Profile` field (`twin_critics=False`), with the prefix `reward.` 
 flag) `TaskSpec` field (`task.goal_order=nearest`) or, by a dotted path, a plain field of one of
 its parts: `task.sensing.see_robots=True` (the `RangeSensing`), `task.levels.1.horizon=4` (level
 1's `LevelSpec`; levels are numbered from 0, the real level). A value is parsed as None,
-True/False, an integer, a float, else text, and must have the type of the field it replaces.
+True/False, an integer, a float, else text, and must have the type of the field it replaces;
+a field of several names takes them comma-separated (`task.training_arenas=low,mid,high`).
 Path changes are applied one by one after the plain ones, in the order given, and the task's
 own checks run on the result (so `task.levels.0.horizon=10 --set task.levels.1.horizon=4`
 changes the hierarchy's horizons; note that it also changes the episode length, their product).
@@ -77,6 +78,9 @@ def _checked(owner, name: str, value, what: str):
     elif isinstance(current, str):
         if isinstance(value, str):
             return value
+    elif str(fields[name].type).startswith("tuple[str"):  # comma-separated: a,b,c
+        if isinstance(value, str):
+            return tuple(part.strip() for part in value.split(",") if part.strip())
     else:
         raise UserError(f"--set cannot change {what} field {name!r} (of type {fields[name].type})")
     raise UserError(f"--set {name}: expected a value of type {fields[name].type}, got {value!r}")
@@ -169,6 +173,8 @@ def stored_mismatch(stored: dict, overrides: dict) -> str | None:
             have = _stored_at(stored["task"], key[len(TASK_PREFIX) :].split("."))
         else:
             have = stored["profile"].get(key)
+        if isinstance(have, list) and isinstance(value, str):  # a tuple field, comma-separated
+            have = ",".join(str(part) for part in have)
         if have != value and not (isinstance(have, float) and have == value):
             return f"{key}={have}"
     return None

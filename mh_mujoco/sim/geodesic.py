@@ -39,7 +39,11 @@ bowl; the grid's cells near a goal that lies by an obstacle would otherwise add 
 class GoalDistance:
     """Batched geodesic robot-goal distances on one free-space grid (see the module docstring)."""
 
-    def __init__(self, grid: FreeSpaceGrid):
+    def __init__(self, grid: FreeSpaceGrid, max_cached_mb: float | None = None):
+        """Args: grid: the arena's free-space grid; max_cached_mb: a cap on the cached fields
+        (None: none; at most every free cell's field). Over it, the cache is emptied at the
+        next `set_goals` and refilled as goals come: distances never change, only the time
+        spent recomputing fields (a run that meets many arenas keeps its memory bounded)."""
         self.grid = grid
         height, width = grid.free.shape
         self._index, self._graph = free_graph(grid)
@@ -57,6 +61,10 @@ class GoalDistance:
         self._row_of_node = np.full(int(grid.free.sum()), -1, dtype=np.int64)
         self._fields = np.zeros((0, height * width), np.float32)  # rows [0, _cached) are used
         self._cached = 0
+        row_bytes = height * width * 4
+        self._max_rows = (
+            None if max_cached_mb is None else max(1, int(max_cached_mb * 2**20 // row_bytes))
+        )
         self._goal_rows: np.ndarray | None = None
         self._goals: np.ndarray | None = None
 
@@ -90,6 +98,10 @@ class GoalDistance:
 
     def set_goals(self, goals: np.ndarray) -> None:
         """(B, M, 2) the goals of the episodes that start (call at every reset)."""
+        if self._max_rows is not None and self._cached > self._max_rows:
+            self._row_of_node[:] = -1  # no rows are held between episodes but these
+            self._cached = 0
+            self._fields = self._fields[: self._max_rows].copy()
         self._goals = np.asarray(goals, dtype=np.float64).copy()
         self._goal_rows, self._sources = self._goal_fields(self._goals)
 
