@@ -99,13 +99,14 @@ def check_playable(
     task = spread_task(name="generated", arena=str(Path(path).resolve()))
     top_speed = robot_model(task.robot).top_speed(task.levels[0].sensitivity)
     length = measure(load_arena(path), task.episode_steps, task.control_dt, top_speed)
-    figures = {"farthest_goal_m": length.needed, "reach_m": length.covered}
     if length.too_short:
         reason = (
             f"goals lie up to {length.needed:.1f} m (free-space path) from the spawn region, "
             f"beyond the {length.covered:.1f} m a robot covers in {task.episode_steps} steps"
         )
-        return Playability(ok=False, reason=reason, **figures)
+        return Playability(
+            ok=False, reason=reason, farthest_goal_m=length.needed, reach_m=length.covered
+        )
     env, policy = scripted_env_policy(task, "heuristic", min(64, episodes), seed)
     success = float(run_episodes(env, policy, episodes, seed)["success"].mean())
     ok = success >= MIN_HEURISTIC_SUCCESS
@@ -114,7 +115,12 @@ def check_playable(
         f"{100 * MIN_HEURISTIC_SUCCESS:.0f} %"
     )  # fmt: skip
     return Playability(
-        ok=ok, reason=reason, heuristic_success=success, episodes=episodes, **figures
+        ok=ok,
+        reason=reason,
+        heuristic_success=success,
+        episodes=episodes,
+        farthest_goal_m=length.needed,
+        reach_m=length.covered,
     )
 
 

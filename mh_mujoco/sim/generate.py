@@ -316,10 +316,10 @@ def layout_xml(layout: Layout, name: str, comment: str = "") -> str:
     ):
         walls.add_geom(name=wall, type=box, pos=pos, size=size, material="wall")
     obstacles = world.add_body(name="obstacles")
-    for piece in layout.boxes:
+    for block in layout.boxes:
         obstacles.add_geom(
-            name=piece.name, type=box, pos=[piece.x, piece.y, piece.sz],
-            size=[piece.sx, piece.sy, piece.sz], material="barrier",
+            name=block.name, type=box, pos=[block.x, block.y, block.sz],
+            size=[block.sx, block.sy, block.sz], material="barrier",
         )  # fmt: skip
     for piece in layout.rounds:
         if piece.mesh is None:
