@@ -330,3 +330,37 @@ def test_plot_shows_evaluated_success_beside_exploring(evaluated, plain):
         assert len(figure.axes[2].get_lines()) == 1
     finally:
         plt.close(figure)
+
+
+def fake_cell_run(run_dir: Path, evals: list[tuple[int, float, float]] | None) -> Path:
+    """A finished cell's run dir as the sweep reads it: eval.json, metrics.csv, evals.csv."""
+    run_dir.mkdir(parents=True)
+    figures = {key: 0.5 for key in EVAL_COLUMNS[4:]} | {"episodes": 200}
+    (run_dir / "eval.json").write_text(json.dumps(figures))
+    (run_dir / "metrics.csv").write_text("episode,success,wall_s\n1,0,1.0\n2,1,2.0\n")
+    if evals is not None:
+        lines = [",".join(EVAL_COLUMNS)]
+        for episode, wall, success in evals:
+            lines.append(f"{episode},{episode * 40},{wall},1.0,{success}" + ",0" * 9)
+        (run_dir / "evals.csv").write_text("\n".join(lines) + "\n")
+    return run_dir
+
+
+def test_results_files_give_each_seeds_time_to_success(tmp_path):
+    from mh_mujoco.learn import sweep
+
+    protocol = sweep.Protocol(out=tmp_path, episodes=2, eval_every=640)
+    argv = sweep.train_argv(protocol, ("spread_low", "mhddpg", 0), resume=False)
+    assert argv[argv.index("--eval-every") + 1] == "640"
+    assert "--eval-every" not in sweep.train_argv(
+        sweep.Protocol(out=tmp_path), ("spread_low", "mhddpg", 0), resume=False
+    )
+    reached = fake_cell_run(tmp_path / "s0", [(640, 100.0, 0.6), (1280, 210.0, 0.95)])
+    never = fake_cell_run(tmp_path / "s1", [(640, 90.0, 0.1), (1280, 200.0, 0.4)])
+    entry = sweep.cell_summary(protocol, [reached, never])
+    first, second = entry["time_to_success_per_seed"]
+    assert (first["episodes_to_success_50"], first["wall_s_to_success_50"]) == (640, 100.0)
+    assert (first["episodes_to_success_90"], first["wall_s_to_success_90"]) == (1280, 210.0)
+    assert set(second.values()) == {None}
+    plain = sweep.cell_summary(protocol, [fake_cell_run(tmp_path / "s2", None)])
+    assert "time_to_success_per_seed" not in plain

@@ -90,6 +90,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="train --checkpoint-every: what a killed cell can lose (default: train's)",
     )
     parser.add_argument(
+        "--eval-every",
+        type=int,
+        default=None,
+        metavar="EPISODES",
+        help="train --eval-every: evaluations during training on the validation seeds; the "
+        "results file then gives each seed's episodes and seconds to 50/80/90 %% success",
+    )
+    parser.add_argument(
         "--ray", action="store_true", help="run the cells as Ray tasks (needs mh_mujoco[ray])"
     )
     parser.add_argument(
@@ -163,6 +171,7 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
         "num_envs",
         "jobs",
         "checkpoint_every",
+        "eval_every",
         "cpus_per_cell",
         "update_every",
     ):
@@ -203,6 +212,7 @@ def protocol_of(args: argparse.Namespace) -> sweep.Protocol:
         profile=args.profile,
         update_every=args.update_every,
         checkpoint_every=args.checkpoint_every,
+        eval_every=args.eval_every,
         cpus_per_cell=args.cpus_per_cell,
         cwd=ROOT,
     )

@@ -75,6 +75,9 @@ class Protocol:
     """`train --update-every` (None: the profile's)."""
     checkpoint_every: int | None = None
     """`train --checkpoint-every` (None: train's default)."""
+    eval_every: int | None = None
+    """`train --eval-every`: evaluations during training on the validation seeds, whose
+    time-to-success figures each cell's entry then gives (`learn.evals`; None: none)."""
     cpus_per_cell: int = 1
     """Threads a cell's trainer, OpenMP and BLAS may use (`train --threads`)."""
     cwd: Path | None = None
@@ -220,6 +223,7 @@ def train_argv(protocol: Protocol, job: Job, *, resume: bool) -> list[str]:
             if protocol.checkpoint_every
             else []
         ),
+        *(["--eval-every", str(protocol.eval_every)] if protocol.eval_every else []),
         "--threads",
         str(protocol.cpus_per_cell),
         *(["--resume"] if resume else []),
@@ -368,7 +372,19 @@ def cell_summary(protocol: Protocol, run_dirs: list[Path]) -> dict:
         "collisions_mean": mean("collisions_mean"),
         "obstacle_hits_mean": mean("obstacle_hits_mean"),
         "train_wall_s_mean": float(np.mean(walls)),
+        **time_to_success_entry(run_dirs),
     }
+
+
+def time_to_success_entry(run_dirs: list[Path]) -> dict:
+    """`time_to_success_per_seed` where a cell's run dirs have evaluations during training: per
+    seed, the training episodes and wall seconds at which it first reached 50, 80 and 90 %
+    evaluated success (`learn.evals.time_to_success`; None where never, or for a seed without
+    evaluations); {} when none has."""
+    from mh_mujoco.learn.evals import run_time_to_success
+
+    per_seed = [run_time_to_success(d) for d in run_dirs]
+    return {"time_to_success_per_seed": per_seed} if any(per_seed) else {}
 
 
 def training_commands(run_dir: Path) -> list[dict] | None:
@@ -413,6 +429,7 @@ def summarise(protocol: Protocol, *, command: str, trained_now: set[Job]) -> dic
             "num_envs": protocol.num_envs,
             "profile": protocol.profile,
             "update_every": protocol.update_every,
+            **({"eval_every": protocol.eval_every} if protocol.eval_every else {}),
             "ablation_seeds": list(protocol.ablation_seeds),
             "command": command,
             **({"collected": True, "collected_cells": collected} if collected else {}),
