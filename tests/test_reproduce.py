@@ -148,6 +148,21 @@ def test_dry_run_prints_the_commands_and_runs_nothing(tmp_path):
     assert "# 5 cells, 4 to run here" in lines[0]
 
 
+def test_an_ablation_value_may_hold_commas(tmp_path):
+    """A field of several names (`task.training_arenas=low,mid`) inside an ablation's
+    comma-separated changes: the pieces without '=' belong to the value before them."""
+    variant = "spread_low:mhddpg:task.training_arenas=low,mid,twin_critics=False"
+    result = reproduce(
+        *["--algos", "", "--ablation", variant, "--ablation-seeds", "0"],
+        *["--out", str(tmp_path / "runs"), "--dry-run"],
+    )
+    assert result.returncode == 0, result.stderr
+    [train] = [shlex.split(line) for line in result.stdout.splitlines() if " train " in line]
+    sets = [train[i + 1] for i, word in enumerate(train) if word == "--set"]
+    assert sets == ["task.training_arenas=low,mid", "twin_critics=False"]
+    assert not (tmp_path / "runs").exists()
+
+
 def tools_scripts() -> list[Path]:
     return sorted((ROOT / "tools").rglob("*.py"))
 

@@ -98,9 +98,16 @@ class Protocol:
 
 def variant_parts(variant: str) -> tuple[str, list[str]]:
     """'maddpg:twin_critics=False,reward.credit=shared' -> ('maddpg', ['twin_critics=False',
-    'reward.credit=shared']); a plain algorithm has no changes."""
+    'reward.credit=shared']); a plain algorithm has no changes. A piece without '=' continues
+    the value before it (a field of several names: 'task.training_arenas=low,mid')."""
     algo, _, changes = variant.partition(":")
-    return algo, [pair for pair in changes.split(",") if pair]
+    pairs: list[str] = []
+    for piece in changes.split(","):
+        if pairs and "=" not in piece:
+            pairs[-1] += f",{piece}"
+        elif piece:
+            pairs.append(piece)
+    return algo, pairs
 
 
 def parse_ablation(item: str, profile: str, known_tasks: list[str]) -> tuple[str, str]:
