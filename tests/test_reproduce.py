@@ -354,3 +354,36 @@ def test_every_stored_command_parses_with_dry_run(capsys):
         if code != 0 or " cells, " not in output.out.splitlines()[0]:
             failed.append(f"{name}: exit {code} {output.err.strip()}")
     assert failed == []
+
+
+def _train_lines(output: str) -> list[str]:
+    """The dry run's train commands without their run-dir paths (--out VALUE)."""
+    lines = []
+    for line in output.splitlines():
+        words = shlex.split(line) if line.startswith("mh-mujoco train") else []
+        if words:
+            at = words.index("--out")
+            lines.append(shlex.join(words[:at] + words[at + 2 :]))
+    return lines
+
+
+@pytest.mark.parametrize("name", ["low_nearest", "mid_nearest_path", "high_nearest_path"])
+def test_a_recipe_sweeps_the_cells_of_its_results_file(name, capsys):
+    """`--recipe NAME` runs the training commands of the sweep that made its results file (the
+    independent record), and records itself; an unknown name is one error line."""
+    from mh_mujoco.learn.recipes import get_recipe
+
+    reproduce_module = load_reproduce()
+    recipe = get_recipe(name)
+    stored = json.loads((ROOT / recipe.results).read_text())["protocol"]["command"]
+    assert reproduce_module.main([*shlex.split(stored)[2:], "--dry-run"]) == 0
+    expected = _train_lines(capsys.readouterr().out)
+    assert reproduce_module.main(["--recipe", name, "--dry-run"]) == 0
+    output = capsys.readouterr().out
+    assert _train_lines(output) == expected and len(expected) == len(recipe.seeds)
+    assert f"runs/recipes/{name}" in output.splitlines()[0]
+    with pytest.raises(SystemExit) as exc:
+        reproduce_module.main(["--recipe", "no_such_recipe", "--dry-run"])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "known recipes: low_nearest" in err[0]

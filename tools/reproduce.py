@@ -18,6 +18,12 @@ dir (`protocol.trained_by`, from each run dir's commands.jsonl); when a cell was
 straight by this command (trained by an earlier one, or resumed) its protocol also says
 `"collected": true` and lists those cells (`protocol.collected_cells`).
 
+`--recipe NAME` sweeps a named recipe (`mh-mujoco recipes`): its task, method, budget and
+seeds as the one ablation cell they are, with its run dirs, results file and curves under
+`runs/recipes/NAME/` (never over a committed results file unless `--results` says so); flags
+given beside it override the recipe's (`--recipe high_nearest_path --ablation-seeds 0`), and
+the results file records the recipe (`protocol.recipe`).
+
 An ablation cell is `--ablation TASK:ALGO` or `--ablation TASK:ALGO:FIELD=VALUE,FIELD=VALUE`:
 the protocol's profile with `mh-mujoco train --set` changes (a Profile field, or `reward.FIELD`
 of the task's reward), reported under its variant name `ALGO:FIELD=VALUE,...`.
@@ -291,9 +297,41 @@ def run_on_ray(
     return 1 if failed else 0
 
 
+def recipe_flags(argv: list[str]) -> tuple[str | None, list[str]]:
+    """`--recipe NAME` in `argv` replaced by the flags it stands for, put first so that the
+    flags given beside it override them: (the recipe's name or None, the flags)."""
+    from mh_mujoco.learn.recipes import get_recipe
+
+    rest, name = [], None
+    items = iter(argv)
+    for item in items:
+        if item == "--recipe" or item.startswith("--recipe="):
+            name = item.partition("=")[2] if "=" in item else next(items, None)
+            if not name:
+                fail("--recipe takes a recipe name (mh-mujoco recipes lists them)")
+        else:
+            rest.append(item)
+    if name is None:
+        return None, argv
+    try:
+        recipe = get_recipe(name)
+    except UserError as exc:
+        fail(str(exc))
+    where = f"runs/recipes/{name}"
+    flags = ["--tasks", recipe.task, "--algos", "", "--ablation", f"{recipe.task}:{recipe.variant}"]
+    flags += ["--ablation-seeds", ",".join(str(seed) for seed in recipe.seeds)]
+    flags += ["--episodes", str(recipe.episodes), "--num-envs", str(recipe.num_envs)]
+    flags += ["--profile", recipe.profile]
+    if recipe.update_every is not None:
+        flags += ["--update-every", str(recipe.update_every)]
+    flags += ["--out", where, "--results", f"{where}/results.json", "--plots", f"{where}/figures"]
+    return name, flags + rest
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
-    args = parse_args(argv)
+    recipe, expanded = recipe_flags(argv)
+    args = parse_args(expanded)
     protocol = protocol_of(args)
     if args.dry_run:
         try:
@@ -319,6 +357,8 @@ def main(argv: list[str] | None = None) -> int:
     elif todo:
         sweep.run_cells_here(protocol, todo, workers=args.jobs, report=report)
     results = sweep.summarise(protocol, command=stored_command(argv), trained_now=trained)
+    if recipe is not None:
+        results["protocol"]["recipe"] = recipe
     Path(args.results).parent.mkdir(parents=True, exist_ok=True)
     Path(args.results).write_text(json.dumps(results, indent=2) + "\n")
     for plot in sweep.plot_argvs(protocol, Path(args.plots)):
