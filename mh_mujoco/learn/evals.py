@@ -21,6 +21,7 @@ import math
 import time
 from pathlib import Path
 
+from mh_mujoco.env import HierarchyEnv
 from mh_mujoco.errors import UserError
 from mh_mujoco.evaluate import (
     REPORT_RADII,
@@ -85,7 +86,7 @@ class Validation:
         self.every, self.episodes = every, episodes
         self.seeds = validation_seeds(episodes, eval_num_envs(episodes))
         assert self.seeds.start == VALIDATION_SEED
-        self.env = None
+        self.env: HierarchyEnv | None = None
         self.next_due = every
 
     def start(self, episodes: int) -> None:
