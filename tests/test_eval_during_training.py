@@ -42,8 +42,8 @@ def task_file(tmp_path_factory) -> Path:
     return path
 
 
-def train(task_file: Path, out: Path, episodes: int, *extra: str) -> int:
-    argv = ["train", str(task_file), "--algo", "mhddpg", "--episodes", str(episodes)]
+def train(task_file: Path, out: Path, episodes: int, *extra: str, algo: str = "mhddpg") -> int:
+    argv = ["train", str(task_file), "--algo", algo, "--episodes", str(episodes)]
     argv += ["--num-envs", "8", "--seed", "3", "--out", str(out), "--no-progress"]
     return main([*argv, *LEARN_EARLY, *extra])
 
@@ -141,6 +141,22 @@ def test_an_evaluation_is_what_eval_gives_on_the_validation_seed(evaluated, caps
     last = read_evals(evaluated)[-1]
     for key in EVAL_COLUMNS[4:]:
         assert last[key] == pytest.approx(figures[key], rel=1e-5, abs=1e-9), key
+
+
+def test_a_flat_learners_evaluation_runs_the_flat_task(task_file, tmp_path, capsys):
+    """MADDPG acts on the one-level task: its evaluations are `eval RUN_DIR`'s too."""
+    out = tmp_path / "run"
+    assert (
+        train(task_file, out, 16, "--eval-every", "16", "--eval-episodes", "6", algo="maddpg") == 0
+    )
+    capsys.readouterr()
+    argv = ["eval", str(out), "--episodes", "6", "--seed", str(VALIDATION_SEED), "--json"]
+    assert main(argv) == 0
+    figures = json.loads(capsys.readouterr().out)
+    (only,) = read_evals(out)
+    assert only["episode"] == 16
+    for key in EVAL_COLUMNS[4:]:
+        assert only[key] == pytest.approx(figures[key], rel=1e-5, abs=1e-9), key
 
 
 def test_validation_episodes_never_use_the_test_seeds(task_file, tmp_path, monkeypatch, capsys):
