@@ -22,8 +22,17 @@ from mh_mujoco.errors import UserError
 from mh_mujoco.learn.profiles import Profile
 from mh_mujoco.task import TaskSpec
 
+FLAG_FIELDS = ("update_every", "learning_starts", "buffer_capacity", "batch_size")
+"""Profile fields that `mh-mujoco train` also takes as flags (--update-every ...): the same
+changes as `--set FIELD=VALUE`, applied and checked the same way (`with_flag_changes`)."""
 REWARD_PREFIX = "reward."
 TASK_PREFIX = "task."
+
+
+def with_flag_changes(config, overrides: dict) -> dict:
+    """`overrides` with the FLAG_FIELDS that `config` (a TrainConfig) sets, as --set pairs."""
+    flags = {name: getattr(config, name) for name in FLAG_FIELDS}
+    return {name: value for name, value in flags.items() if value is not None} | dict(overrides)
 
 
 def parse_value(text: str):

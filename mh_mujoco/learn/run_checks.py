@@ -13,7 +13,7 @@ from pathlib import Path
 
 from mh_mujoco.errors import UserError
 from mh_mujoco.learn.maddpg import Profile
-from mh_mujoco.learn.overrides import stored_mismatch
+from mh_mujoco.learn.overrides import stored_mismatch, with_flag_changes
 from mh_mujoco.task import TaskSpec
 
 ALGORITHMS = ("ddpg", "maddpg", "mhddpg")
@@ -139,17 +139,11 @@ def prepare_run_dir(config, task: TaskSpec) -> tuple[Path, StoredRun | None]:
         raise UserError(
             f"cannot resume: {run_dir} was trained on task {stored_task.name!r}, not {task.name!r}"
         )
-    for name in ("update_every", "learning_starts", "buffer_capacity", "batch_size"):
-        value = getattr(config, name)
-        if value is not None and value != stored["profile"].get(name):
-            raise UserError(
-                f"cannot resume: {run_dir} was trained with {name}={stored['profile'].get(name)}, not {value}"
-            )
-    mismatch = stored_mismatch(stored, config.overrides)
+    mismatch = stored_mismatch(stored, with_flag_changes(config, config.overrides))
     if mismatch is not None:
         raise UserError(
             f"cannot resume: {run_dir} was trained with {mismatch} (its config.json); "
-            "--resume takes no --set that changes the run"
+            "--resume takes no flag or --set that changes the run"
         )
     if config.num_envs is not None and config.num_envs != stored["num_envs"]:
         raise UserError(

@@ -60,7 +60,7 @@ from mh_mujoco.learn.mhddpg import (
     make_learning_state,
     run_episode,
 )
-from mh_mujoco.learn.overrides import apply_overrides
+from mh_mujoco.learn.overrides import apply_overrides, with_flag_changes
 from mh_mujoco.learn.run_checks import (
     StoredRun,
     check_run_options,
@@ -204,13 +204,8 @@ def _validate(config: TrainConfig) -> None:
 def resolve_profile(config: TrainConfig, task: TaskSpec) -> tuple[Profile, TaskSpec]:
     """The profile and task with the config's overrides applied (UserError when one does
     not fit)."""
-    overrides = {
-        name: getattr(config, name)
-        for name in ("update_every", "learning_starts", "buffer_capacity", "batch_size")
-        if getattr(config, name) is not None
-    }
-    profile = dataclasses.replace(PROFILES[config.profile], **overrides)
-    profile, task = apply_overrides(profile, task, config.overrides)
+    changes = with_flag_changes(config, config.overrides)
+    profile, task = apply_overrides(PROFILES[config.profile], task, changes)
     check_run_options(profile, task, config.algo)
     return profile, task
 
