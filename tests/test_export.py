@@ -6,6 +6,7 @@ import hashlib
 import json
 
 import pytest
+import torch
 
 from mh_mujoco.cli import main
 
@@ -35,7 +36,8 @@ def trained(tmp_path_factory):
     task.write_text(TASK_FILE)
     run = root / "run"
     argv = ["train", str(task), "--algo", "mhddpg", "--episodes", "8", "--num-envs", "4"]
-    assert main([*argv, "--out", str(run), "--no-progress"]) == 0
+    learn_early = ["--set", "learning_starts=8", "--set", "batch_size=8"]  # optimiser state too
+    assert main([*argv, *learn_early, "--out", str(run), "--no-progress"]) == 0
     assert main(["eval", str(run), "--episodes", "8", "--seed", "5", "--json"]) == 0
     exported = root / "exported"
     assert main(["export-policy", str(run), "--out", str(exported)]) == 0
@@ -55,7 +57,15 @@ def test_export_is_small_and_keeps_the_run_dir_layout(trained):
     (checkpoint,) = (exported / "checkpoints").iterdir()
     original = sorted((run / "checkpoints").iterdir())[-1]
     assert checkpoint.name == original.name
-    assert checkpoint.stat().st_size < original.stat().st_size / 2  # no buffers, no optimiser
+    state = torch.load(checkpoint, map_location="cpu", weights_only=True)
+    full = torch.load(original, map_location="cpu", weights_only=True)
+    assert set(state) == {"format", "algo", "episodes", "wall_s", "exported", "learner"}
+    assert set(state["learner"]) == {"model"} and {"buffers", "rng"} <= set(full)
+    assert full["learner"]["optimizers"] and len(full["buffers"][0]["obs"]) > 0
+    assert all(
+        torch.equal(v, full["learner"]["model"][k]) for k, v in state["learner"]["model"].items()
+    )
+    assert checkpoint.stat().st_size < 0.7 * original.stat().st_size  # weights only
     assert not list(exported.parent.glob(".exported*"))  # no staging dir left behind
 
 
