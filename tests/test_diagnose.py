@@ -65,9 +65,16 @@ def test_the_matching_decides_imprecise_not_the_nearest_robot():
 def test_the_tool_reports_plan_and_real_failures_of_a_bundled_run():
     run_dir = ROOT / "assets" / "checkpoints" / "spread_low_matched_mhddpg"
     out = subprocess.run(
-        [sys.executable, str(ROOT / "tools" / "diagnose_hierarchy.py"), str(run_dir),
-         "--episodes", "16"],
-        capture_output=True, text=True, check=True,
+        [
+            sys.executable,
+            str(ROOT / "tools" / "diagnose_hierarchy.py"),
+            str(run_dir),
+            "--episodes",
+            "16",
+        ],
+        capture_output=True,
+        text=True,
+        check=True,
     )
     result = json.loads(out.stdout)
     for key in ("real_failures", "plan_failures"):

@@ -305,7 +305,7 @@ def test_learners_take_the_rays_as_they_are(built_by) -> None:
     from mh_mujoco.learn.mhddpg import make_learner
     from mh_mujoco.learn.nets import cartesian_dim
     from mh_mujoco.learn.profiles import PROFILES
-    from mh_mujoco.learn.trainer import Run
+    from mh_mujoco.learn.run import Run
 
     task = load_task("spread_high_matched_rays")  # rays at level 0 only
     if built_by == "trainer":

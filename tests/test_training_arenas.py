@@ -13,7 +13,7 @@ import pytest
 
 from mh_mujoco.cli import main
 from mh_mujoco.learn.profiles import PROFILES
-from mh_mujoco.learn.trainer import Run, training_arena
+from mh_mujoco.learn.run import Run, training_arena
 from mh_mujoco.sim.arena import load_arena
 from mh_mujoco.sim.geodesic import GoalDistance
 from mh_mujoco.sim.grid import free_space_grid

@@ -56,7 +56,7 @@ from mh_mujoco.evaluate import EVAL_SEED  # noqa: E402
 from mh_mujoco.learn.mhddpg import run_episode  # noqa: E402
 from mh_mujoco.learn.overrides import apply_overrides, parse_overrides  # noqa: E402
 from mh_mujoco.learn.profiles import PROFILES  # noqa: E402
-from mh_mujoco.learn.trainer import Run, episode_seed  # noqa: E402
+from mh_mujoco.learn.run import Run, episode_seed  # noqa: E402
 from mh_mujoco.rewards import goal_distances  # noqa: E402
 from mh_mujoco.sim.robots import action_from_command  # noqa: E402
 from mh_mujoco.task import LevelSpec, TaskError, load_task  # noqa: E402

@@ -30,7 +30,7 @@ import torch
 import mh_mujoco.learn.mhddpg as mhddpg
 from mh_mujoco.learn.buffer import ReplayBuffer
 from mh_mujoco.learn.profiles import PROFILES
-from mh_mujoco.learn.trainer import Run
+from mh_mujoco.learn.run import Run
 from mh_mujoco.task import load_task
 
 

@@ -210,7 +210,7 @@ def train_rates(
 
     Each run plays `warmup_rounds` rounds of B episodes first (to fill its buffers past
     `learning_starts`), then `rounds` timed rounds; its figure is its steps over its time."""
-    from mh_mujoco.learn.trainer import Run
+    from mh_mujoco.learn.run import Run
     from mh_mujoco.task import load_task
 
     spec = load_task(task)

@@ -96,7 +96,8 @@ def bench_train(
     import torch
 
     from mh_mujoco.learn.buffer import buffer_bytes
-    from mh_mujoco.learn.trainer import Run, TrainConfig, resolve_profile
+    from mh_mujoco.learn.run import Run
+    from mh_mujoco.learn.trainer import TrainConfig, resolve_profile
     from mh_mujoco.task import load_task
 
     torch.set_num_threads(1)  # as the trainer

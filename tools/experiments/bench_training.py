@@ -24,7 +24,7 @@ import torch
 
 from mh_mujoco.bench import bench_real_env
 from mh_mujoco.learn.profiles import PROFILES
-from mh_mujoco.learn.trainer import Run
+from mh_mujoco.learn.run import Run
 from mh_mujoco.task import load_task
 
 
