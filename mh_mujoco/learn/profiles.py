@@ -209,10 +209,11 @@ class Profile:
             if value is None:
                 continue
             if not (value >= low if closed_low else value > low) or value > high:
-                bracket = "[" if closed_low else "("
-                raise ProfileError(
-                    f"{name} must be in {bracket}{_shown(low)}, {_shown(high)}], got {value!r}"
-                )
+                if high == math.inf:
+                    wanted = f"{'>=' if closed_low else '>'} {_shown(low)}"
+                else:
+                    wanted = f"in {'[' if closed_low else '('}{_shown(low)}, {_shown(high)}]"
+                raise ProfileError(f"{name} must be {wanted}, got {value!r}")
         if self.exploration not in EXPLORATIONS:
             raise ProfileError(
                 f"exploration must be one of {', '.join(EXPLORATIONS)}, got {self.exploration!r}"
