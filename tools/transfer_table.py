@@ -1,6 +1,6 @@
 """A bundled policy and the scripted heuristic on arenas they never saw: the transfer table.
 
-    python tools/transfer_table.py [--policy spread_high_nearest_path_mhddpg] [--per-style 5]
+    python tools/transfer_table.py [--policy spread_high_nearest_path_mhddpg|RUN_DIR] [--per-style 5]
         [--first-seed 9000] [--episodes 200] [--seed 100000] [--arenas-dir runs/transfer_arenas]
         [--out docs/results/transfer_bundled.json]
 
@@ -53,7 +53,11 @@ def figures(result: dict) -> dict:
 
 def main_tool(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--policy", default="spread_high_nearest_path_mhddpg")
+    parser.add_argument(
+        "--policy",
+        default="spread_high_nearest_path_mhddpg",
+        help="a bundled policy (assets/checkpoints/NAME) or a run dir",
+    )
     parser.add_argument("--per-style", type=int, default=5)
     parser.add_argument("--first-seed", type=int, default=9000)
     parser.add_argument("--episodes", type=int, default=200)
@@ -62,7 +66,12 @@ def main_tool(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", default="docs/results/transfer_bundled.json")
     args = parser.parse_args(argv)
 
-    policy_dir = Path("assets/checkpoints") / args.policy
+    # a bundled policy's name, or a run dir of `mh-mujoco train`
+    policy_dir = (
+        Path(args.policy)
+        if Path(args.policy).is_dir()
+        else Path("assets/checkpoints") / args.policy
+    )
     task = json.loads((policy_dir / "config.json").read_text())["task"]["name"]
     arenas_dir = Path(args.arenas_dir)
     arenas_dir.mkdir(parents=True, exist_ok=True)
