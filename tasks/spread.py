@@ -22,6 +22,7 @@ ARENAS = {
     "high": "obstacles forming detours and narrow passages (high complexity)",
 }
 ALL = ("low", "mid", "high")
+SHIPPED_ARENAS = ("low", "mid", "high", "warehouse")
 OBSTACLES = ("mid", "high")
 
 MATCHED = {"reward": RewardSpec(goal_term="matched", credit="per_robot"), "goal_order": "matched"}
@@ -150,6 +151,15 @@ Added to the options of _nearest_rays:
   a robot with a map would do: results that use it name it;
 - subgoal_distance "geodesic": level 0 is paid by that path length to its subgoal, so going
   round a barrier is not paid less than pressing on it.""",
+    ),
+    Variant(
+        suffix="nearest_path_arenas",
+        arenas=("high",),
+        options={**NEAREST, **RAYS, **PATH, "training_arenas": SHIPPED_ARENAS},
+        description="""_nearest_path trained across the shipped arenas, evaluated in high.
+The options of _nearest_path; training draws one of low, mid, high and warehouse per round of
+B envs (`TaskSpec.training_arenas`), so that one policy learns every layout; evaluation,
+rollouts and demos play high unless `--arena` says otherwise.""",
     ),
 )
 

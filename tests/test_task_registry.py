@@ -33,7 +33,7 @@ NAMES = {
     "spread_mid_matched_slide", "spread_high_matched_slide",
     "spread_mid_sensing", "spread_high_sensing",
     "spread_mid_nearest_rays", "spread_high_nearest_rays",
-    "spread_mid_nearest_path", "spread_high_nearest_path",
+    "spread_mid_nearest_path", "spread_high_nearest_path", "spread_high_nearest_path_arenas",
     "spread_mid_anchor",
     "warehouse", "warehouse_sensing",
 }  # fmt: skip
