@@ -102,3 +102,16 @@ def test_export_refuses_and_resume_refuses(trained, tmp_path, capsys):
     assert err.startswith("error: cannot resume") and "exported policy" in err
     assert len(err.splitlines()) == 1
     assert tree_digest(exported) == before
+
+
+def test_export_keeps_the_evaluations_during_training(tmp_path):
+    task = tmp_path / "export_tiny.py"
+    task.write_text(TASK_FILE)
+    run, exported = tmp_path / "run", tmp_path / "exported"
+    argv = ["train", str(task), "--algo", "maddpg", "--episodes", "8", "--num-envs", "4"]
+    argv += ["--eval-every", "4", "--eval-episodes", "4", "--out", str(run), "--no-progress"]
+    assert main(argv) == 0
+    assert main(["export-policy", str(run), "--out", str(exported)]) == 0
+    rows = (run / "evals.csv").read_text().splitlines()
+    assert len(rows) == 3  # the header, then episodes 4 and 8
+    assert (exported / "evals.csv").read_text() == (run / "evals.csv").read_text()

@@ -7,6 +7,7 @@ keeps the run-dir layout that `eval`, `rollout`, `view` and `plot` read, at a fe
     config.json                    the run's, unchanged
     metrics.csv                    the run's, unchanged (learning curves)
     eval.json                      the run's evaluation, when it has one
+    evals.csv                      its evaluations during training, when it has them (plots)
     checkpoints/ckpt_<episodes>.pt {"format", "algo", "episodes", "wall_s", "exported": True,
                                     "learner": {"model": <actors, critics and their targets>}}
 
@@ -64,7 +65,7 @@ def export_policy(run_dir: Path, dest: Path) -> Path:
     try:
         (staging / "checkpoints").mkdir()
         atomic_write(staging / "checkpoints" / latest.name, lambda f: torch.save(slim, f))
-        for name in ("config.json", "metrics.csv", "eval.json"):
+        for name in ("config.json", "metrics.csv", "eval.json", "evals.csv"):
             if (run_dir / name).is_file():
                 shutil.copyfile(run_dir / name, staging / name)
         os.chmod(staging, 0o755)
