@@ -69,8 +69,9 @@ def test_a_generated_arena_runs_for_the_policy_and_the_heuristic(capsys, generat
         ["rollout", str(BUNDLED), "--out", "x.rollout.npz"],
         ["rollout", "spread_high", "--policy", "heuristic", "--out", "x.rollout.npz"],
         ["demo", "--out", "demo_out"],
+        ["train", "spread_low", "--algo", "ddpg", "--episodes", "4", "--out", "run"],
     ],
-    ids=["eval-run", "eval-task", "rollout-run", "rollout-task", "demo"],
+    ids=["eval-run", "eval-task", "rollout-run", "rollout-task", "demo", "train"],
 )
 def test_a_bad_arena_is_one_error_line_and_writes_nothing(argv, tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
@@ -122,3 +123,49 @@ def test_demo_plays_a_users_arena_beside_the_heuristic(tmp_path, generated_arena
         assert rollout.header["task_spec"]["arena"] == str(generated_arena)
         assert 'name="pillar_0"' in rollout.scene_xml  # the generated arena's geoms, filmed
         assert (out / f"{label}.mp4").stat().st_size > 10_000
+
+
+def _metrics(run: Path) -> list[dict]:
+    import csv
+
+    with (run / "metrics.csv").open(newline="") as handle:
+        return [{k: v for k, v in row.items() if k != "wall_s"} for row in csv.DictReader(handle)]
+
+
+def test_train_in_another_arena_trains_and_evaluates_there(tmp_path, monkeypatch, capsys):
+    """`train --arena FILE` records the file's absolute path as the --set change task.arena,
+    trains in it (other metrics than the task's own arena, same seed) and its eval plays it."""
+    monkeypatch.chdir(tmp_path)
+    layout = draw_layout(np.random.default_rng([2, 0]), "doors")
+    Path("mine.xml").write_text(layout_xml(layout, "doors_2"))
+    argv = ["train", "spread_mid", "--algo", "mhddpg", "--episodes", "8", "--num-envs", "4"]
+    assert main([*argv, "--arena", "mine.xml", "--no-progress"]) == 0
+    run = Path(capsys.readouterr().out.strip())
+    assert run == Path("runs/spread_mid_in_mine_mhddpg_s0")
+    config = json.loads((run / "config.json").read_text())
+    assert config["task"]["arena"] == str(tmp_path / "mine.xml")
+    assert config["overrides"]["task.arena"] == str(tmp_path / "mine.xml")
+    assert main([*argv, "--out", "own", "--no-progress"]) == 0
+    capsys.readouterr()
+    assert _metrics(run) != _metrics(Path("own"))
+    monkeypatch.chdir(tmp_path.parent)  # the stored path finds the file from anywhere
+    plain = eval_json(capsys, str(tmp_path / run))
+    there = eval_json(capsys, str(tmp_path / run), "--arena", str(tmp_path / "mine.xml"))
+    assert there.pop("arena") == str(tmp_path / "mine.xml") and there == plain
+    assert (
+        eval_json(capsys, str(tmp_path / run), "--arena", "mid")["return_mean"]
+        != plain["return_mean"]
+    )
+    assert main(["train", *argv[1:], "--arena", str(tmp_path / "mine.xml"), "--resume",
+                 "--out", str(tmp_path / run), "--episodes", "12", "--no-progress"]) == 0  # fmt: skip
+
+
+def test_train_in_one_arena_leaves_the_training_family(tmp_path, capsys):
+    """A task that trains across arenas trains in the --arena one alone."""
+    argv = ["train", "spread_high_nearest_path_arenas", "--algo", "mhddpg", "--profile", "strong"]
+    out = tmp_path / "run"
+    assert (
+        main([*argv, "--arena", "low", "--episodes", "4", "--out", str(out), "--no-progress"]) == 0
+    )
+    task = json.loads((out / "config.json").read_text())["task"]
+    assert task["arena"] == "low" and task["training_arenas"] == []

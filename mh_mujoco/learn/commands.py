@@ -25,10 +25,19 @@ def cmd_train(args: argparse.Namespace) -> int:
 
     method = _train_method(args)
     args.task = method["task"]  # the resolved TASK (the CLI's task-length warning reads it)
+    out = Path(args.out) if args.out is not None else None
+    if args.arena is not None:
+        changes = arena_overrides(method["task"], args.arena)
+        method["overrides"] = {**method["overrides"], **changes}
+        if method.get("recipe") is not None:  # the arena is the user's, as the budget is
+            method["recipe"]["changes"]["arena"] = changes["task.arena"]
+        if out is None:
+            stem = Path(args.arena).stem
+            out = Path("runs") / f"{method['task']}_in_{stem}_{method['algo']}_s{args.seed}"
     config = TrainConfig(
         **method,
         seed=args.seed,
-        out=Path(args.out) if args.out is not None else None,
+        out=out,
         resume=args.resume,
         checkpoint_every=args.checkpoint_every,
         eval_every=args.eval_every,
@@ -75,6 +84,23 @@ def _train_method(args: argparse.Namespace) -> dict:
         "episodes": 1000 if args.episodes is None else args.episodes,
         "num_envs": args.num_envs,
     }
+
+
+def arena_overrides(task_name: str, arena: str) -> dict:
+    """`train --arena A` as the `--set` changes it stands for: `task.arena` (a file as its
+    absolute path, so that eval and --resume find it from anywhere) and, for a task that
+    trains across `training_arenas`, `task.training_arenas` emptied: the run trains and is
+    evaluated in A alone. UserError (the first broken rule) for an arena that does not play."""
+    from mh_mujoco.arenas import with_arena
+    from mh_mujoco.task import load_task
+
+    task = load_task(task_name)
+    with_arena(task, arena)  # an unknown name or a broken rule: one error, nothing written
+    where = str(Path(arena).resolve()) if str(arena).endswith(".xml") else str(arena)
+    changes: dict = {"task.arena": where}
+    if task.training_arenas:
+        changes["task.training_arenas"] = ""
+    return changes
 
 
 def cmd_plot(args: argparse.Namespace) -> int:
@@ -153,6 +179,14 @@ def register(subparsers) -> None:
         metavar="NAME",
         help="train a named recipe (`mh-mujoco recipes`): its task, learner, profile, "
         "--update-every, --set and budget; --episodes and --num-envs replace its budget",
+    )
+    p.add_argument(
+        "--arena",
+        default=None,
+        metavar="NAME|FILE.xml",
+        help="train (and evaluate) in this arena alone, the task's other options as they are: "
+        "a shipped name, a generated one (`mh-mujoco make-arena`) or your own file; config.json "
+        "records it as the --set change task.arena (default run dir runs/<task>_in_<arena>_...)",
     )
     p.add_argument(
         "--episodes",
