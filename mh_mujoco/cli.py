@@ -94,6 +94,30 @@ def cmd_recipes(args: argparse.Namespace) -> int:
     return 0
 
 
+# -- suite -----------------------------------------------------------------------------------
+def cmd_suite(args: argparse.Namespace) -> int:
+    from mh_mujoco.suite import eval_protocol, suite_listing
+
+    listing = {**suite_listing(), "protocol": eval_protocol()}
+    if args.json:
+        _print_json(listing)
+        return 0
+    protocol = listing["protocol"]
+    print(f"{listing['suite']} version {listing['version']}")
+    print(f"{'task':<26} {'arena':<10} {'kind':<8} {'frames':>9} {'episodes':>9}  fingerprint")
+    for row in listing["tasks"]:
+        print(
+            f"{row['task']:<26} {row['arena']:<10} {row['kind']:<8} {row['frames']:>9,} "
+            f"{row['episodes']:>9,}  {row['fingerprint']}"
+        )
+    radii = ", ".join(f"{radius} m" for radius in protocol["success_radii_m"])
+    print(
+        f"evaluation: {protocol['episodes']} episodes from seed {protocol['seed']} (rounds of "
+        f"{protocol['round_envs']} envs); success at {radii}; score {protocol['score']}"
+    )
+    return 0
+
+
 # -- check-arena -----------------------------------------------------------------------------
 def cmd_check_arena(args: argparse.Namespace) -> int:
     from mh_mujoco.sim.arena import check_arena
@@ -238,6 +262,10 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("recipes", help="list the named recipes (train --recipe NAME)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_recipes)
+
+    p = sub.add_parser("suite", help="list the benchmark suite: tasks, budgets, protocol")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=cmd_suite)
 
     p = sub.add_parser("check-arena", help="check an arena MJCF file against docs/ARENAS.md")
     p.add_argument("file", help="the arena .xml")

@@ -12,9 +12,19 @@ task is named alone (`mh-mujoco train warehouse ...`) or, by this file's path, a
 `tasks/warehouse.py:warehouse`; the path alone is an error that lists the tasks.
 """
 
-from mh_mujoco.task import RangeSensing, TaskFamily, Variant
+from mh_mujoco.task import RangeSensing, RewardSpec, TaskFamily, Variant
 
 ARENAS = {"warehouse": "shelf rows split by a cross aisle; crates block some aisle ends"}
+
+NEAREST_PATH = {
+    "reward": RewardSpec(
+        goal_term="matched", credit="per_robot", target_bonus=1.0, subgoal_distance="geodesic"
+    ),
+    "goal_order": "nearest",
+    "sensing": RangeSensing(num_rays=8, max_range=1.0, levels=(0,)),
+    "subgoal_view": "path",
+}
+"""The options of tasks/spread.py's `_nearest_path` (tests/test_suite.py holds them equal)."""
 
 VARIANTS = (
     Variant(
@@ -33,6 +43,16 @@ VARIANTS = (
 The robots also read how far the shelves and walls are along 8 rays, and abstract robots slide
 along the shelves instead of passing through them, so every subgoal is a place a robot fits
 (docs/MODEL.md, "Range sensing" and "Sliding abstract moves").""",
+    ),
+    Variant(
+        suffix="nearest_path",
+        arenas=("warehouse",),
+        options=NEAREST_PATH,
+        description="""spread_high_nearest_path's task in the warehouse: goals nearest-first, rays, path view.
+The options of tasks/spread.py's _nearest_path: no robot is told its goal (each sees the goals
+nearest-first, with a bonus at its own), 8 rays of 1 m on the real robots, and the path view of
+subgoals with geodesic subgoal distance (docs/MODEL.md, "Options"). The suite's nearest-first
+task of the warehouse (`mh-mujoco suite`).""",
     ),
 )
 

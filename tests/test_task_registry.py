@@ -35,7 +35,7 @@ NAMES = {
     "spread_mid_nearest_rays", "spread_high_nearest_rays",
     "spread_mid_nearest_path", "spread_high_nearest_path", "spread_high_nearest_path_arenas",
     "spread_mid_anchor",
-    "warehouse", "warehouse_sensing",
+    "warehouse", "warehouse_sensing", "warehouse_nearest_path",
 }  # fmt: skip
 """The names the bundled policies, the results files and the docs use."""
 PAPER = (LevelSpec(sensitivity=5.0, horizon=8), LevelSpec(sensitivity=30.0, horizon=5))
@@ -61,6 +61,7 @@ def test_the_registry_lists_every_task_name_and_two_family_files(capsys):
     assert {name for name, file in files.items() if file == "tasks/warehouse.py"} == {
         "warehouse",
         "warehouse_sensing",
+        "warehouse_nearest_path",
     }
     assert set(files.values()) == {"tasks/spread.py", "tasks/warehouse.py"}
     assert sorted(p.name for p in (ROOT / "tasks").iterdir() if p.suffix == ".py") == [
@@ -226,5 +227,5 @@ def test_the_family_script_lists_its_tasks_and_asks_for_one():
     assert unnamed.returncode == 2 and unnamed.stdout == ""
     assert unnamed.stderr.splitlines() == [
         "error: name the task first: python tasks/warehouse.py NAME [flags]; its tasks: "
-        "warehouse, warehouse_sensing"
+        "warehouse, warehouse_sensing, warehouse_nearest_path"
     ]
