@@ -387,6 +387,47 @@ class HierarchyEnv:
         self._enter(self.acting_level)
         return self.observe(self.acting_level)
 
+    def restart(self, envs: np.ndarray) -> np.ndarray:
+        """Start a new episode in environments `envs` (E,) alone, the others going on, in a
+        one-level env (a flat task: several levels step in lockstep across the batch).
+
+        The restarted envs draw spawns and goals from the env's Generator, as `reset` does;
+        their episode totals start again. The step count is the batch's: this env still ends
+        every episode at its own step T, so a caller that restarts envs keeps each one's clock
+        (the TorchRL adapter builds the env open-ended and ends each episode itself).
+
+        Returns:
+            (B, N, D_0) float32: the observation of every environment now.
+        """
+        if self.num_levels != 1:
+            raise ValueError(
+                f"restart needs a one-level env (make_env(..., flat=True)); this one has "
+                f"{self.num_levels} levels, which step in lockstep across the batch: use reset()"
+            )
+        if self._needs_reset:
+            raise RuntimeError("call reset() before restart() (and after an episode ends)")
+        ids = np.unique(np.asarray(envs, dtype=np.int64).reshape(-1))
+        if len(ids) and not (0 <= ids[0] and ids[-1] < self.num_envs):
+            raise ValueError(f"envs must be indices in [0, {self.num_envs - 1}], got {envs!r}")
+        if len(ids):
+            spawns = self.real.sample_spawns(self.rng, len(ids))
+            goals = self.real.sample_goals(self.rng, len(ids), self.task.min_goal_separation)
+            headings = (
+                self.rng.uniform(-np.pi, np.pi, size=spawns.shape[:2])
+                if self.scene.robot.free_joint
+                else None
+            )
+            self.goals[ids] = goals
+            self.real.reset(ids, spawns, goals, headings)
+            if self._paths is not None:
+                self._paths.set_goals(self.goals)
+            self._real_velocities[ids] = 0.0
+            for total in self._totals.values():
+                total[ids] = 0.0
+            self._cached_obs = None
+            self._ray_cache.clear()
+        return self.observe(0)
+
     def _enter(self, level: int) -> None:
         """Level k is about to act; in anchor mode it first re-syncs to the level below."""
         if self.task.anchor and level > 0:

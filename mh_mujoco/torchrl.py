@@ -18,10 +18,16 @@ through `mujoco.batch` (no per-env Python loop). It follows the layout of TorchR
 - `"done"`, `"truncated"` (both set at step T), `"terminated"` (never: time limits are not
   terminal, docs/MODEL.md): (B, 1) bool.
 
-Episodes run in lockstep: every environment ends at step T and all are reset together, so a
-reset of some environments but not others is refused. `set_seed(s)` re-seeds the batch's one
-Generator at the next reset: the B environments draw distinct spawns and goals from it, and the
-same seed gives the same episodes. Needs the `torchrl` extra (`pip install mh_mujoco[torchrl]`).
+Every environment keeps its own clock: its episode ends (done, truncated) at its own step T.
+Started together, the B episodes end together, as the batched env's do. A reset with a
+`"_reset"` mask (B, 1) restarts the masked environments alone (`HierarchyEnv.restart`: new
+spawns and goals from the batch's Generator, the clock at 0) while the others go on, so
+TorchRL's auto-reset and wrappers that end some episodes early work as with VMAS; stepping an
+environment whose episode has ended, before resetting it, is refused. `set_seed(s)` re-seeds
+the batch's one Generator at the next reset (full or partial): the B environments draw
+distinct spawns and goals from it, and the same seed gives the same episodes. TensorDicts are
+on the env's `device` (the CPU unless told). Needs the `torchrl` extra
+(`pip install mh_mujoco[torchrl]`).
 """
 
 from __future__ import annotations
@@ -49,6 +55,10 @@ from mh_mujoco.task import TaskSpec
 
 if TYPE_CHECKING:
     from mh_mujoco.sim.render import SceneRenderer
+
+OPEN_ENDED = 2**62
+"""The horizon of the HierarchyEnv under the adapter: it never ends an episode itself, the
+adapter ends each environment's at its own step T."""
 
 
 class RealLevelTorchEnv(EnvBase):
@@ -85,12 +95,16 @@ class RealLevelTorchEnv(EnvBase):
             raise ValueError(f"group must be a non-empty string, got {group!r}")
         self.seed = resolve_seed(seed)
         """The seed the batch's Generator started from (drawn from entropy when None)."""
+        spec = flat_task(task, max_steps)
+        self.task: TaskSpec = spec
+        """The flat task the adapter runs (its episode: `max_steps` real steps)."""
         self.env: HierarchyEnv = make_env(
-            flat_task(task, max_steps), num_envs=num_envs, seed=self.seed, nthread=nthread
+            flat_task(spec, OPEN_ENDED), num_envs=num_envs, seed=self.seed, nthread=nthread
         )
         super().__init__(device=device, batch_size=torch.Size([num_envs]))
         self.num_envs, self.num_robots = num_envs, self.env.num_robots
-        self.max_steps = self.env.episode_steps
+        self.max_steps = spec.episode_steps
+        self._elapsed = np.zeros(num_envs, dtype=np.int64)  # (B,) steps into each episode
         self.continuous_actions = continuous_actions
         self.group = group
         self.agent_names = [f"robot_{i}" for i in range(self.num_robots)]
@@ -137,47 +151,58 @@ class RealLevelTorchEnv(EnvBase):
         self._pending_seed = seed
 
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
+        mask = None
         if tensordict is not None and "_reset" in tensordict.keys():
-            mask = tensordict.get("_reset").reshape(self.num_envs)
-            if not mask.any():
-                return self._output(self.env.observe(0), None, False)
-            if not mask.all():
-                raise RuntimeError(
-                    "mh_mujoco's environments run in lockstep (every episode ends at step "
-                    f"{self.max_steps}): reset all {self.num_envs} of them or none, "
-                    f"not {int(mask.sum())}"
-                )
+            mask = tensordict.get("_reset").reshape(self.num_envs).cpu().numpy()
         seed, self._pending_seed = self._pending_seed, None
-        obs = self.env.reset(seed=seed)
-        return self._output(obs, None, False)
+        if mask is None or mask.all():
+            obs = self.env.reset(seed=seed)
+            self._elapsed[:] = 0
+        elif mask.any():
+            if seed is not None:
+                self.env.rng = np.random.default_rng(seed)
+            ids = np.flatnonzero(mask)
+            obs = self.env.restart(ids)
+            self._elapsed[ids] = 0
+        else:
+            self._pending_seed = seed  # nothing was reset: the seed waits for a reset
+            obs = self.env.observe(0)
+        return self._output(obs, None)
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
+        ended = np.flatnonzero(self._elapsed >= self.max_steps)
+        if len(ended):
+            raise RuntimeError(
+                f"environments {ended.tolist()} ended their episode at step {self.max_steps}: "
+                "reset them (all, or a '_reset' mask) before stepping"
+            )
         action = tensordict.get((self.group, "action")).detach().cpu().numpy()
         if not self.continuous_actions:
             if action.min() < 0 or action.max() >= self.env.action_dim:
                 raise ValueError(f"discrete actions must be in 0..{self.env.action_dim - 1}")
             action = self._one_hot[action]
         step = self.env.step(action)
-        return self._output(step.next_obs, step.reward, step.episode_end)
+        self._elapsed += 1
+        return self._output(step.next_obs, step.reward)
 
-    def _output(self, obs: np.ndarray, reward: np.ndarray | None, done: bool) -> TensorDict:
-        """The TensorDict of one reset or step: (B, N, D) obs, (B, N) reward (None at reset)."""
+    def _output(self, obs: np.ndarray, reward: np.ndarray | None) -> TensorDict:
+        """The TensorDict of one reset or step: (B, N, D) obs, (B, N) reward (None at reset);
+        done where an environment's clock has reached T."""
         b, n = self.num_envs, self.num_robots
         agents = {"observation": torch.from_numpy(np.ascontiguousarray(obs))}
         if reward is not None:
             agents["reward"] = torch.from_numpy(reward).reshape(b, n, 1)
-        flag = torch.full((b, 1), done, dtype=torch.bool)
+        done = torch.from_numpy(self._elapsed >= self.max_steps).reshape(b, 1)
         source = {
             self.group: TensorDict(agents, batch_size=(b, n)),
             "state": torch.from_numpy(global_state(self.env)),
-            "done": flag,
+            "done": done,
             "terminated": torch.zeros((b, 1), dtype=torch.bool),
-            "truncated": flag.clone(),
+            "truncated": done.clone(),
         }
         for key, value in goal_figures(self.env).items():
             source[key] = torch.from_numpy(value.astype(np.float32)).reshape(b, 1)
-        out = TensorDict(source, batch_size=(b,))
-        return out if self.device == torch.device("cpu") else out.to(self.device)
+        return TensorDict(source, batch_size=(b,), device=self.device)
 
     # -- extras ---------------------------------------------------------------------------------
     def render(
@@ -204,7 +229,7 @@ class RealLevelTorchEnv(EnvBase):
 
     def __repr__(self) -> str:
         return (
-            f"{type(self).__name__}(task={self.env.task.name!r}, num_envs={self.num_envs}, "
+            f"{type(self).__name__}(task={self.task.name!r}, num_envs={self.num_envs}, "
             f"n_agents={self.num_robots}, max_steps={self.max_steps})"
         )
 

@@ -42,8 +42,82 @@ def test_lockstep_episodes_end_together_with_the_episode_figures():
     # the step after an episode's end starts from a reset: robots at rest
     velocities = rollout["agents", "observation"][..., 2:4]
     assert velocities[:, 6].abs().max() == 0 and velocities[:, 5].abs().max() > 0
-    with pytest.raises(RuntimeError, match="lockstep"):
-        env.reset(env.reset().set("_reset", torch.tensor([[True], [False], [True]])))
+    assert rollout.device == torch.device("cpu") and rollout["next"].device == torch.device("cpu")
+
+
+def coverage_term(state: torch.Tensor, n: int) -> torch.Tensor:
+    """(..., ) the coverage goal term -sum_j min_i d(robot_i, goal_j) read off `state`
+    (..., 4 N + 2 M): what a robot's reward is on spread_low, contact penalties aside."""
+    robots = state[..., : 4 * n].unflatten(-1, (n, 4))[..., :2]
+    goals = state[..., 4 * n :].unflatten(-1, (-1, 2))
+    distances = (robots[..., :, None, :] - goals[..., None, :, :]).norm(dim=-1)
+    return -distances.min(-2).values.sum(-1)
+
+
+def test_a_partial_reset_restarts_the_masked_environments_alone():
+    """A `_reset` mask restarts those environments (new spawns and goals, at rest, their
+    clock at 0) while the others go on; each episode then ends at its own step T, the rewards
+    are paid against each environment's own goals, and TorchRL's auto-reset resets only the
+    environments that are done."""
+    b, n, t = 3, 3, 6
+    env = mh_mujoco.torchrl_env("spread_low", num_envs=b, seed=2, max_steps=t)
+    policy = random_policy(n, 0)
+    td = env.reset()
+    for _ in range(3):
+        td = env.step(policy(td))["next"]
+    before = td.clone()
+    mask = torch.tensor([[True], [False], [True]])
+    after = env.reset(td.clone().set("_reset", mask))
+    assert not after["done"].any()
+    obs, old_obs = after["agents", "observation"], before["agents", "observation"]
+    assert torch.equal(obs[1], old_obs[1]) and torch.equal(after["state"][1], before["state"][1])
+    for i in (0, 2):  # at rest, elsewhere, with other goals
+        assert (
+            obs[i, :, 2:4].abs().max() == 0
+            and (obs[i, :, :2] - old_obs[i, :, :2]).abs().max() > 0.01
+        )
+        assert (after["state"][i, 4 * n :] - before["state"][i, 4 * n :]).abs().max() > 0.01
+    # three more steps: environment 1 reaches its step 6, the restarted ones their step 3
+    rollout = env.rollout(3, policy=policy, auto_reset=False, tensordict=after)
+    assert rollout["next", "done"][:, -1, 0].tolist() == [False, True, False]
+    assert torch.equal(rollout["next", "truncated"], rollout["next", "done"])
+    with pytest.raises(RuntimeError, match=r"environments \[1\] ended their episode at step 6"):
+        env.step(policy(rollout[:, -1]["next"].clone()))
+    # TorchRL's auto-reset restarts environment 1 alone; 0 and 2 end 3 steps later
+    rollout = env.rollout(
+        6,
+        policy=policy,
+        auto_reset=False,
+        tensordict=env.reset(
+            rollout[:, -1]["next"].clone().set("_reset", torch.tensor([[False], [True], [False]]))
+        ),
+        break_when_any_done=False,
+    )
+    done = rollout["next", "done"][..., 0]
+    assert done[:, :3].nonzero().tolist() == [[0, 2], [2, 2]]
+    assert not done[1, :5].any() and done[1, 5]
+    assert not rollout["next", "terminated"].any()
+    # every reward (the restarted environments' too) is the coverage term of that
+    # environment's own robots and goals, up to whole contact penalties
+    term = coverage_term(rollout["next", "state"], n)
+    penalty = rollout["next", "agents", "reward"][..., 0] - term[..., None]
+    assert (penalty - penalty.round()).abs().max() < 1e-4 and penalty.max() < 1e-4
+
+
+def test_the_same_seed_gives_the_same_partial_resets():
+    def run(seed):
+        env = mh_mujoco.torchrl_env("spread_low", num_envs=2, seed=seed, max_steps=4)
+        td, policy, states = env.reset(), random_policy(3, 0), []
+        for step in range(10):
+            td = env.step(policy(td))["next"]
+            states.append(td["state"])
+            mask = td["done"] | torch.tensor([[step == 1], [False]])
+            td = env.reset(td.clone().set("_reset", mask)) if mask.any() else td
+            states.append(td["state"])
+        return torch.stack(states)
+
+    assert torch.equal(run(7), run(7))
+    assert not torch.allclose(run(7), run(8))
 
 
 def test_seeding_and_figures_match_the_batched_env():
@@ -173,3 +247,19 @@ def test_bad_input_and_render():
     frame = env.render(env_index=1, width=64, height=48)
     assert frame.shape == (48, 64, 3) and frame.dtype == np.uint8 and frame.std() > 0
     env.close()
+
+
+def test_restart_is_for_one_level_envs_and_takes_valid_indices():
+    env = mh_mujoco.make_env("spread_low", num_envs=2, seed=0)  # K = 2: lockstep levels
+    env.reset()
+    with pytest.raises(ValueError, match="one-level env"):
+        env.restart([0])
+    flat = mh_mujoco.make_env("spread_low", num_envs=2, seed=0, flat=True)
+    with pytest.raises(RuntimeError, match="reset"):
+        flat.restart([0])
+    flat.reset()
+    with pytest.raises(ValueError, match=r"indices in \[0, 1\]"):
+        flat.restart([2])
+    goals = flat.goals.copy()
+    flat.restart([1])
+    assert np.array_equal(flat.goals[0], goals[0]) and not np.allclose(flat.goals[1], goals[1])
