@@ -1,0 +1,212 @@
+"""The leaderboard file, docs/results/leaderboard.json: its cells, checks and appends.
+
+The file (docs/FORMATS.md, "Leaderboard file") is the results schema task -> algorithm -> cell,
+with the suite it was made on and its evaluation protocol:
+
+    {"suite": {"name": "mh_mujoco-suite", "version": 1}, "protocol": {...},
+     "spread_low": {"maddpg": CELL, "heuristic": CELL, "external/mine": CELL, ...}, ...}
+
+Algorithm keys: the project's learners (`ddpg`, `maddpg`, `mhddpg`), the scripted references
+(`heuristic`, `random`), BenchMARL's algorithms (`benchmarl/<algo>`) and outside rows
+(`external/<name>`). A cell is never replaced unless asked (`replace=True`, the tool's
+--replace); a cell of another suite version or of a changed task (its fingerprint) is refused.
+`tools/leaderboard.py` writes it, `mh_mujoco.leaderboard_page` renders it.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import numpy as np
+
+from mh_mujoco.errors import UserError
+from mh_mujoco.suite import (
+    EVAL_EPISODES,
+    FIGURES,
+    FINGERPRINTS,
+    SCORE,
+    SUITE_NAME,
+    SUITE_VERSION,
+    suite_names,
+    suite_task,
+)
+
+LEARNERS = ("ddpg", "maddpg", "mhddpg")
+REFERENCES = ("heuristic", "random")
+BENCHMARL_ALGORITHMS = ("mappo", "ippo", "masac", "isac", "maddpg", "iddpg", "qmix", "vdn", "iql")
+SOURCES = ("train", "reference", "score", "benchmarl")
+NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}")
+
+
+def check_algorithm(key: str) -> str:
+    """`key` when it is a valid algorithm key; UserError naming the valid forms."""
+    prefix, _, name = key.partition("/")
+    valid = (
+        key in LEARNERS + REFERENCES
+        or (prefix == "benchmarl" and name in BENCHMARL_ALGORITHMS)
+        or (prefix == "external" and NAME_PATTERN.fullmatch(name) is not None)
+    )
+    if not valid:
+        raise UserError(
+            f"unknown algorithm {key!r}; valid: {', '.join(LEARNERS + REFERENCES)}, "
+            f"benchmarl/<{'|'.join(BENCHMARL_ALGORITHMS)}>, external/<name> (letters, digits, _.-)"
+        )
+    return key
+
+
+def empty_board() -> dict:
+    from mh_mujoco.suite import eval_protocol
+
+    return {"suite": {"name": SUITE_NAME, "version": SUITE_VERSION}, "protocol": eval_protocol()}
+
+
+def make_cell(
+    evals: list[dict],
+    *,
+    task: str,
+    source: str,
+    frames: int | None,
+    config: dict,
+    command: str,
+    extra: dict | None = None,
+) -> dict:
+    """A cell of `task` from the `eval --json` figures of each seed (one dict per seed)."""
+    if not evals:
+        raise ValueError("a cell needs at least one seed's evaluation")
+    episodes = {int(e["episodes"]) for e in evals}
+    if len(episodes) != 1:
+        raise ValueError(f"the seeds of a cell are evaluated on different episodes: {episodes}")
+    per_seed = {key: [float(e[key]) for e in evals] for key in FIGURES}
+    return {
+        "source": source,
+        "seeds": len(evals),
+        "frames": frames,
+        "eval_episodes": episodes.pop(),
+        "eval_seed": int(evals[0]["seed"]),
+        "suite_version": SUITE_VERSION,
+        "fingerprint": FINGERPRINTS[task],
+        "config": config,
+        "command": command,
+        "mean": {key: float(np.mean(values)) for key, values in per_seed.items()},
+        "per_seed": per_seed,
+        **(extra or {}),
+    }
+
+
+def check_cell(task: str, algorithm: str, cell) -> None:
+    """UserError (one line) for a cell that is not one of the suite's, as the schema says."""
+    where = f"cell {task} / {algorithm}"
+    if not isinstance(cell, dict):
+        raise UserError(f"{where} is {type(cell).__name__}; a cell is a JSON object")
+    missing = [
+        key for key in ("source", "seeds", "frames", "eval_episodes", "per_seed") if key not in cell
+    ]
+    if missing:
+        raise UserError(f"{where} lacks {', '.join(missing)} (docs/FORMATS.md, 'Leaderboard file')")
+    if cell["source"] not in SOURCES:
+        raise UserError(f"{where}: source {cell['source']!r}; valid: {', '.join(SOURCES)}")
+    scores = cell["per_seed"].get(SCORE) if isinstance(cell["per_seed"], dict) else None
+    numbers = isinstance(scores, list) and all(
+        isinstance(value, (int, float)) and not isinstance(value, bool) for value in scores
+    )
+    if not numbers or len(scores) != cell["seeds"] or not scores:
+        raise UserError(
+            f"{where}: per_seed.{SCORE} must be a list of {cell['seeds']} numbers, one per seed"
+        )
+    if not all(0.0 <= value <= 1.0 for value in scores):
+        raise UserError(f"{where}: per_seed.{SCORE} holds a value outside [0, 1]")
+    if cell.get("suite_version", SUITE_VERSION) != SUITE_VERSION:
+        raise UserError(
+            f"{where} was made on suite version {cell['suite_version']}; this is {SUITE_VERSION}"
+        )
+    if cell.get("fingerprint", FINGERPRINTS[task]) != FINGERPRINTS[task]:
+        raise UserError(f"{where} was made on another definition of {task} (its fingerprint)")
+
+
+def check_board(board, path: Path | str = "leaderboard") -> dict:
+    """`board` when it is a leaderboard of this suite version; UserError (one line) otherwise."""
+    if not isinstance(board, dict) or not isinstance(board.get("suite"), dict):
+        raise UserError(f'{path}: not a leaderboard file (no "suite" object)')
+    suite = board["suite"]
+    if suite.get("name") != SUITE_NAME or suite.get("version") != SUITE_VERSION:
+        raise UserError(
+            f"{path}: made on {suite.get('name')} version {suite.get('version')}; this is "
+            f"{SUITE_NAME} version {SUITE_VERSION}"
+        )
+    for task, cells in board.items():
+        if task in ("suite", "protocol"):
+            continue
+        suite_task(task)  # UserError listing the suite's tasks
+        if not isinstance(cells, dict):
+            raise UserError(f"{path}: {task} holds {type(cells).__name__}, not algorithm -> cell")
+        for algorithm, cell in cells.items():
+            check_algorithm(algorithm)
+            check_cell(task, algorithm, cell)
+    return board
+
+
+def load_board(path: Path) -> dict:
+    """The leaderboard at `path` (a new one when there is no file); UserError when it is broken."""
+    path = Path(path)
+    if not path.exists():
+        return empty_board()
+    try:
+        board = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise UserError(f"{path}: not readable JSON ({exc})") from None
+    return check_board(board, path)
+
+
+def add_cells(board: dict, cells: list[tuple[str, str, dict]], *, replace: bool) -> dict:
+    """`board` with the (task, algorithm, cell) cells added; UserError for a cell already there
+    (unless `replace`), before anything changes."""
+    taken = [(task, algo) for task, algo, _ in cells if algo in board.get(task, {})]
+    if taken and not replace:
+        listed = ", ".join(f"{task} / {algo}" for task, algo in taken)
+        raise UserError(f"the leaderboard already holds {listed}; pass --replace to replace it")
+    for task, algorithm, cell in cells:
+        check_algorithm(algorithm)
+        check_cell(task, algorithm, cell)
+        board.setdefault(task, {})[algorithm] = cell
+    order = ["suite", "protocol", *[t for t in suite_names() if t in board]]
+    return {key: board[key] for key in order}
+
+
+def write_board(path: Path, board: dict) -> None:
+    from mh_mujoco.files import atomic_write_text
+
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(Path(path), json.dumps(board, indent=2) + "\n")
+
+
+def on_protocol(task: str, cell: dict) -> bool:
+    """Whether a cell counts in the aggregates: the suite's 200 evaluation episodes, and the
+    task's budget in frames (a scripted reference trains on none)."""
+    budget = suite_task(task).frames
+    return cell["eval_episodes"] == EVAL_EPISODES and (
+        cell["source"] == "reference" or cell["frames"] == budget
+    )
+
+
+def aggregated_scores(board: dict) -> tuple[dict[str, dict[str, np.ndarray]], dict[str, list[str]]]:
+    """({algorithm: {task: per-seed scores}} of every algorithm with an on-protocol cell on each
+    task the board holds, {algorithm: the tasks it lacks} of the others)."""
+    tasks = [task for task in suite_names() if board.get(task)]
+    algorithms = list(dict.fromkeys(algo for task in tasks for algo in board[task]))
+    scores, lacking = {}, {}
+    for algo in algorithms:
+        missing = [
+            task
+            for task in tasks
+            if algo not in board[task] or not on_protocol(task, board[task][algo])
+        ]
+        if missing:
+            lacking[algo] = missing
+        else:
+            scores[algo] = {
+                task: np.asarray(board[task][algo]["per_seed"][SCORE], dtype=np.float64)
+                for task in tasks
+            }
+    return scores, lacking

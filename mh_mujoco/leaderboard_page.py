@@ -1,0 +1,189 @@
+"""docs/LEADERBOARD.md from the leaderboard file: the suite, the aggregates, the profile plot and
+one table per task (`python tools/leaderboard.py render`).
+
+The page's text between the markers `<!-- generated: ... -->` and `<!-- /generated -->` is the
+generator's; what is above and below them is kept as written. Aggregates are
+`mh_mujoco.aggregate`'s (IQM and mean of success at 0.1 m, 95 % stratified bootstrap intervals).
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+from mh_mujoco import aggregate
+from mh_mujoco.leaderboard import aggregated_scores, on_protocol
+from mh_mujoco.suite import EVAL_EPISODES, SCORE, SUITE, SUITE_NAME, SUITE_VERSION
+
+START = "<!-- generated: `python tools/leaderboard.py render` -->"
+END = "<!-- /generated -->"
+HEADER = """# Leaderboard
+
+The benchmark's standard tasks, one budget per task for every algorithm, and every row scored on
+the same 200 fixed episodes by the project's own evaluation (`mh-mujoco suite` lists the suite,
+`mh_mujoco/suite.py` says why these budgets). How to add a row: `python tools/leaderboard.py
+score --help` (an outside policy as a callable on PettingZoo observations, `mh_mujoco/scoring.py`);
+the file's format: docs/FORMATS.md, "Leaderboard file".
+"""
+TAUS = np.linspace(0.0, 1.0, 101)
+
+
+def percent(value: float) -> str:
+    return f"{100 * value:.1f}"
+
+
+def suite_section() -> list[str]:
+    from mh_mujoco.suite import eval_protocol
+
+    protocol = eval_protocol()
+    lines = [
+        f"## The suite: {SUITE_NAME} version {SUITE_VERSION}",
+        "",
+        "| task | arena | kind | budget (env frames) | training episodes |",
+        "| --- | --- | --- | --- | --- |",
+    ]
+    for entry in SUITE:
+        lines.append(
+            f"| `{entry.task}` | {entry.arena} | {entry.kind} | {entry.frames:,} | "
+            f"{entry.episodes():,} |"
+        )
+    radii = ", ".join(f"{radius} m" for radius in protocol["success_radii_m"])
+    lines += [
+        "",
+        f"Evaluation: the deterministic policy on {protocol['episodes']} episodes, reset seeds from "
+        f"{protocol['seed']} in rounds of {protocol['round_envs']} environments; success at "
+        f"{radii} (every goal with a robot centre within the radius at the last real step); "
+        "coverage; the median worst-goal distance; robot and obstacle contacts per episode. "
+        "The score is success at 0.1 m.",
+    ]
+    return lines
+
+
+def aggregate_section(board: dict, figure: str | None) -> list[str]:
+    scores, lacking = aggregated_scores(board)
+    tasks = [entry.task for entry in SUITE if board.get(entry.task)]
+    lines = [f"## Aggregates over {len(tasks)} tasks", ""]
+    if not scores:
+        return lines + ["No algorithm has an on-protocol cell on every task yet.", ""]
+    lines += [
+        "Success at 0.1 m (%) of every run (seed) on every task the leaderboard holds: the "
+        "interquartile mean (IQM) and the mean over tasks, with 95 % stratified bootstrap "
+        f"intervals ({aggregate.INTERVAL_REPS:,} replicates, seed {aggregate.BOOTSTRAP_SEED}; "
+        "`mh_mujoco/aggregate.py`, rliable's definitions).",
+        "",
+        "| algorithm | tasks | runs | IQM [95 % CI] | mean [95 % CI] |",
+        "| --- | --- | --- | --- | --- |",
+    ]
+    rows = [
+        (algo, aggregate.interval_estimates(task_scores)) for algo, task_scores in scores.items()
+    ]
+    for algo, row in sorted(rows, key=lambda item: (-item[1]["iqm"], item[0])):
+        lines.append(
+            f"| {algo} | {row['tasks']} | {row['runs']} | {percent(row['iqm'])} "
+            f"[{percent(row['iqm_low'])}, {percent(row['iqm_high'])}] | {percent(row['mean'])} "
+            f"[{percent(row['mean_low'])}, {percent(row['mean_high'])}] |"
+        )
+    if lacking:
+        lines += ["", "Not aggregated (no on-protocol cell on every task):"]
+        lines += [f"- {algo}: {', '.join(missing)}" for algo, missing in lacking.items()]
+    if figure is not None:
+        lines += [
+            "",
+            "Performance profile: the fraction of runs whose success at 0.1 m is above each "
+            "threshold, with its 95 % stratified bootstrap band "
+            f"({aggregate.PROFILE_REPS:,} replicates).",
+            "",
+            f"![performance profile]({figure})",
+        ]
+    return lines + [""]
+
+
+def task_section(task: str, arena: str, kind: str, frames: int, cells: dict) -> list[str]:
+    lines = [
+        f"### `{task}` ({arena}, {kind}; {frames:,} frames)",
+        "",
+        "| algorithm | source | seeds | frames | success 0.1 / 0.2 / 0.3 m (%) | per seed at 0.1 m | "
+        "coverage (%) | worst-goal (m) | robot / obstacle contacts |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    ordered = sorted(cells.items(), key=lambda item: (-item[1]["mean"][SCORE], item[0]))
+    off = False
+    for algo, cell in ordered:
+        mean = cell["mean"]
+        mark = "" if on_protocol(task, cell) else " *"
+        off = off or bool(mark)
+        budget = "-" if cell["frames"] is None else f"{cell['frames']:,}"
+        per_seed = ", ".join(percent(value) for value in cell["per_seed"][SCORE])
+        success = " / ".join(percent(mean[f"success_rate_at_{r}m"]) for r in ("0.1", "0.2", "0.3"))
+        lines.append(
+            f"| {algo}{mark} | {cell['source']} | {cell['seeds']} | {budget} | {success} | "
+            f"{per_seed} | {percent(mean['coverage'])} | "
+            f"{mean['worst_goal_distance_median_m']:.2f} | {mean['collisions_mean']:.2f} / "
+            f"{mean['obstacle_hits_mean']:.2f} |"
+        )
+    if off:
+        lines += [
+            "",
+            f"\\* off the protocol (another budget, or fewer than {EVAL_EPISODES} evaluation "
+            "episodes): shown, not aggregated.",
+        ]
+    return lines + [""]
+
+
+def generated_text(board: dict, figure: str | None) -> str:
+    """The page's generated part, markers included."""
+    lines = [START, "", *suite_section(), "", *aggregate_section(board, figure), "## Per task", ""]
+    empty = []
+    for entry in SUITE:
+        if board.get(entry.task):
+            lines += task_section(
+                entry.task, entry.arena, entry.kind, entry.frames, board[entry.task]
+            )
+        else:
+            empty.append(f"`{entry.task}`")
+    if empty:
+        lines += [f"No cell yet: {', '.join(empty)}.", ""]
+    return "\n".join([*lines, END]) + "\n"
+
+
+def page(board: dict, out: Path, figure: Path | None) -> str:
+    """The whole page at `out`: its hand-written parts kept (HEADER for a new page), the
+    generated part anew; `figure` is linked relative to the page."""
+    link = None if figure is None else Path(os.path.relpath(figure, Path(out).parent)).as_posix()
+    before, after = HEADER + "\n", ""
+    if Path(out).is_file():
+        text = Path(out).read_text()
+        if START in text and END in text:
+            before = text[: text.index(START)]
+            after = text[text.index(END) + len(END) :].lstrip("\n")
+    return before + generated_text(board, link) + ("\n" + after if after else "")
+
+
+def plot_profile(board: dict, path: Path) -> bool:
+    """The performance profile of the aggregated algorithms into `path` (PNG); False (nothing
+    written) when none is aggregated."""
+    scores, _ = aggregated_scores(board)
+    if not scores:
+        return False
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figure, axes = plt.subplots(figsize=(6.0, 4.0), dpi=120)
+    for algo, task_scores in scores.items():
+        profile, low, high = aggregate.performance_profile(task_scores, TAUS)
+        (line,) = axes.plot(100 * TAUS, profile, label=algo)
+        axes.fill_between(100 * TAUS, low, high, color=line.get_color(), alpha=0.2)
+    axes.set_xlabel("success at 0.1 m, threshold tau (%)")
+    axes.set_ylabel("fraction of runs with score > tau")
+    axes.set_ylim(0, 1.02)
+    axes.grid(alpha=0.3)
+    axes.legend(fontsize=8)
+    figure.tight_layout()
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    figure.savefig(path, metadata={"Software": None})
+    plt.close(figure)
+    return True

@@ -1,0 +1,288 @@
+"""tools/leaderboard.py: outside rows scored on the suite's episodes, appends that never replace
+silently, and the page's aggregates (IQM, stratified bootstrap intervals) from the json."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mh_mujoco import aggregate
+from mh_mujoco.env import make_env
+from mh_mujoco.evaluate import EVAL_SEED
+from mh_mujoco.leaderboard_page import END, START
+from mh_mujoco.scoring import score_policy
+from mh_mujoco.suite import FIGURES, FINGERPRINTS, SUITE_NAME, SUITE_VERSION
+
+ROOT = Path(__file__).resolve().parents[1]
+POLICY_FILE = '''
+import numpy as np
+
+GOALS = 3
+
+
+def greedy(observations):
+    """Each robot heads for its nearest goal, slowing down on it."""
+    actions = {}
+    for agent, obs in observations.items():
+        pairs = obs[4 : 4 + 2 * GOALS].reshape(GOALS, 2)
+        distance, angle = pairs[pairs[:, 0].argmin()]
+        u = min(1.0, 4.0 * distance) * np.array([np.cos(angle), np.sin(angle)])
+        actions[agent] = np.array([0.0, max(-u[0], 0), max(u[0], 0), max(-u[1], 0), max(u[1], 0)])
+    return actions
+
+
+def still(observations):
+    return {agent: np.array([1.0, 0, 0, 0, 0]) for agent in observations}
+
+
+def wrong(observations):
+    return {agent: np.zeros(3) for agent in observations}
+'''
+
+
+def load_tool():
+    spec = importlib.util.spec_from_file_location(
+        "leaderboard_under_test", ROOT / "tools/leaderboard.py"
+    )
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def exit_code(tool, argv: list[str]) -> int:
+    try:
+        return tool.main(argv)
+    except SystemExit as exc:
+        return int(exc.code)
+
+
+def one_error_line(capsys) -> str:
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("error: "), err
+    return err
+
+
+def test_an_outside_callable_is_scored_and_appended_never_replaced_silently(
+    tmp_path, monkeypatch, capsys
+):
+    (tmp_path / "mine.py").write_text(POLICY_FILE)
+    monkeypatch.chdir(tmp_path)
+    tool, board = load_tool(), tmp_path / "leaderboard.json"
+    common = ["--tasks", "spread_low_nearest", "--eval-episodes", "8", "--json", str(board)]
+    assert tool.main(["score", "--name", "greedy", "--policy", "mine.py:greedy", *common]) == 0
+    assert tool.main(["score", "--name", "still", "--policy", "mine:still", *common]) == 0
+    data = json.loads(board.read_text())
+    assert data["suite"] == {"name": SUITE_NAME, "version": SUITE_VERSION}
+    greedy = data["spread_low_nearest"]["external/greedy"]
+    still = data["spread_low_nearest"]["external/still"]
+    for cell in (greedy, still):
+        assert cell["source"] == "score" and cell["seeds"] == 1 and cell["frames"] is None
+        assert cell["eval_episodes"] == 8 and cell["eval_seed"] == EVAL_SEED
+        assert cell["fingerprint"] == FINGERPRINTS["spread_low_nearest"]
+        assert set(cell["per_seed"]) == set(FIGURES) and all(
+            len(values) == 1 for values in cell["per_seed"].values()
+        )
+    # the callable's actions reach the robots: heading for goals covers them, standing does not
+    assert greedy["mean"]["coverage"] > still["mean"]["coverage"] + 0.2
+    assert (
+        greedy["mean"]["worst_goal_distance_median_m"]
+        < still["mean"]["worst_goal_distance_median_m"]
+    )
+
+    before = board.read_bytes()
+    capsys.readouterr()
+    argv = ["score", "--name", "greedy", "--policy", "mine:still", *common]
+    assert exit_code(tool, argv) == 2
+    assert "--replace" in one_error_line(capsys) and board.read_bytes() == before
+    assert tool.main([*argv, "--replace"]) == 0
+    replaced = json.loads(board.read_text())["spread_low_nearest"]["external/greedy"]
+    assert replaced["per_seed"] == still["per_seed"]
+
+
+def test_a_broken_outside_policy_is_one_line_and_nothing_written(tmp_path, monkeypatch, capsys):
+    (tmp_path / "mine.py").write_text(POLICY_FILE)
+    monkeypatch.chdir(tmp_path)
+    tool, board = load_tool(), tmp_path / "leaderboard.json"
+    common = ["--tasks", "spread_low", "--eval-episodes", "2", "--json", str(board)]
+    for policy, says in (
+        ("mine:wrong", "(5,)"),
+        ("mine:absent", "no callable"),
+        ("nosuchmodule:act", "cannot import"),
+        ("mine", "module:function"),
+    ):
+        assert exit_code(tool, ["score", "--name", "bad", "--policy", policy, *common]) == 2
+        assert says in one_error_line(capsys)
+    for argv, says in (
+        (["score", "--name", "bad/x", "--policy", "mine:still", *common], "external/<name>"),
+        (
+            ["score", "--name", "ok", "--policy", "mine:still", "--tasks", "spread_low_assigned"],
+            "suite",
+        ),
+        (["score", "--name", "ok", "--policy", "mine:still", "--eval-episodes", "0"], "positive"),
+    ):
+        assert exit_code(tool, argv) == 2
+        assert says in one_error_line(capsys)
+    assert not board.exists()
+
+
+def test_the_callable_sees_the_suites_episodes_as_pettingzoo_observations():
+    seen = []
+
+    def record(observations):
+        seen.append(observations)
+        return {agent: np.array([1.0, 0, 0, 0, 0]) for agent in observations}
+
+    score_policy("spread_low", record, episodes=3, name="record")
+    first = make_env("spread_low", num_envs=3, seed=EVAL_SEED, flat=True).reset(seed=EVAL_SEED)
+    assert len(seen) == 3 * 40 and list(seen[0]) == ["robot_0", "robot_1", "robot_2"]
+    for b in range(3):
+        for i in range(3):
+            np.testing.assert_array_equal(seen[b][f"robot_{i}"], first[b, i])
+
+
+def cell(scores: list[float], *, episodes: int = 200, frames: int | None = 600_000) -> dict:
+    """A hand-written cell: success at every radius and coverage equal to the score."""
+    per_seed = {key: list(scores) for key in FIGURES}
+    per_seed["worst_goal_distance_median_m"] = [0.5] * len(scores)
+    per_seed["collisions_mean"] = per_seed["obstacle_hits_mean"] = [0.0] * len(scores)
+    return {
+        "source": "train" if frames else "reference",
+        "seeds": len(scores),
+        "frames": frames,
+        "eval_episodes": episodes,
+        "eval_seed": 100000,
+        "per_seed": per_seed,
+        "mean": {key: float(np.mean(values)) for key, values in per_seed.items()},
+    }
+
+
+def board_file(tmp_path: Path) -> Path:
+    data = {
+        "suite": {"name": SUITE_NAME, "version": SUITE_VERSION},
+        "spread_low": {
+            "maddpg": cell([0.1, 0.2, 0.9, 1.0]),
+            "ddpg": cell([0.0, 0.0, 0.3]),
+            "heuristic": cell([1.0], frames=None),
+            "external/short": cell([0.5, 0.5], episodes=8),
+        },
+        "spread_mid": {
+            "maddpg": cell([0.3, 0.4, 0.5, 0.6]),
+            "ddpg": cell([0.6, 0.6, 0.6]),
+            "external/short": cell([0.5, 0.5], episodes=8),
+        },
+    }
+    path = tmp_path / "leaderboard.json"
+    path.write_text(json.dumps(data))
+    return path
+
+
+def aggregate_row(page: str, algorithm: str) -> list[float]:
+    (line,) = [row for row in page.splitlines() if row.startswith(f"| {algorithm} | 2 |")]
+    return [float(number) for number in re.findall(r"\d+\.\d+", line)]
+
+
+def test_render_gives_the_iqm_and_intervals_of_a_handwritten_board(tmp_path):
+    tool, path = load_tool(), board_file(tmp_path)
+    out, figure = tmp_path / "docs" / "LEADERBOARD.md", tmp_path / "docs" / "figures" / "p.png"
+    out.parent.mkdir()
+    out.write_text(f"# Mine\n\nkept words\n\n{START}\nold text\n{END}\n\nfooter words\n")
+    argv = ["render", "--json", str(path), "--out", str(out), "--figure", str(figure)]
+    assert tool.main(argv) == 0
+    page = out.read_text()
+    assert page.startswith("# Mine\n\nkept words\n") and page.endswith("footer words\n")
+    assert "old text" not in page and "![performance profile](figures/p.png)" in page
+    assert figure.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # maddpg's 8 runs sorted: 0.1 0.2 | 0.3 0.4 0.5 0.6 | 0.9 1.0 -> IQM 0.45; task means .55, .45
+    iqm, iqm_low, iqm_high, mean, mean_low, mean_high = aggregate_row(page, "maddpg")
+    assert (
+        (iqm, mean) == (45.0, 50.0) and iqm_low <= iqm <= iqm_high and mean_low <= mean <= mean_high
+    )
+    # ddpg's 6 runs: int(1.5) = 1 cut from each end of 0 0 0.3 0.6 0.6 0.6 -> 0.375; means .1, .6
+    iqm, iqm_low, iqm_high, mean, *_ = aggregate_row(page, "ddpg")
+    assert (iqm, mean) == (37.5, 35.0) and iqm_low <= iqm <= iqm_high
+    assert "- heuristic: spread_mid" in page and "- external/short: spread_low, spread_mid" in page
+    assert "| external/short * |" in page
+    assert tool.main(argv) == 0 and out.read_text() == page  # seeded: the same page again
+
+
+def test_render_refuses_a_broken_board_with_one_line(tmp_path, capsys):
+    tool = load_tool()
+    path = board_file(tmp_path)
+    good = json.loads(path.read_text())
+    out = tmp_path / "page.md"
+    cases = []
+    bad = json.loads(json.dumps(good))
+    bad["spread_low"]["maddpg"]["per_seed"]["success_rate_at_0.1m"][0] = 1.5
+    cases.append((bad, "outside [0, 1]"))
+    bad = json.loads(json.dumps(good))
+    bad["suite"]["version"] = SUITE_VERSION + 1
+    cases.append((bad, "version"))
+    bad = json.loads(json.dumps(good))
+    bad["spread_low_assigned"] = {}
+    cases.append((bad, "not a suite task"))
+    bad = json.loads(json.dumps(good))
+    bad["spread_low"]["sarsa"] = good["spread_low"]["ddpg"]
+    cases.append((bad, "unknown algorithm"))
+    for data, says in cases:
+        path.write_text(json.dumps(data))
+        assert exit_code(tool, ["render", "--json", str(path), "--out", str(out)]) == 2
+        assert says in one_error_line(capsys)
+    path.write_text("{ not json")
+    assert exit_code(tool, ["render", "--json", str(path), "--out", str(out)]) == 2
+    assert "JSON" in one_error_line(capsys)
+    assert (
+        exit_code(tool, ["render", "--json", str(tmp_path / "none.json"), "--out", str(out)]) == 2
+    )
+    assert "no such file" in one_error_line(capsys) and not out.exists()
+
+
+def test_the_aggregates_follow_rliables_definitions():
+    skewed = np.array([100.0, 0, 3, 0, 10, 1, 0, 2])  # sorted 0 0 | 0 1 2 3 | 10 100
+    assert aggregate.iqm(skewed) == pytest.approx(1.5)
+    assert aggregate.iqm(np.array([100.0, 0, 3, 1, 2])) == pytest.approx(2.0)  # int(1.25) = 1 cut
+    constant = {"a": np.full(3, 0.2), "b": np.full(3, 0.8)}
+    row = aggregate.interval_estimates(constant, reps=500)
+    assert row["iqm"] == row["iqm_low"] == row["iqm_high"] == pytest.approx(0.5)
+    # stratified: a task's resamples never take another task's runs, so per-task constants
+    # keep the mean fixed while a pooled resample would not
+    assert row["mean_low"] == row["mean_high"] == pytest.approx(0.5)
+    profile, low, high = aggregate.performance_profile(constant, np.array([0.1, 0.5, 0.9]))
+    np.testing.assert_allclose(profile, [1.0, 0.5, 0.0])
+    np.testing.assert_allclose(low, profile) and np.testing.assert_allclose(high, profile)
+
+
+def test_run_plans_the_learners_references_and_benchmarl(tmp_path, capsys):
+    tool = load_tool()
+    algos = "maddpg,mhddpg,heuristic,benchmarl/mappo"
+    argv = ["run", "--dry-run", "--algos", algos, "--tasks", "spread_low_nearest", "--seeds", "0"]
+    assert tool.main([*argv, "--out", str(tmp_path / "runs")]) == 0
+    out = capsys.readouterr().out
+    assert "mh-mujoco train spread_low_nearest --algo maddpg --seed 0 --episodes 15000" in out
+    assert "--profile strong" in out and "--update-every 16" in out  # mhddpg's recipe
+    assert (
+        "mh-mujoco eval spread_low_nearest --policy heuristic --episodes 200 --seed 100000" in out
+    )
+    assert "algorithm=mappo task=mh_mujoco/spread_low_nearest seed=0" in out
+    assert "experiment.max_n_frames=600000" in out
+    assert not (tmp_path / "runs").exists()
+
+
+def test_run_scores_the_references_into_the_board_and_refuses_them_again(tmp_path, capsys):
+    tool, board = load_tool(), tmp_path / "leaderboard.json"
+    argv = ["run", "--algos", "heuristic,random", "--tasks", "spread_low", "--eval-episodes", "4"]
+    argv += ["--out", str(tmp_path / "runs"), "--json", str(board)]
+    assert tool.main(argv) == 0
+    cells = json.loads(board.read_text())["spread_low"]
+    assert set(cells) == {"heuristic", "random"}
+    assert cells["heuristic"]["source"] == "reference" and cells["heuristic"]["eval_episodes"] == 4
+    assert cells["heuristic"]["mean"]["coverage"] > cells["random"]["mean"]["coverage"]
+    assert "--policy heuristic --episodes 4 --seed 100000" in cells["heuristic"]["command"]
+    before = board.read_bytes()
+    capsys.readouterr()
+    assert exit_code(tool, argv) == 2
+    assert "spread_low / heuristic" in one_error_line(capsys) and board.read_bytes() == before

@@ -1,0 +1,454 @@
+"""The leaderboard: train and score algorithms on the suite, append their cells, render the page.
+
+    python tools/leaderboard.py run --dry-run             # every cell's commands, nothing run
+    python tools/leaderboard.py run --algos maddpg --tasks spread_low_nearest --seeds 0,1,2
+    python tools/leaderboard.py run --algos heuristic,random          # the scripted references
+    python tools/leaderboard.py run --ray [--address HEAD:6379]       # the cells as Ray tasks
+    python tools/leaderboard.py score --name mine --policy my_module:act --frames 600000
+    python tools/leaderboard.py render                    # docs/LEADERBOARD.md and its figure
+
+`run` trains the project's learners with `mh-mujoco train` at each suite task's budget (its
+frames as `--episodes`, `mh-mujoco suite`) and evaluates them with `mh-mujoco eval` on the
+suite's episodes, through `mh_mujoco.learn.sweep` (run dirs under --out; an interrupted run
+resumes; `--ray` runs them as Ray tasks, `mh_mujoco.learn.sweep_ray`). Their configurations
+are `CONFIGS`: one per learner, the same on every task. The references run `mh-mujoco eval TASK
+--policy heuristic|random`. BenchMARL's algorithms (`benchmarl/<algo>`) are planned only
+(`--dry-run` prints their `python -m mh_mujoco.benchmarl` commands): their policies are not yet
+scored on the suite's episodes.
+
+`score` evaluates an outside policy, a callable on PettingZoo observations (`module:function`
+or `FILE.py:function`, `mh_mujoco/scoring.py` says what it is called with), on the suite's
+fixed episodes by the project's own evaluation, and appends its row `external/<name>`; one
+`--policy` per seed. `--frames` states the env frames its training used: a row counts in the
+aggregates only at the suite's budget.
+
+Both append to --json (docs/results/leaderboard.json; docs/FORMATS.md, "Leaderboard file") and
+never replace a cell there unless --replace says so (exit 2 otherwise, nothing written).
+`render` writes docs/LEADERBOARD.md (IQM and stratified bootstrap intervals across tasks, a
+performance profile in docs/figures/leaderboard_profile.png) from the json alone.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+import sys
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+from typing import NoReturn
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from mh_mujoco.errors import UserError  # noqa: E402
+from mh_mujoco.leaderboard import (  # noqa: E402
+    BENCHMARL_ALGORITHMS,
+    LEARNERS,
+    REFERENCES,
+    add_cells,
+    check_algorithm,
+    load_board,
+    make_cell,
+    write_board,
+)
+from mh_mujoco.suite import EVAL_EPISODES, suite_names, suite_task  # noqa: E402
+
+CONFIGS = {
+    "ddpg": {"profile": "strong", "update_every": None, "sets": (), "recipe": None},
+    "maddpg": {"recipe": "low_nearest_maddpg"},
+    "mhddpg": {"recipe": "low_nearest"},
+}
+"""The project's configuration of each learner on every suite task: the `strong` profile (DDPG,
+which has no recipe), or a named recipe's method (`mh-mujoco recipes`: its profile,
+--update-every and --set changes; not its task or budget)."""
+DEFAULT_JSON = "docs/results/leaderboard.json"
+
+
+def fail(message: str) -> NoReturn:
+    print(f"error: {' '.join(message.split())}", file=sys.stderr)
+    raise SystemExit(2)
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """A bad flag is one `error: ...` line and exit status 2 (no usage block)."""
+
+    def error(self, message: str) -> NoReturn:
+        fail(f"{message} (see --help)")
+
+
+def learner_config(algo: str) -> dict:
+    """{profile, update_every, sets, recipe, variant} of a learner (CONFIGS)."""
+    config = dict(CONFIGS[algo])
+    if config["recipe"] is not None:
+        from mh_mujoco.learn.recipes import get_recipe
+
+        recipe = get_recipe(config["recipe"])
+        config.update(profile=recipe.profile, update_every=recipe.update_every, sets=recipe.sets)
+    config["sets"] = list(config["sets"])
+    config["variant"] = f"{algo}:{','.join(config['sets'])}" if config["sets"] else algo
+    return config
+
+
+def names(text: str, flag: str, check) -> list[str]:
+    items = [item for item in text.split(",") if item]
+    if not items:
+        fail(f"{flag} must name at least one")
+    try:
+        for item in items:
+            check(item)
+    except UserError as exc:
+        fail(str(exc))
+    return items
+
+
+def protocols(args, tasks: list[str], algo: str) -> list:
+    """The sweep protocols of one learner: one per training budget among `tasks`."""
+    from mh_mujoco.learn import sweep
+
+    config = learner_config(algo)
+    by_episodes: dict[int, list[str]] = {}
+    for task in tasks:
+        entry = suite_task(task)
+        frames = args.frames or entry.frames
+        steps = entry.spec().episode_steps
+        if frames % steps:
+            fail(f"--frames {frames} is no whole number of {steps}-step episodes of {task}")
+        by_episodes.setdefault(frames // steps, []).append(task)
+    return [
+        sweep.Protocol(
+            out=Path(args.out).resolve() / algo,
+            tasks=tuple(group),
+            algos=(config["variant"],),
+            seeds=tuple(args.seeds),
+            episodes=episodes,
+            eval_episodes=args.eval_episodes,
+            num_envs=args.num_envs,
+            profile=config["profile"],
+            update_every=config["update_every"],
+            cpus_per_cell=args.cpus_per_cell,
+            cwd=ROOT,
+        )
+        for episodes, group in by_episodes.items()
+    ]
+
+
+def benchmarl_argv(args, task: str, algo: str, seed: int) -> list[str]:
+    folder = Path(args.out) / "benchmarl" / algo / task / f"s{seed}"
+    frames = args.frames or suite_task(task).frames
+    return [
+        "python",
+        "-m",
+        "mh_mujoco.benchmarl",
+        f"algorithm={algo}",
+        f"task=mh_mujoco/{task}",
+        f"seed={seed}",
+        f"experiment.max_n_frames={frames}",
+        f"experiment.save_folder={folder}",
+        "experiment.checkpoint_at_end=True",
+    ]
+
+
+def dry_run(args, tasks, algos) -> None:
+    from mh_mujoco.learn import sweep
+
+    for algo in algos:
+        if algo in LEARNERS:
+            for protocol in protocols(args, tasks, algo):
+                print(
+                    f"# {algo} ({protocol.algos[0]}, profile {protocol.profile}), "
+                    f"{protocol.episodes} episodes, run dirs in {protocol.out}"
+                )
+                for job in protocol.jobs():
+                    state = sweep.cell_state(protocol, sweep.cell_dir(protocol.out, job))
+                    if state == "done":
+                        print(f"# {job[0]} seed {job[2]}: done")
+                        continue
+                    train = sweep.train_argv(protocol, job, resume=state == "resume")
+                    run_dir = sweep.cell_dir(protocol.out, job)
+                    print(shlex.join(["mh-mujoco", *train]))
+                    print(shlex.join(["mh-mujoco", *sweep.eval_argv(protocol, run_dir)]))
+        elif algo in REFERENCES:
+            protocol = reference_protocol(args)
+            print(f"# {algo}, the scripted reference")
+            for task in tasks:
+                print(shlex.join(["mh-mujoco", *sweep.reference_argv(protocol, task, algo)]))
+        else:
+            print(f"# {algo}: planned; its policies are not yet scored on the suite's episodes")
+            for task in tasks:
+                for seed in args.seeds:
+                    argv = benchmarl_argv(args, task, algo.split("/")[1], seed)
+                    folder = argv[-2].partition("=")[2]  # BenchMARL wants it to exist
+                    print(f"mkdir -p {shlex.quote(folder)} && {shlex.join(argv)}")
+
+
+def reference_protocol(args):
+    from mh_mujoco.learn import sweep
+
+    return sweep.Protocol(out=Path(args.out).resolve(), eval_episodes=args.eval_episodes, cwd=ROOT)
+
+
+def run_learners(args, tasks: list[str], algos: list[str]) -> list[tuple[str, str, dict]]:
+    """Train and evaluate every learner cell (here, or on Ray); their leaderboard cells."""
+    import json
+
+    from mh_mujoco.learn import sweep
+
+    work = [(p, job) for algo in algos for p in protocols(args, tasks, algo) for job in p.jobs()]
+    todo = [(p, job) for p, job in work if not sweep.cell_done(p, sweep.cell_dir(p.out, job))]
+    if args.ray and todo:
+        try:
+            from mh_mujoco.learn import sweep_ray
+        except ImportError:
+            fail("--ray needs Ray: pip install 'mh_mujoco[ray]' (or drop --ray)")
+        for protocol in dict.fromkeys(p for p, _ in todo):
+            jobs = [job for p, job in todo if p is protocol]
+            failed = sweep_ray.run_cells(
+                protocol,
+                jobs,
+                address=args.address,
+                local_slots=args.jobs,
+                retries=2,
+                cost=sweep.cell_cost,
+                report=sweep.report_cell,
+            )
+            if failed:
+                fail(f"{len(failed)} cells failed, the first {failed[0][0]}: {failed[0][1]}")
+    elif todo:
+
+        def one(item) -> None:
+            seconds = sweep.run_cell(*item)
+            if seconds is not None:
+                sweep.report_cell(item[1], seconds)
+
+        with ThreadPoolExecutor(max_workers=args.jobs) as pool:
+            list(pool.map(one, todo))
+    cells = []
+    for algo in algos:
+        for protocol in protocols(args, tasks, algo):
+            for (task, _), run_dirs in sweep.grouped(protocol.out, protocol.main_jobs()).items():
+                evals = [json.loads((d / "eval.json").read_text()) for d in run_dirs]
+                summary = sweep.cell_summary(protocol, run_dirs)
+                train = [
+                    sweep.train_argv(protocol, j, resume=False)
+                    for j in protocol.main_jobs()
+                    if j[0] == task
+                ]
+                config = {
+                    **learner_config(algo),
+                    "num_envs": protocol.num_envs,
+                    "train_commands": [shlex.join(["mh-mujoco", *a]) for a in train],
+                }
+                frames = protocol.episodes * suite_task(task).spec().episode_steps
+                cells.append(
+                    (
+                        task,
+                        algo,
+                        make_cell(
+                            evals,
+                            task=task,
+                            source="train",
+                            frames=frames,
+                            config=config,
+                            command=args.command,
+                            extra={"train_wall_s_mean": summary["train_wall_s_mean"]},
+                        ),
+                    )
+                )
+    return cells
+
+
+def run_references(args, tasks, algos) -> list[tuple[str, str, dict]]:
+    from mh_mujoco.learn import sweep
+
+    protocol, cells = reference_protocol(args), []
+    for algo in algos:
+        for task in tasks:
+            evaluation = sweep.scripted_reference(protocol, task, algo)
+            command = shlex.join(["mh-mujoco", *sweep.reference_argv(protocol, task, algo)])
+            cells.append(
+                (
+                    task,
+                    algo,
+                    make_cell(
+                        [evaluation],
+                        task=task,
+                        source="reference",
+                        frames=None,
+                        config={"policy": algo},
+                        command=command,
+                    ),
+                )
+            )
+    return cells
+
+
+def cmd_run(args) -> int:
+    tasks = names(args.tasks, "--tasks", suite_task)
+    algos = names(args.algos, "--algos", check_algorithm)
+    if any(algo.startswith("external/") for algo in algos):
+        fail("external/<name> rows are added by `score` (python tools/leaderboard.py score --help)")
+    if args.dry_run:
+        dry_run(args, tasks, algos)
+        return 0
+    planned = [algo for algo in algos if algo.startswith("benchmarl/")]
+    if planned:
+        fail(
+            f"{planned[0]} is planned only (run --dry-run prints its commands): BenchMARL's "
+            "policies are not yet scored on the suite's episodes"
+        )
+    board = load_board(args.json)
+    taken = [f"{t} / {a}" for t in tasks for a in algos if a in board.get(t, {})]
+    if taken and not args.replace:
+        fail(f"the leaderboard already holds {', '.join(taken)}; pass --replace to replace it")
+    cells = run_learners(args, tasks, [a for a in algos if a in LEARNERS])
+    cells += run_references(args, tasks, [a for a in algos if a in REFERENCES])
+    write_board(args.json, add_cells(board, cells, replace=args.replace))
+    print(f"wrote {len(cells)} cells to {args.json}")
+    return 0
+
+
+def cmd_score(args) -> int:
+    from mh_mujoco.scoring import load_callable, score_policy
+
+    tasks = names(args.tasks, "--tasks", suite_task)
+    algo = check_algorithm(f"external/{args.name}")
+    board = load_board(args.json)
+    taken = [f"{task} / {algo}" for task in tasks if algo in board.get(task, {})]
+    if taken and not args.replace:
+        fail(f"the leaderboard already holds {', '.join(taken)}; pass --replace to replace it")
+    functions = [(name, load_callable(name)) for name in args.policy]
+    cells = []
+    for task in tasks:
+        evals = [score_policy(task, fn, args.eval_episodes, name) for name, fn in functions]
+        config = {"policies": list(args.policy)}
+        cells.append(
+            (
+                task,
+                algo,
+                make_cell(
+                    evals,
+                    task=task,
+                    source="score",
+                    frames=args.frames,
+                    config=config,
+                    command=args.command,
+                ),
+            )
+        )
+    write_board(args.json, add_cells(board, cells, replace=args.replace))
+    print(f"wrote {algo} on {len(tasks)} tasks to {args.json}")
+    return 0
+
+
+def cmd_render(args) -> int:
+    from mh_mujoco.leaderboard_page import page, plot_profile
+
+    board = load_board(args.json)
+    if not Path(args.json).is_file():
+        fail(f"--json {args.json}: no such file (run or score writes it)")
+    out, figure = Path(args.out), Path(args.figure)
+    drawn = plot_profile(board, figure)
+    text = page(board, out, figure if drawn else None)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(text)
+    print(f"wrote {out}" + (f" and {figure}" if drawn else ""))
+    return 0
+
+
+def positive(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}")
+    return value
+
+
+def seeds(text: str) -> list[int]:
+    try:
+        values = [int(item) for item in text.split(",") if item]
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"must be comma-separated integers, got {text!r}"
+        ) from None
+    if not values or min(values) < 0:
+        raise argparse.ArgumentTypeError(f"must be comma-separated integers >= 0, got {text!r}")
+    return values
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = OneLineParser(description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command_name", required=True, parser_class=OneLineParser)
+    every = ",".join(suite_names())
+    algos = ",".join(LEARNERS + REFERENCES)
+    for name, func, help_text in (
+        ("run", cmd_run, "train and evaluate cells (the learners, the references)"),
+        ("score", cmd_score, "score an outside policy on the suite and append its row"),
+    ):
+        p = sub.add_parser(name, help=help_text)
+        p.set_defaults(func=func)
+        p.add_argument("--tasks", default=every, help="comma-separated suite tasks (default all)")
+        p.add_argument(
+            "--json", default=DEFAULT_JSON, help=f"the leaderboard file ({DEFAULT_JSON})"
+        )
+        p.add_argument("--replace", action="store_true", help="replace cells already in --json")
+        p.add_argument(
+            "--eval-episodes",
+            type=positive,
+            default=EVAL_EPISODES,
+            help=f"evaluation episodes ({EVAL_EPISODES}; fewer is a slice: shown, not aggregated)",
+        )
+        p.add_argument(
+            "--frames",
+            type=positive,
+            default=None,
+            help="training frames (run: instead of each task's budget; score: what the outside "
+            "policy trained on); a cell counts in the aggregates only at the suite's budget",
+        )
+    run = sub.choices["run"]
+    run.add_argument(
+        "--algos",
+        default=algos,
+        help=f"comma-separated algorithms ({algos}; "
+        f"benchmarl/<{'|'.join(BENCHMARL_ALGORITHMS)}> with --dry-run)",
+    )
+    run.add_argument("--seeds", type=seeds, default=[0, 1, 2], help="training seeds (0,1,2)")
+    run.add_argument("--out", default="runs/leaderboard", help="where the run dirs go")
+    run.add_argument("--num-envs", type=positive, default=64, help="B while training (64)")
+    run.add_argument("--jobs", type=positive, default=2, help="cells side by side here (2)")
+    run.add_argument("--cpus-per-cell", type=positive, default=1, help="train --threads (1)")
+    run.add_argument("--ray", action="store_true", help="run the cells as Ray tasks")
+    run.add_argument("--address", default=None, help="with --ray: a running cluster's address")
+    run.add_argument("--dry-run", action="store_true", help="print the commands, run nothing")
+    score = sub.choices["score"]
+    score.add_argument("--name", required=True, help="the row's name: external/NAME")
+    score.add_argument(
+        "--policy",
+        action="append",
+        required=True,
+        metavar="MODULE:FUNCTION",
+        help="a callable on PettingZoo observations (mh_mujoco/scoring.py); one per seed",
+    )
+    p = sub.add_parser("render", help="docs/LEADERBOARD.md and its figure from --json")
+    p.set_defaults(func=cmd_render)
+    p.add_argument("--json", default=DEFAULT_JSON, help=f"the leaderboard file ({DEFAULT_JSON})")
+    p.add_argument("--out", default="docs/LEADERBOARD.md", help="the page")
+    p.add_argument("--figure", default="docs/figures/leaderboard_profile.png", help="the plot")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    args = build_parser().parse_args(argv)
+    args.command = shlex.join(["python", "tools/leaderboard.py", *argv])
+    if getattr(args, "address", None) is not None and not args.ray:
+        fail("--address names a Ray cluster and needs --ray")
+    try:
+        return args.func(args)
+    except UserError as exc:
+        fail(str(exc))
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
