@@ -5,6 +5,7 @@
     python tools/results_tables.py [docs/results/paper.json]
     python tools/results_tables.py docs/results/paper.json --assigned docs/results/assigned.json
     python tools/results_tables.py docs/results/strong.json --strong
+    python tools/results_tables.py docs/results/generalisation.json --generalisation
 
 --headline prints the benchmark's headline from the files named in HEADLINE: per arena the best
 MH-DDPG configuration, MADDPG and DDPG with the same task options, the scripted heuristic and the
@@ -353,6 +354,96 @@ def headline_short(results_dir: Path = RESULTS_DIR) -> list[str]:
     return lines
 
 
+def generalisation_table(results: dict) -> list[str]:
+    """The generalisation table of a `tools/transfer_table.py` results file: per arena (the
+    shipped ones, then each style's generated arenas and all of them) each row's success at
+    0.1 m, the seed mean with its 95 % bootstrap interval on a single arena, the mean and the
+    worst arena (its seed mean) over generated ones; then the first row's other figures."""
+    labels = [*results["policies"], "heuristic"]
+    episodes = results["episodes"]
+
+    def title(label: str) -> str:
+        if label == "heuristic":
+            return "scripted heuristic"
+        seeds = results["policies"][label]["seeds"]
+        return f"`{label}` ({seeds} seed{'s' if seeds > 1 else ''})"
+
+    lines = [row("arena", *map(title, labels)), row(*["---"] * (len(labels) + 1))]
+    for arena in results["arenas"]:
+        if arena["style"] != "shipped":
+            continue
+        cells = []
+        for label in labels:
+            rates = [s["success_rate"] for s in arena["rows"][label]["per_seed"]]
+            low, high = bootstrap_ci(rates, episodes)
+            mean = sum(rates) / len(rates)
+            cells.append(f"{pct(mean)} %" + (f" [{pct(low)}, {pct(high)}]" if high > low else ""))
+        lines.append(row(arena["arena"], *cells))
+    for style, part in results["summary"][labels[0]].items():
+        if style == "shipped":
+            continue
+        name = "all generated" if style == "all_generated" else style
+        cells = []
+        for label in labels:
+            figure = results["summary"][label][style]
+            cells.append(
+                f"{pct(figure['success_rate_mean'])} % ({pct(figure['success_rate_worst'])})"
+            )
+        count = part["arenas"]
+        lines.append(row(f"{name}: {count} arena{'s' if count > 1 else ''}, mean (worst)", *cells))
+    first = labels[0]
+    lines.append("")
+    for label, policy in results["policies"].items():
+        runs = policy["training"]
+        trained = sorted({r["trained_episodes"] for r in runs if "trained_episodes" in r})
+        walls = [f"{r['train_wall_s']:,.0f}" for r in runs if "train_wall_s" in r]
+        if trained and walls:
+            lines.append(
+                f"- `{label}` (task `{policy['task']}`): {' / '.join(f'{t:,}' for t in trained)} "
+                f"training episodes, {' / '.join(walls)} s of training per run."
+            )
+    lines += [
+        "",
+        f"`{first}`, mean over its seeds per arena (generated arenas: mean over them):",
+        "",
+        row(
+            "arena",
+            "0.1 m",
+            "0.2 m",
+            "0.3 m",
+            "coverage",
+            "robot-pair contacts",
+            "obstacle contacts",
+            "worst-goal (m)",
+        ),  # fmt: skip
+        row(*["---"] * 8),
+    ]
+    groups: dict[str, list[dict]] = {}
+    for arena in results["arenas"]:
+        key = arena["arena"] if arena["style"] == "shipped" else f"{arena['style']} (generated)"
+        groups.setdefault(key, []).append(arena["rows"][first]["mean"])
+    for key, means in groups.items():
+        avg = {k: sum(m[k] for m in means) / len(means) for k in means[0]}
+        lines.append(
+            row(
+                key,
+                *(
+                    pct(avg[k])
+                    for k in (
+                        "success_rate",
+                        "success_rate_at_0.2m",
+                        "success_rate_at_0.3m",
+                        "coverage",
+                    )
+                ),  # fmt: skip
+                f"{avg['collisions_mean']:.2f}",
+                f"{avg['obstacle_hits_mean']:.2f}",
+                f"{avg['worst_goal_distance_median_m']:.3f}",
+            )
+        )
+    return lines
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("results", nargs="?", default="docs/results/paper.json")
@@ -368,7 +459,15 @@ def main() -> int:
     parser.add_argument(
         "--strong", action="store_true", help="the one table of a results file, with 95 %% CIs"
     )
+    parser.add_argument(
+        "--generalisation",
+        action="store_true",
+        help="the generalisation table of a tools/transfer_table.py results file",
+    )
     args = parser.parse_args()
+    if args.generalisation:
+        print("\n".join(generalisation_table(json.loads(Path(args.results).read_text()))))
+        return 0
     if args.short and not args.headline:
         parser.error("--short goes with --headline")
     if args.headline:
