@@ -122,3 +122,11 @@ def test_the_stored_commands_of_the_bundled_policies_tables_run_dry(capsys, monk
         assert sum(line.startswith("mh-mujoco eval ") for line in planned) >= 8
         checked += 1
     assert checked >= 1
+
+
+def test_side_by_side_evaluations_give_the_same_table(table, tmp_path):
+    results, _ = table
+    out = tmp_path / "jobs.json"
+    argv = ["--policy", f"two={HIGH},{MID}", "--policy", HIGH, "--per-style", "0", "--jobs", "2"]
+    assert load("transfer_table").main_tool([*argv, "--episodes", "4", "--out", str(out)]) == 0
+    assert json.loads(out.read_text())["arenas"] == results["arenas"]

@@ -3,7 +3,7 @@ run trained on: the generalisation table's results file.
 
     python tools/transfer_table.py [--policy [LABEL=]POLICY[,POLICY...]]... [--per-style 5]
         [--first-seed 9000] [--episodes 200] [--seed 100000] [--arenas-dir runs/transfer_arenas]
-        [--out docs/results/transfer_bundled.json] [--force] [--dry-run]
+        [--out docs/results/transfer_bundled.json] [--jobs N] [--force] [--dry-run]
 
 POLICY is a bundled policy's name (assets/checkpoints/NAME) or a run dir; one `--policy` is one
 row of the table, and several comma-separated run dirs are its seeds (`--policy
@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import argparse
 import collections
+import concurrent.futures
 import contextlib
 import csv
 import io
@@ -66,6 +67,42 @@ def run(argv: list[str]) -> dict | None:
     if code != 0:
         raise SystemExit(f"`mh-mujoco {shlex.join(argv)}` failed with exit status {code}")
     return json.loads(buffer.getvalue()) if "--json" in argv else None
+
+
+def _one_thread() -> None:
+    import torch
+
+    torch.set_num_threads(1)
+
+
+def evaluator(jobs: int):
+    """Where the evaluations run: this process (jobs 1), or `jobs` forked worker processes of
+    one torch thread each (an evaluation's figures do not depend on where it runs)."""
+    if jobs == 1:
+        return _InProcess()
+    import multiprocessing
+
+    return concurrent.futures.ProcessPoolExecutor(
+        jobs, mp_context=multiprocessing.get_context("fork"), initializer=_one_thread
+    )
+
+
+class _InProcess(concurrent.futures.Executor):
+    """An executor that runs each call when its result is first asked for, in this process."""
+
+    def submit(self, fn, /, *args, **kwargs):
+        future = _LazyFuture(lambda: fn(*args, **kwargs))
+        return future
+
+
+class _LazyFuture:
+    def __init__(self, call) -> None:
+        self._call, self._done, self._value = call, False, None
+
+    def result(self):
+        if not self._done:
+            self._value, self._done = self._call(), True
+        return self._value
 
 
 def figures(result: dict) -> dict:
@@ -172,11 +209,14 @@ def main_tool(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=100_000)
     parser.add_argument("--arenas-dir", default="runs/transfer_arenas")
     parser.add_argument("--out", default="docs/results/transfer_bundled.json")
+    parser.add_argument(
+        "--jobs", type=int, default=1, help="evaluations side by side (worker processes)"
+    )
     parser.add_argument("--force", action="store_true", help="replace an existing --out file")
     parser.add_argument("--dry-run", action="store_true", help="print the commands, run nothing")
     args = parser.parse_args(argv)
-    if args.per_style < 0 or args.episodes < 1:
-        parser.error("--per-style must be >= 0 and --episodes >= 1")
+    if args.per_style < 0 or args.episodes < 1 or args.jobs < 1:
+        parser.error("--per-style must be >= 0, --episodes and --jobs >= 1")
 
     rows = parse_rows(args.policy)
     if Path(args.out).exists() and not (args.force or args.dry_run):
@@ -227,26 +267,37 @@ def main_tool(argv: list[str] | None = None) -> int:
               f"{time.perf_counter() - start:.0f} s", flush=True)  # fmt: skip
     arenas = []
     start = time.perf_counter()
-    for arena, style, seed, make in targets:
-        entry = {
-            "arena": arena,
-            "style": style,
-            "seed": seed,
-            "make_command": None if make is None else shlex.join(["mh-mujoco", *make]),
-            "rows": {},
+    with evaluator(args.jobs) as pool:
+        # every evaluation submitted at once; results are read back in the table's order
+        futures = {
+            (arena, label, i): pool.submit(run, words)
+            for arena, *_ in targets
+            for label, argvs in commands(arena).items()
+            for i, words in enumerate(argvs)
         }
-        for label, argvs in commands(arena).items():
-            per_seed = []
-            for words in argvs:
-                result = run(words)
-                per_seed.append({**figures(result), "command": shlex.join(["mh-mujoco", *words])})
-            entry["rows"][label] = {"per_seed": per_seed, "mean": seed_mean(per_seed)}
-        arenas.append(entry)
-        shown = "   ".join(
-            f"{label} {100 * part['mean']['success_rate']:5.1f} %"
-            for label, part in entry["rows"].items()
-        )
-        print(f"{arena:<40} {shown}", flush=True)
+        for arena, style, seed, make in targets:
+            entry = {
+                "arena": arena,
+                "style": style,
+                "seed": seed,
+                "make_command": None if make is None else shlex.join(["mh-mujoco", *make]),
+                "rows": {},
+            }
+            for label, argvs in commands(arena).items():
+                per_seed = [
+                    {
+                        **figures(futures[arena, label, i].result()),
+                        "command": shlex.join(["mh-mujoco", *words]),
+                    }
+                    for i, words in enumerate(argvs)
+                ]
+                entry["rows"][label] = {"per_seed": per_seed, "mean": seed_mean(per_seed)}
+            arenas.append(entry)
+            shown = "   ".join(
+                f"{label} {100 * part['mean']['success_rate']:5.1f} %"
+                for label, part in entry["rows"].items()
+            )
+            print(f"{arena:<40} {shown}", flush=True)
     labels = [*rows, HEURISTIC]
     result = {
         "description": (
