@@ -1,0 +1,3 @@
+from mh_mujoco.benchmarl.run import main
+
+main()
