@@ -71,7 +71,8 @@ def aggregate_section(board: dict, figure: str | None) -> list[str]:
         "Success at 0.1 m (%) of every run (seed) on every task the leaderboard holds: the "
         "interquartile mean (IQM) and the mean over tasks, with 95 % stratified bootstrap "
         f"intervals ({aggregate.INTERVAL_REPS:,} replicates, seed {aggregate.BOOTSTRAP_SEED}; "
-        "`mh_mujoco/aggregate.py`, rliable's definitions).",
+        "`mh_mujoco/aggregate.py`, rliable's definitions). A row of one run per task (a "
+        "scripted reference) has no spread over seeds to resample: its interval is a point.",
         "",
         "| algorithm | tasks | runs | IQM [95 % CI] | mean [95 % CI] |",
         "| --- | --- | --- | --- | --- |",

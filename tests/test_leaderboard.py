@@ -286,3 +286,14 @@ def test_run_scores_the_references_into_the_board_and_refuses_them_again(tmp_pat
     capsys.readouterr()
     assert exit_code(tool, argv) == 2
     assert "spread_low / heuristic" in one_error_line(capsys) and board.read_bytes() == before
+
+
+def test_docs_leaderboard_is_the_render_of_its_json(tmp_path):
+    """docs/LEADERBOARD.md is generated: its text is `render`'s output of the committed json."""
+    page = tmp_path / "docs" / "LEADERBOARD.md"
+    page.parent.mkdir()
+    page.write_text((ROOT / "docs" / "LEADERBOARD.md").read_text())
+    figure = tmp_path / "docs" / "figures" / "leaderboard_profile.png"
+    argv = ["render", "--json", str(ROOT / "docs/results/leaderboard.json"), "--out", str(page)]
+    assert load_tool().main([*argv, "--figure", str(figure)]) == 0
+    assert page.read_text() == (ROOT / "docs" / "LEADERBOARD.md").read_text()
