@@ -4,7 +4,6 @@ handing out the project's own rewards), discrete actions. CI-sized runs (a few h
 steps each)."""
 
 import csv
-import importlib.util
 import json
 import subprocess
 import sys
@@ -32,7 +31,11 @@ from mh_mujoco.benchmarl import (  # noqa: E402
     register,
 )
 from mh_mujoco.benchmarl.configs import yaml_text  # noqa: E402
-from mh_mujoco.benchmarl.evaluation import collection_figures, evaluation_ends  # noqa: E402
+from mh_mujoco.benchmarl.evaluation import (  # noqa: E402
+    collection_figures,
+    evaluation_ends,
+    torchvision_loads,
+)
 from mh_mujoco.benchmarl.run import SEARCH_PATH, hydra_arguments  # noqa: E402
 from mh_mujoco.benchmarl.task import CONF_DIR, task_spec  # noqa: E402
 from mh_mujoco.suite import suite_names  # noqa: E402
@@ -239,7 +242,7 @@ def test_the_documented_command_trains_mappo_on_the_batched_env(tmp_path):
     assert len(step["success"]) == len(step["coverage"]) == len(step["return"]) == 2
     videos = sorted(tmp_path.rglob("videos/eval_video_*.mp4"))
     assert len(videos) == 2, "one video per evaluation"
-    if importlib.util.find_spec("torchvision") is None:  # written through imageio
+    if not torchvision_loads():  # written through imageio
         import imageio.v3 as iio
 
         frames = iio.imread(videos[-1])

@@ -11,15 +11,16 @@ evaluation figures come through BenchMARL's extension point for it, a `Callback`
 BenchMARL's marl-eval JSON (`experiment.create_json`).
 
 Videos: torchrl's csv logger writes its mp4 with torchvision, which the install leaves out
-(PyPI's wheel is a CUDA build that does not load beside the CPU torch); where it is missing,
-the task's render callback gives each csv logger of the experiment an mp4 writer through
-imageio-ffmpeg (`mh_mujoco.sim.render.VideoWriter`) instead, the file where torchrl would
-put it (`<run>/videos/eval_video_<iteration>.mp4`).
+(PyPI's wheel is a CUDA build that does not load beside the CPU torch). Where torchvision is
+missing or does not load, the task's render callback gives each csv logger of the experiment
+an mp4 writer through imageio-ffmpeg (`mh_mujoco.sim.render.VideoWriter`), the file where
+torchrl would put it (`<run>/videos/eval_video_<iteration>.mp4`). Other loggers
+(tensorboard, wandb) write videos with their own packages (moviepy), as for any task.
 """
 
 from __future__ import annotations
 
-import importlib.util
+import functools
 import os
 
 import numpy as np
@@ -95,11 +96,22 @@ class EvaluationFigures(Callback):
             )
 
 
+@functools.cache
+def torchvision_loads() -> bool:
+    """Whether torchvision imports here (PyPI's CUDA wheel beside the CPU torch does not:
+    "operator torchvision::nms does not exist")."""
+    try:
+        import torchvision.io  # noqa: F401
+    except Exception:  # ImportError, or the RuntimeError of a wheel built for another torch
+        return False
+    return True
+
+
 def render_frame(experiment, env) -> np.ndarray:
     """(H, W, 3) uint8: the first evaluation environment now, rendered by the env (BenchMARL
     calls this at every evaluation step); first gives the experiment's csv loggers an mp4
-    writer where torchvision is missing (`Mp4Videos`)."""
-    if importlib.util.find_spec("torchvision") is None:
+    writer where torchvision is missing or does not load (`Mp4Videos`)."""
+    if not torchvision_loads():
         for logger in experiment.logger.loggers:
             if isinstance(logger, CSVLogger) and logger.video_format == "mp4":
                 videos = logger.experiment
@@ -126,8 +138,8 @@ class Mp4Videos:
             experiment.videos_counter[tag] += 1
         folder = os.path.join(experiment.log_dir, "videos")
         os.makedirs(folder, exist_ok=True)
-        frames = vid_tensor.reshape(-1, *vid_tensor.shape[-3:])  # (T, C, H, W)
-        frames = frames.expand(-1, 3, -1, -1).permute(0, 2, 3, 1).to(torch.uint8).numpy()
+        video = vid_tensor.reshape(-1, *vid_tensor.shape[-3:])  # (T, C, H, W), C = 1 or 3
+        frames = video.expand(-1, 3, -1, -1).permute(0, 2, 3, 1).to(torch.uint8).numpy()
         path = os.path.join(folder, f"{tag}_{global_step}.mp4")
         with VideoWriter(path, fps=kwargs.get("fps", experiment.video_fps)) as writer:
             for frame in frames:

@@ -45,8 +45,9 @@ def main(argv: list[str] | None = None) -> None:
 
     @hydra.main(version_base=None, config_path="pkg://benchmarl.conf", config_name="config")
     def experiment(cfg: DictConfig) -> None:  # benchmarl.run.hydra_experiment, with callbacks
-        task_name = HydraConfig.get().runtime.choices.task
-        print(f"\nAlgorithm: {HydraConfig.get().runtime.choices.algorithm}, Task: {task_name}")
+        choices = HydraConfig.get().runtime.choices
+        task_name = choices["task"]
+        print(f"\nAlgorithm: {choices['algorithm']}, Task: {task_name}")
         print("\nLoaded config:\n")
         print(OmegaConf.to_yaml(cfg))
         load_experiment_from_hydra(cfg, task_name=task_name, callbacks=[EvaluationFigures()]).run()
