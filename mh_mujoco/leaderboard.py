@@ -95,26 +95,33 @@ def make_cell(
     }
 
 
+def _number(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
 def check_cell(task: str, algorithm: str, cell) -> None:
     """UserError (one line) for a cell that is not one of the suite's, as the schema says."""
     where = f"cell {task} / {algorithm}"
     if not isinstance(cell, dict):
         raise UserError(f"{where} is {type(cell).__name__}; a cell is a JSON object")
-    missing = [
-        key for key in ("source", "seeds", "frames", "eval_episodes", "per_seed") if key not in cell
-    ]
+    required = ("source", "seeds", "frames", "eval_episodes", "per_seed", "mean")
+    missing = [key for key in required if key not in cell]
     if missing:
         raise UserError(f"{where} lacks {', '.join(missing)} (docs/FORMATS.md, 'Leaderboard file')")
     if cell["source"] not in SOURCES:
         raise UserError(f"{where}: source {cell['source']!r}; valid: {', '.join(SOURCES)}")
-    scores = cell["per_seed"].get(SCORE) if isinstance(cell["per_seed"], dict) else None
-    numbers = isinstance(scores, list) and all(
-        isinstance(value, (int, float)) and not isinstance(value, bool) for value in scores
-    )
-    if not numbers or len(scores) != cell["seeds"] or not scores:
+    per_seed = cell["per_seed"] if isinstance(cell["per_seed"], dict) else {}
+    scores = per_seed.get(SCORE)
+    if not isinstance(scores, list) or not scores or len(scores) != cell["seeds"]:
+        scores = None
+    if scores is None or not all(_number(value) for value in scores):
         raise UserError(
             f"{where}: per_seed.{SCORE} must be a list of {cell['seeds']} numbers, one per seed"
         )
+    means = cell["mean"] if isinstance(cell["mean"], dict) else {}
+    absent = [key for key in FIGURES if not _number(means.get(key))]
+    if absent:
+        raise UserError(f"{where}: mean lacks a number for {', '.join(absent)}")
     if not all(0.0 <= value <= 1.0 for value in scores):
         raise UserError(f"{where}: per_seed.{SCORE} holds a value outside [0, 1]")
     if cell.get("suite_version", SUITE_VERSION) != SUITE_VERSION:

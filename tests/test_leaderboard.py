@@ -228,6 +228,9 @@ def test_render_refuses_a_broken_board_with_one_line(tmp_path, capsys):
     bad = json.loads(json.dumps(good))
     bad["spread_low"]["sarsa"] = good["spread_low"]["ddpg"]
     cases.append((bad, "unknown algorithm"))
+    bad = json.loads(json.dumps(good))
+    del bad["spread_mid"]["ddpg"]["mean"]["coverage"]
+    cases.append((bad, "mean lacks a number for coverage"))
     for data, says in cases:
         path.write_text(json.dumps(data))
         assert exit_code(tool, ["render", "--json", str(path), "--out", str(out)]) == 2
