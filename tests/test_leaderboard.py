@@ -215,6 +215,7 @@ def test_render_refuses_a_broken_board_with_one_line(tmp_path, capsys):
     path = board_file(tmp_path)
     good = json.loads(path.read_text())
     out = tmp_path / "page.md"
+    figure = tmp_path / "profile.png"
     cases = []
     bad = json.loads(json.dumps(good))
     bad["spread_low"]["maddpg"]["per_seed"]["success_rate_at_0.1m"][0] = 1.5
@@ -233,15 +234,32 @@ def test_render_refuses_a_broken_board_with_one_line(tmp_path, capsys):
     cases.append((bad, "mean lacks a number for coverage"))
     for data, says in cases:
         path.write_text(json.dumps(data))
-        assert exit_code(tool, ["render", "--json", str(path), "--out", str(out)]) == 2
+        argv = ["render", "--json", str(path), "--out", str(out), "--figure", str(figure)]
+        assert exit_code(tool, argv) == 2
         assert says in one_error_line(capsys)
     path.write_text("{ not json")
-    assert exit_code(tool, ["render", "--json", str(path), "--out", str(out)]) == 2
+    assert (
+        exit_code(tool, ["render", "--json", str(path), "--out", str(out), "--figure", str(figure)])
+        == 2
+    )
     assert "JSON" in one_error_line(capsys)
     assert (
-        exit_code(tool, ["render", "--json", str(tmp_path / "none.json"), "--out", str(out)]) == 2
+        exit_code(
+            tool,
+            [
+                "render",
+                "--json",
+                str(tmp_path / "none.json"),
+                "--out",
+                str(out),
+                "--figure",
+                str(figure),
+            ],
+        )
+        == 2
     )
-    assert "no such file" in one_error_line(capsys) and not out.exists()
+    assert "no such file" in one_error_line(capsys)
+    assert not out.exists() and not figure.exists()
 
 
 def test_the_aggregates_follow_rliables_definitions():

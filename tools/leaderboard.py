@@ -341,14 +341,17 @@ def cmd_score(args) -> int:
 
 
 def cmd_render(args) -> int:
+    from mh_mujoco.leaderboard import aggregated_scores
     from mh_mujoco.leaderboard_page import page, plot_profile
 
-    board = load_board(args.json)
     if not Path(args.json).is_file():
         fail(f"--json {args.json}: no such file (run or score writes it)")
+    board = load_board(args.json)
     out, figure = Path(args.out), Path(args.figure)
-    drawn = plot_profile(board, figure)
-    text = page(board, out, figure if drawn else None)
+    drawn = bool(aggregated_scores(board)[0])
+    text = page(board, out, figure if drawn else None)  # the whole page before any file
+    if drawn:
+        plot_profile(board, figure)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(text)
     print(f"wrote {out}" + (f" and {figure}" if drawn else ""))
