@@ -250,6 +250,18 @@ def test_the_documented_command_trains_mappo_on_the_batched_env(tmp_path):
         assert frames.std() > 0 and np.abs(frames[0].astype(int) - frames[-1]).max() > 0
 
 
+def test_the_command_refuses_a_bad_task_option_in_one_line(tmp_path):
+    command = [sys.executable, "-m", "mh_mujoco.benchmarl", "algorithm=mappo"]
+    command += ["task=mh_mujoco/spread_low", "+task.options.goal_order=sideways"]
+    command += [f"hydra.run.dir={tmp_path}"]
+    result = subprocess.run(command, cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert result.returncode == 2, result.stderr[-2000:]
+    assert "Traceback" not in result.stderr
+    assert result.stderr.strip().splitlines()[-1] == (
+        "error: mh_mujoco/spread_low: unknown goal_order 'sideways'; valid: fixed, matched, nearest"
+    )
+
+
 def test_the_pettingzoo_backend_runs_the_same_task_with_evaluation_figures(tmp_path):
     """From Python, with the callback: the evaluation figures come through the PettingZoo
     adapter's infos (one env; BenchMARL serialises the copies)."""

@@ -8,6 +8,7 @@ import warnings
 
 from mh_mujoco.benchmarl.evaluation import EvaluationFigures
 from mh_mujoco.benchmarl.task import register
+from mh_mujoco.errors import UserError
 
 SEARCH_PATH = "pkg://mh_mujoco.benchmarl.conf"
 """Where hydra finds the family's task YAMLs (`conf/task/mh_mujoco/<task>.yaml`)."""
@@ -50,7 +51,12 @@ def main(argv: list[str] | None = None) -> None:
         print(f"\nAlgorithm: {choices['algorithm']}, Task: {task_name}")
         print("\nLoaded config:\n")
         print(OmegaConf.to_yaml(cfg))
-        load_experiment_from_hydra(cfg, task_name=task_name, callbacks=[EvaluationFigures()]).run()
+        try:  # the task's options are checked as the experiment builds its envs
+            built = load_experiment_from_hydra(cfg, task_name, callbacks=[EvaluationFigures()])
+        except UserError as error:
+            print(f"error: {error}", file=sys.stderr)
+            sys.exit(2)
+        built.run()
 
     args = hydra_arguments(sys.argv[1:] if argv is None else argv)
     sys.argv = [sys.argv[0], *args]

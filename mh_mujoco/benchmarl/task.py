@@ -15,6 +15,7 @@ from torchrl.envs import EnvBase
 
 from mh_mujoco.adapters import flat_task
 from mh_mujoco.benchmarl.evaluation import collection_figures, render_frame
+from mh_mujoco.errors import UserError
 from mh_mujoco.task import RangeSensing, RewardSpec, TaskError, TaskSpec, load_task, task_names
 
 ENV_NAME = "mh_mujoco"
@@ -56,18 +57,18 @@ def option_names() -> list[str]:
 
 
 def task_options(config: dict[str, Any]) -> MhMujocoTaskConfig:
-    """`config` (a BenchMARL task config) as MhMujocoTaskConfig; ValueError naming what is
-    unknown or invalid and what is valid."""
+    """`config` (a BenchMARL task config) as MhMujocoTaskConfig; UserError (a ValueError)
+    naming what is unknown or invalid and what is valid."""
     unknown = sorted(set(config) - set(option_names()))
     if unknown:
-        raise ValueError(
+        raise UserError(
             f"unknown mh_mujoco task option(s) {', '.join(unknown)}; valid: {', '.join(option_names())}"
         )
     options = MhMujocoTaskConfig(**config)
     if options.backend not in BACKENDS:
-        raise ValueError(f"unknown task.backend {options.backend!r}; valid: {', '.join(BACKENDS)}")
+        raise UserError(f"unknown task.backend {options.backend!r}; valid: {', '.join(BACKENDS)}")
     if not isinstance(options.options, dict):
-        raise ValueError(
+        raise UserError(
             f"task.options must be a mapping of TaskSpec fields, got {options.options!r}"
         )
     return options
@@ -78,7 +79,7 @@ def task_spec(name: str, config: dict[str, Any]) -> TaskSpec:
     as full (not yet flat) TaskSpec.
 
     Raises:
-        ValueError: an unknown option, or an option TaskSpec refuses (its message says why).
+        UserError: an unknown option, or an option TaskSpec refuses (its message says why).
     """
     options = task_options(config)
     base = load_task(name)
@@ -86,7 +87,7 @@ def task_spec(name: str, config: dict[str, Any]) -> TaskSpec:
     spec_fields = {field.name for field in dataclasses.fields(TaskSpec)} - {"name"}
     unknown = sorted(set(options.options) - spec_fields)
     if unknown:
-        raise ValueError(
+        raise UserError(
             f"unknown TaskSpec field(s) in task.options: {', '.join(unknown)}; valid: "
             f"{', '.join(sorted(spec_fields))}"
         )
@@ -94,7 +95,7 @@ def task_spec(name: str, config: dict[str, Any]) -> TaskSpec:
         if key in NESTED and isinstance(value, dict):
             valid = {field.name for field in dataclasses.fields(NESTED[key])}
             if set(value) - valid:
-                raise ValueError(
+                raise UserError(
                     f"unknown {NESTED[key].__name__} field(s) in task.options.{key}: "
                     f"{', '.join(sorted(set(value) - valid))}; valid: {', '.join(sorted(valid))}"
                 )
@@ -112,7 +113,7 @@ def task_spec(name: str, config: dict[str, Any]) -> TaskSpec:
     try:
         return TaskSpec.from_dict(data)
     except TaskError as error:
-        raise ValueError(f"mh_mujoco/{name}: {error}") from None
+        raise UserError(f"mh_mujoco/{name}: {error}") from None
 
 
 def _arena(arena: str) -> str:
@@ -157,7 +158,7 @@ class MhMujocoClass(TaskClass):
                 nthread=options.nthread,
             )
         if not continuous_actions:
-            raise ValueError(
+            raise UserError(
                 "the pettingzoo backend has continuous actions only; use task.backend=batched "
                 "for algorithms with discrete actions"
             )
