@@ -36,7 +36,7 @@ from mh_mujoco.suite import (
 LEARNERS = ("ddpg", "maddpg", "mhddpg")
 REFERENCES = ("heuristic", "random")
 BENCHMARL_ALGORITHMS = ("mappo", "ippo", "masac", "isac", "maddpg", "iddpg", "qmix", "vdn", "iql")
-SOURCES = ("train", "reference", "score", "benchmarl")
+SOURCES = ("train", "collected", "reference", "score", "benchmarl")
 NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}")
 
 

@@ -106,8 +106,8 @@ def task_section(task: str, arena: str, kind: str, frames: int, cells: dict) -> 
         f"### `{task}` ({arena}, {kind}; {frames:,} frames)",
         "",
         "| algorithm | source | seeds | frames | success 0.1 / 0.2 / 0.3 m (%) | per seed at 0.1 m | "
-        "coverage (%) | worst-goal (m) | robot / obstacle contacts |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "coverage (%) | worst-goal (m) | robot / obstacle contacts | train s per run |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     ordered = sorted(cells.items(), key=lambda item: (-item[1]["mean"][SCORE], item[0]))
     off = False
@@ -122,7 +122,7 @@ def task_section(task: str, arena: str, kind: str, frames: int, cells: dict) -> 
             f"| {algo}{mark} | {cell['source']} | {cell['seeds']} | {budget} | {success} | "
             f"{per_seed} | {percent(mean['coverage'])} | "
             f"{mean['worst_goal_distance_median_m']:.2f} | {mean['collisions_mean']:.2f} / "
-            f"{mean['obstacle_hits_mean']:.2f} |"
+            f"{mean['obstacle_hits_mean']:.2f} | {train_seconds(cell)} |"
         )
     if off:
         lines += [
@@ -130,12 +130,94 @@ def task_section(task: str, arena: str, kind: str, frames: int, cells: dict) -> 
             f"\\* off the protocol (another budget, or fewer than {EVAL_EPISODES} evaluation "
             "episodes): shown, not aggregated.",
         ]
+    collected = [(algo, cell) for algo, cell in ordered if cell["source"] == "collected"]
+    if collected:
+        lines += [
+            "",
+            "Collected (`python tools/leaderboard.py collect`; the cell's `collected_from`):",
+        ]
+        lines += [provenance(algo, cell["collected_from"]) for algo, cell in collected]
+    return lines + [""]
+
+
+def provenance(algo: str, source: dict) -> str:
+    """One list item: where a collected cell came from, as its `collected_from` says."""
+    item = (
+        f"- {algo}: `{source['variant']}` of {source['file']} ({source['section']}, seeds "
+        f"{', '.join(str(seed) for seed in source['seeds'])}); "
+        f"{len(source['checked_commands'])} of its {len(source['training_commands'])} stored "
+        "training commands checked to train this method on this task. "
+    )
+    if source["collected"]:
+        item += f"That file says its runs were collected: {source.get('collected_how', 'how not stated')}"
+    else:
+        item += "That file's command trained its runs straight."
+    for policy, figures in source["references_differ"].items():
+        differs = ", ".join(
+            f"{name} {ours:.4g} there, {theirs:.4g} here"
+            for name, (ours, theirs) in figures.items()
+        )
+        item += f" Its {policy} reference on the same episodes differs from this leaderboard's: {differs}."
+    return item
+
+
+def train_seconds(cell: dict) -> str:
+    """A cell's training wall seconds per run for its table: "-" for a scripted reference (no
+    training), "unknown" where the cell does not record them."""
+    if cell["source"] == "reference":
+        return "-"
+    seconds = cell.get("train_wall_s_mean")
+    return "unknown" if seconds is None else f"{seconds:,.0f}"
+
+
+def cost_section(board: dict) -> list[str]:
+    """The total training wall time and each cell's, from the cells' `train_wall_s_mean`."""
+    known, unknown = [], []
+    for entry in SUITE:
+        for algo, cell in board.get(entry.task, {}).items():
+            if cell["source"] == "reference":
+                continue
+            seconds = cell.get("train_wall_s_mean")
+            (unknown if seconds is None else known).append((entry.task, algo, cell, seconds))
+    lines = [
+        "## Cost",
+        "",
+        "Training wall seconds per run are each run's metrics.csv last `wall_s` (training only: "
+        "no evaluation; a resumed run counts the time of every leg up to its last checkpoint), "
+        "averaged over a cell's seeds (`train_wall_s_mean`). The total adds up every run; runs "
+        "that ran side by side overlapped, so it is compute time, not elapsed time. The scripted "
+        "references train nothing, and no cell records its evaluation time.",
+        "",
+    ]
+    if not known and not unknown:
+        return lines + [
+            "No cell trains yet: the leaderboard holds the scripted references alone.",
+            "",
+        ]
+    runs = sum(cell["seeds"] for _, _, cell, _ in known)
+    total = sum(seconds * cell["seeds"] for _, _, cell, seconds in known)
+    lines += [
+        f"Training wall time in total: {total:,.0f} s ({total / 3600:.1f} h) over {runs} runs in "
+        f"{len(known)} cells.",
+        "",
+        "| task | algorithm | source | runs | train s per run | train s, all runs |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
+    for task, algo, cell, seconds in known:
+        lines.append(
+            f"| `{task}` | {algo} | {cell['source']} | {cell['seeds']} | {seconds:,.0f} | "
+            f"{seconds * cell['seeds']:,.0f} |"
+        )
+    if unknown:
+        cells = ", ".join(f"{task} / {algo} ({cell['source']})" for task, algo, cell, _ in unknown)
+        lines += ["", f"Unknown (the cell records no training time): {cells}."]
     return lines + [""]
 
 
 def generated_text(board: dict, figure: str | None) -> str:
     """The page's generated part, markers included."""
-    lines = [START, "", *suite_section(), "", *aggregate_section(board, figure), "## Per task", ""]
+    lines = [START, "", *suite_section(), "", *aggregate_section(board, figure)]
+    lines += [*cost_section(board), "## Per task", ""]
     empty = []
     for entry in SUITE:
         if board.get(entry.task):

@@ -5,6 +5,8 @@
     python tools/leaderboard.py run --algos heuristic,random          # the scripted references
     python tools/leaderboard.py run --ray [--address HEAD:6379]       # the cells as Ray tasks
     python tools/leaderboard.py score --name mine --policy my_module:act --frames 600000
+    python tools/leaderboard.py collect --results docs/results/top_levers_15k.json \
+        --task spread_low_nearest --algo mhddpg   # a results file's cell, when it is this one's
     python tools/leaderboard.py render                    # docs/LEADERBOARD.md and its figure
 
 `run` trains the project's learners with `mh-mujoco train` at each suite task's budget (its
@@ -22,7 +24,13 @@ fixed episodes by the project's own evaluation, and appends its row `external/<n
 `--policy` per seed. `--frames` states the env frames its training used: a row counts in the
 aggregates only at the suite's budget.
 
-Both append to --json (docs/results/leaderboard.json; docs/FORMATS.md, "Leaderboard file") and
+`collect` brings a learner's cell of a results file (tools/reproduce.py, docs/results/) into
+the leaderboard when, and only when, it is the cell `run` would make: the learner's `CONFIGS`
+method and B, the suite task, its budget and the evaluation protocol, checked from the file's
+stored protocol, cell and training commands (`mh_mujoco.leaderboard_collect`); a mismatch is
+exit 2 and one line naming what differs. The cell records its provenance (`collected_from`).
+
+All three append to --json (docs/results/leaderboard.json; docs/FORMATS.md, "Leaderboard file") and
 never replace a cell there unless --replace says so (exit 2 otherwise, nothing written).
 `render` writes docs/LEADERBOARD.md (IQM and stratified bootstrap intervals across tasks, a
 performance profile in docs/figures/leaderboard_profile.png) from the json alone.
@@ -62,6 +70,8 @@ CONFIGS = {
 which has no recipe), or a named recipe's method (`mh-mujoco recipes`: its profile,
 --update-every and --set changes; not its task or budget)."""
 DEFAULT_JSON = "docs/results/leaderboard.json"
+NUM_ENVS = 64
+"""B of the learners' training (`run --num-envs`'s default; `collect` takes cells of this B)."""
 
 
 def fail(message: str) -> NoReturn:
@@ -340,6 +350,34 @@ def cmd_score(args) -> int:
     return 0
 
 
+def cmd_collect(args) -> int:
+    from mh_mujoco.leaderboard_collect import collect_cell
+
+    suite_task(args.task)  # UserError listing the suite's tasks
+    if args.algo not in LEARNERS:
+        fail(f"--algo {args.algo!r}: collect takes a learner's cell, one of {', '.join(LEARNERS)}")
+    board = load_board(args.json)
+    if args.algo in board.get(args.task, {}) and not args.replace:
+        fail(
+            f"the leaderboard already holds {args.task} / {args.algo}; pass --replace to replace it"
+        )
+    results = Path(args.results)
+    name = results.resolve()
+    name = name.relative_to(ROOT) if name.is_relative_to(ROOT) else results
+    cell = collect_cell(
+        results,
+        name=name.as_posix(),
+        task=args.task,
+        config={**learner_config(args.algo), "algo": args.algo},
+        num_envs=NUM_ENVS,
+        board=board,
+        command=args.command,
+    )
+    write_board(args.json, add_cells(board, [(args.task, args.algo, cell)], replace=args.replace))
+    print(f"collected {args.task} / {args.algo} from {name.as_posix()} into {args.json}")
+    return 0
+
+
 def cmd_render(args) -> int:
     from mh_mujoco.leaderboard import aggregated_scores
     from mh_mujoco.leaderboard_page import page, plot_profile
@@ -418,7 +456,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     run.add_argument("--seeds", type=seeds, default=[0, 1, 2], help="training seeds (0,1,2)")
     run.add_argument("--out", default="runs/leaderboard", help="where the run dirs go")
-    run.add_argument("--num-envs", type=positive, default=64, help="B while training (64)")
+    run.add_argument(
+        "--num-envs", type=positive, default=NUM_ENVS, help=f"B while training ({NUM_ENVS})"
+    )
     run.add_argument("--jobs", type=positive, default=2, help="cells side by side here (2)")
     run.add_argument("--cpus-per-cell", type=positive, default=1, help="train --threads (1)")
     run.add_argument("--ray", action="store_true", help="run the cells as Ray tasks")
@@ -433,6 +473,13 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="MODULE:FUNCTION",
         help="a callable on PettingZoo observations (mh_mujoco/scoring.py); one per seed",
     )
+    p = sub.add_parser("collect", help="a learner's cell of a results file, when it matches")
+    p.set_defaults(func=cmd_collect)
+    p.add_argument("--results", required=True, help="a results file of tools/reproduce.py")
+    p.add_argument("--task", required=True, help="the suite task of the cell")
+    p.add_argument("--algo", required=True, help=f"the learner: {', '.join(LEARNERS)}")
+    p.add_argument("--json", default=DEFAULT_JSON, help=f"the leaderboard file ({DEFAULT_JSON})")
+    p.add_argument("--replace", action="store_true", help="replace the cell already in --json")
     p = sub.add_parser("render", help="docs/LEADERBOARD.md and its figure from --json")
     p.set_defaults(func=cmd_render)
     p.add_argument("--json", default=DEFAULT_JSON, help=f"the leaderboard file ({DEFAULT_JSON})")
