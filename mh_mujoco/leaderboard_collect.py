@@ -335,7 +335,9 @@ def collect_cell(
     where = f"{path} {task} / {variant}"
     steps = entry.spec().episode_steps
     episodes = protocol.get("episodes")
-    if cell.get("episodes", episodes) != episodes or not isinstance(episodes, int):
+    if not isinstance(episodes, int):
+        raise UserError(f"{where}: its protocol states no training episodes")
+    if cell.get("episodes", episodes) != episodes:
         raise UserError(f"{where}: its episodes ({cell.get('episodes')}) are not its protocol's")
     if episodes * steps != entry.frames:
         raise UserError(

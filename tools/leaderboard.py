@@ -39,6 +39,7 @@ performance profile in docs/figures/leaderboard_profile.png) from the json alone
 from __future__ import annotations
 
 import argparse
+import os
 import shlex
 import sys
 from concurrent.futures import ThreadPoolExecutor
@@ -161,6 +162,10 @@ def benchmarl_argv(args, task: str, algo: str, seed: int) -> list[str]:
 def dry_run(args, tasks, algos) -> None:
     from mh_mujoco.learn import sweep
 
+    board = load_board(args.json)
+    for task, algo in [(t, a) for a in algos for t in tasks if a in board.get(t, {})]:
+        source = board[task][algo]["source"]
+        print(f"# {task} / {algo} is in {args.json} already ({source}): run needs --replace")
     for algo in algos:
         if algo in LEARNERS:
             for protocol in protocols(args, tasks, algo):
@@ -298,7 +303,11 @@ def cmd_run(args) -> int:
     if any(algo.startswith("external/") for algo in algos):
         fail("external/<name> rows are added by `score` (python tools/leaderboard.py score --help)")
     if args.dry_run:
-        dry_run(args, tasks, algos)
+        try:
+            dry_run(args, tasks, algos)
+            sys.stdout.flush()
+        except BrokenPipeError:  # `--dry-run | head`
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
     planned = [algo for algo in algos if algo.startswith("benchmarl/")]
     if planned:
