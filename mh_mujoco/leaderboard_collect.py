@@ -85,18 +85,19 @@ def train_command(command: str, previous: dict | None) -> list[dict] | None:
 def train_cell(argv: list[str], previous: dict | None) -> dict:
     args, _ = _train_parser().parse_known_args(argv)
     inherit = previous if args.resume and previous is not None else {}
-    found = {
+    sets = list(args.set) or list(inherit.get("sets", []))
+    if args.arena:
+        sets.append(f"task.arena={args.arena}")
+    found: dict = {
         "task": args.task or inherit.get("task"),
         "algo": args.algo or inherit.get("algo"),
         "profile": args.profile or inherit.get("profile", None if args.resume else "paper"),
         "update_every": (
             int(args.update_every) if args.update_every else inherit.get("update_every")
         ),
-        "sets": list(args.set) or list(inherit.get("sets", [])),
+        "sets": sets,
         "episodes": int(args.episodes) if args.episodes else None,
     }
-    if args.arena:
-        found["sets"].append(f"task.arena={args.arena}")
     if args.recipe:
         from mh_mujoco.learn.recipes import get_recipe
 

@@ -172,7 +172,8 @@ def train_seconds(cell: dict) -> str:
 
 def cost_section(board: dict) -> list[str]:
     """The total training wall time and each cell's, from the cells' `train_wall_s_mean`."""
-    known, unknown = [], []
+    known: list[tuple] = []
+    unknown: list[tuple] = []
     for entry in SUITE:
         for algo, cell in board.get(entry.task, {}).items():
             if cell["source"] == "reference":
