@@ -186,7 +186,7 @@ def cost_section(board: dict) -> list[str]:
         "Training wall seconds per run are each run's metrics.csv last `wall_s` (training only: "
         "no evaluation; a resumed run counts the time of every leg up to its last checkpoint), "
         "averaged over a cell's seeds (`train_wall_s_mean`). The total adds up every run; runs "
-        "that ran side by side overlapped, so it is compute time, not elapsed time. The scripted "
+        "that ran side by side overlapped, so it exceeds the elapsed time. The scripted "
         "references train nothing, and no cell records its evaluation time.",
         "",
     ]
