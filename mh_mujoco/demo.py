@@ -28,11 +28,11 @@ from mh_mujoco.errors import UserError
 from mh_mujoco.task import ASSETS_DIR
 
 CHECKPOINTS_DIR = ASSETS_DIR / "checkpoints"
-DEFAULT_POLICY = "spread_low_nearest_mhddpg"
-"""A bundled MH-DDPG policy that covers the goals without being told which is whose: the
-`strong` profile on spread_low_nearest (goals nearest-first, a bonus at the goal) with 4x the
-level-0 update rounds, its top level's noise scaled down and hindsight goals, seed 0, 15,000
-episodes (97.5 % success at 0.1 m on the 200 shipped evaluation episodes)."""
+DEFAULT_POLICY = "spread_high_nearest_path_arenas_mhddpg"
+"""The bundled one policy: MH-DDPG (recipe `arenas_nearest_path`, seed 0, 15,000 episodes)
+trained across the four shipped arenas without telling any robot its goal, evaluated in high;
+its figures on every shipped arena and on generated ones are docs/RESULTS.md's "Generalisation"
+(`docs/results/generalisation.json`). `--arena` plays it anywhere else."""
 DEMO_SEED = 7  # not EVAL_SEED (the bundled eval's seed): the re-evaluation sees other episodes
 
 
