@@ -189,11 +189,16 @@ def write_board(path: Path, board: dict) -> None:
 
 
 def on_protocol(task: str, cell: dict) -> bool:
-    """Whether a cell counts in the aggregates: the suite's 200 evaluation episodes, and the
-    task's budget in frames (a scripted reference trains on none)."""
+    """Whether a cell counts in the aggregates: the suite's 200 evaluation episodes, the
+    task's budget in frames (a scripted reference trains on none) and, for a BenchMARL cell,
+    BenchMARL's published configuration (no `changes_from_published` in its config)."""
     budget = suite_task(task).frames
-    return cell["eval_episodes"] == EVAL_EPISODES and (
-        cell["source"] == "reference" or cell["frames"] == budget
+    config = cell.get("config")
+    changed = isinstance(config, dict) and bool(config.get("changes_from_published"))
+    return (
+        cell["eval_episodes"] == EVAL_EPISODES
+        and (cell["source"] == "reference" or cell["frames"] == budget)
+        and not changed
     )
 
 

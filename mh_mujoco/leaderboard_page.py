@@ -127,8 +127,9 @@ def task_section(task: str, arena: str, kind: str, frames: int, cells: dict) -> 
     if off:
         lines += [
             "",
-            f"\\* off the protocol (another budget, or fewer than {EVAL_EPISODES} evaluation "
-            "episodes): shown, not aggregated.",
+            f"\\* off the protocol (another budget, fewer than {EVAL_EPISODES} evaluation "
+            "episodes, or a BenchMARL configuration changed from its published one): shown, not "
+            "aggregated.",
         ]
     collected = [(algo, cell) for algo, cell in ordered if cell["source"] == "collected"]
     if collected:

@@ -4,7 +4,9 @@
     python tools/leaderboard.py run --algos maddpg --tasks spread_low_nearest --seeds 0,1,2
     python tools/leaderboard.py run --algos heuristic,random          # the scripted references
     python tools/leaderboard.py run --ray [--address HEAD:6379]       # the cells as Ray tasks
+    python tools/leaderboard.py run --algos benchmarl/mappo --tasks spread_low_nearest
     python tools/leaderboard.py score --name mine --policy my_module:act --frames 600000
+    python tools/leaderboard.py score --benchmarl EXPERIMENT [--benchmarl EXPERIMENT ...]
     python tools/leaderboard.py collect --results docs/results/top_levers_15k.json \
         --task spread_low_nearest --algo mhddpg   # a results file's cell, when it is this one's
     python tools/leaderboard.py render                    # docs/LEADERBOARD.md and its figure
@@ -14,15 +16,22 @@ frames as `--episodes`, `mh-mujoco suite`) and evaluates them with `mh-mujoco ev
 suite's episodes, through `mh_mujoco.learn.sweep` (run dirs under --out; an interrupted run
 resumes; `--ray` runs them as Ray tasks, `mh_mujoco.learn.sweep_ray`). Their configurations
 are `CONFIGS`: one per learner, the same on every task. The references run `mh-mujoco eval TASK
---policy heuristic|random`. BenchMARL's algorithms (`benchmarl/<algo>`) are planned only
-(`--dry-run` prints their `python -m mh_mujoco.benchmarl` commands): their policies are not yet
-scored on the suite's episodes.
+--policy heuristic|random`. BenchMARL's algorithms (`benchmarl/<algo>`) train with BenchMARL's
+published configuration (its shipped YAMLs) at the same budget, `python -m mh_mujoco.benchmarl`
+with `experiment.max_n_frames`, and their policies are scored on the suite's episodes by `python
+-m mh_mujoco.benchmarl.score` (`mh_mujoco.leaderboard_benchmarl`: one folder and two processes
+per cell, on this machine, `--jobs` at a time); `--benchmarl-set KEY=VALUE` changes BenchMARL's
+configuration (tiny runs), which the cell records in `changes_from_published` and keeps out of
+the aggregates.
 
 `score` evaluates an outside policy, a callable on PettingZoo observations (`module:function`
 or `FILE.py:function`, `mh_mujoco/scoring.py` says what it is called with), on the suite's
 fixed episodes by the project's own evaluation, and appends its row `external/<name>`; one
 `--policy` per seed. `--frames` states the env frames its training used: a row counts in the
-aggregates only at the suite's budget.
+aggregates only at the suite's budget. `score --benchmarl EXPERIMENT` (one per training seed) does
+the same for BenchMARL experiments trained elsewhere (a checkpoint, its experiment folder or its
+save folder; `mh_mujoco/benchmarl/score.py`): the row is `benchmarl/<algo>`, on the task they
+trained, with their frames and training seconds read from their checkpoints.
 
 `collect` brings a learner's cell of a results file (tools/reproduce.py, docs/results/) into
 the leaderboard when, and only when, it is the cell `run` would make: the learner's `CONFIGS`
@@ -60,6 +69,7 @@ from mh_mujoco.leaderboard import (  # noqa: E402
     make_cell,
     write_board,
 )
+from mh_mujoco.leaderboard_benchmarl import BenchmarlCell  # noqa: E402
 from mh_mujoco.suite import EVAL_EPISODES, suite_names, suite_task  # noqa: E402
 
 CONFIGS = {
@@ -143,19 +153,29 @@ def protocols(args, tasks: list[str], algo: str) -> list:
     ]
 
 
-def benchmarl_argv(args, task: str, algo: str, seed: int) -> list[str]:
-    folder = Path(args.out) / "benchmarl" / algo / task / f"s{seed}"
-    frames = args.frames or suite_task(task).frames
+def benchmarl_cells(args, tasks: list[str], algos: list[str]) -> list[BenchmarlCell]:
+    """Every (task, algorithm, seed) run of the `benchmarl/<algo>` rows among `algos`."""
+    from mh_mujoco.leaderboard_benchmarl import check_changes
+
+    try:
+        changes = check_changes(args.benchmarl_set)
+    except UserError as exc:
+        fail(str(exc))
     return [
-        "python",
-        "-m",
-        "mh_mujoco.benchmarl",
-        f"algorithm={algo}",
-        f"task=mh_mujoco/{task}",
-        f"seed={seed}",
-        f"experiment.max_n_frames={frames}",
-        f"experiment.save_folder={folder}",
-        "experiment.checkpoint_at_end=True",
+        BenchmarlCell(
+            out=Path(args.out).resolve(),
+            task=task,
+            algorithm=algo.split("/")[1],
+            seed=seed,
+            frames=args.frames or suite_task(task).frames,
+            eval_episodes=args.eval_episodes,
+            changes=changes,
+            threads=args.cpus_per_cell,
+        )
+        for algo in algos
+        if algo.startswith("benchmarl/")
+        for task in tasks
+        for seed in args.seeds
     ]
 
 
@@ -188,12 +208,17 @@ def dry_run(args, tasks, algos) -> None:
             for task in tasks:
                 print(shlex.join(["mh-mujoco", *sweep.reference_argv(protocol, task, algo)]))
         else:
-            print(f"# {algo}: planned; its policies are not yet scored on the suite's episodes")
-            for task in tasks:
-                for seed in args.seeds:
-                    argv = benchmarl_argv(args, task, algo.split("/")[1], seed)
-                    folder = argv[-2].partition("=")[2]  # BenchMARL wants it to exist
-                    print(f"mkdir -p {shlex.quote(folder)} && {shlex.join(argv)}")
+            runs = benchmarl_cells(args, tasks, [algo])
+            changed = f", changed by {' '.join(args.benchmarl_set)}" if args.benchmarl_set else ""
+            print(f"# {algo}, BenchMARL's published configuration{changed}; scored by the project")
+            for cell in runs:
+                state = cell.state()
+                if state == "done":
+                    print(f"# {cell.task} seed {cell.seed}: done")
+                    continue
+                if state == "new":  # BenchMARL wants its save folder to exist
+                    print(f"mkdir -p {shlex.quote(str(cell.folder))} && {cell.train_command()}")
+                print(cell.score_command())
 
 
 def reference_protocol(args):
@@ -237,7 +262,7 @@ def run_learners(args, tasks: list[str], algos: list[str]) -> list[tuple[str, st
 
         with ThreadPoolExecutor(max_workers=args.jobs) as pool:
             list(pool.map(one, todo))
-    cells = []
+    cells: list[tuple[str, str, dict]] = []
     for algo in algos:
         for protocol in protocols(args, tasks, algo):
             for (task, _), run_dirs in sweep.grouped(protocol.out, protocol.main_jobs()).items():
@@ -270,6 +295,57 @@ def run_learners(args, tasks: list[str], algos: list[str]) -> list[tuple[str, st
                     )
                 )
     return cells
+
+
+def run_benchmarl(args, tasks: list[str], algos: list[str]) -> list[tuple[str, str, dict]]:
+    """Train and score every BenchMARL run here, `--jobs` at a time; their leaderboard cells."""
+    from mh_mujoco.leaderboard_benchmarl import read_json, run_cell
+
+    runs = benchmarl_cells(args, tasks, algos)
+
+    def one(cell: BenchmarlCell) -> None:
+        seconds = run_cell(cell, ROOT)
+        if seconds is not None:
+            name = f"benchmarl/{cell.algorithm}"
+            print(f"{cell.task:12s} {name} seed {cell.seed}: {seconds:6.0f} s", flush=True)
+
+    try:
+        with ThreadPoolExecutor(max_workers=args.jobs) as pool:
+            list(pool.map(one, [cell for cell in runs if cell.state() != "done"]))
+    except RuntimeError as exc:
+        fail(str(exc))
+    groups: dict[tuple[str, str], list[BenchmarlCell]] = {}
+    for cell in runs:
+        groups.setdefault((cell.task, f"benchmarl/{cell.algorithm}"), []).append(cell)
+    cells = []
+    for (task, algo), group in groups.items():
+        evals = [read_json(cell.folder / "eval.json") for cell in group]
+        commands = [cell.train_command() for cell in group]
+        cells.append((task, algo, benchmarl_cell(args, evals, commands)))
+    return cells
+
+
+def benchmarl_cell(args, evals: list[dict], train_commands: list[str] | None = None) -> dict:
+    """The leaderboard cell of BenchMARL runs' scored evaluations (one per seed)."""
+    from mh_mujoco.leaderboard_benchmarl import benchmarl_config, train_wall_s_mean
+
+    config = benchmarl_config(evals, train_commands)
+    config["checkpoints"] = [relative(Path(path)) for path in config["checkpoints"]]
+    return make_cell(
+        evals,
+        task=evals[0]["task"],
+        source="benchmarl",
+        frames=evals[0]["frames"],
+        config=config,
+        command=args.command,
+        extra={"train_wall_s_mean": train_wall_s_mean(evals)},
+    )
+
+
+def relative(path: Path) -> str:
+    """`path` relative to the repository when it is inside it."""
+    path = path.resolve()
+    return (path.relative_to(ROOT) if path.is_relative_to(ROOT) else path).as_posix()
 
 
 def run_references(args, tasks, algos) -> list[tuple[str, str, dict]]:
@@ -309,17 +385,22 @@ def cmd_run(args) -> int:
         except BrokenPipeError:  # `--dry-run | head`
             os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
-    planned = [algo for algo in algos if algo.startswith("benchmarl/")]
-    if planned:
+    benchmarl = [algo for algo in algos if algo.startswith("benchmarl/")]
+    if benchmarl and args.ray:
         fail(
-            f"{planned[0]} is planned only (run --dry-run prints its commands): BenchMARL's "
-            "policies are not yet scored on the suite's episodes"
+            f"{benchmarl[0]}: BenchMARL's cells run on this machine (--jobs), not on Ray; run "
+            "them without --ray, the learners' cells with it"
+        )
+    if args.benchmarl_set and not benchmarl:
+        fail(
+            "--benchmarl-set changes BenchMARL's configuration: name a benchmarl/<algo> in --algos"
         )
     board = load_board(args.json)
     taken = [f"{t} / {a}" for t in tasks for a in algos if a in board.get(t, {})]
     if taken and not args.replace:
         fail(f"the leaderboard already holds {', '.join(taken)}; pass --replace to replace it")
     cells = run_learners(args, tasks, [a for a in algos if a in LEARNERS])
+    cells += run_benchmarl(args, tasks, benchmarl)
     cells += run_references(args, tasks, [a for a in algos if a in REFERENCES])
     write_board(args.json, add_cells(board, cells, replace=args.replace))
     print(f"wrote {len(cells)} cells to {args.json}")
@@ -329,7 +410,14 @@ def cmd_run(args) -> int:
 def cmd_score(args) -> int:
     from mh_mujoco.scoring import load_callable, score_policy
 
-    tasks = names(args.tasks, "--tasks", suite_task)
+    if args.benchmarl:
+        return score_benchmarl(args)
+    if not args.name or not args.policy:
+        fail(
+            "score needs --name NAME and --policy MODULE:FUNCTION (an outside callable), or "
+            "--benchmarl EXPERIMENT (a BenchMARL experiment)"
+        )
+    tasks = names(args.tasks or ",".join(suite_names()), "--tasks", suite_task)
     algo = check_algorithm(f"external/{args.name}")
     board = load_board(args.json)
     taken = [f"{task} / {algo}" for task in tasks if algo in board.get(task, {})]
@@ -356,6 +444,35 @@ def cmd_score(args) -> int:
         )
     write_board(args.json, add_cells(board, cells, replace=args.replace))
     print(f"wrote {algo} on {len(tasks)} tasks to {args.json}")
+    return 0
+
+
+def score_benchmarl(args) -> int:
+    """`score --benchmarl EXPERIMENT ...`: the experiments' row `benchmarl/<algo>` on the task
+    they trained (one experiment per training seed)."""
+    if args.name or args.policy or args.frames:
+        fail(
+            "--benchmarl takes the row's name (benchmarl/<algo>) and frames from the "
+            "experiments; drop --name, --policy and --frames"
+        )
+    task = None
+    if args.tasks is not None:
+        tasks = names(args.tasks, "--tasks", suite_task)
+        if len(tasks) > 1:
+            fail(f"--tasks {args.tasks}: a BenchMARL experiment trained one task; name that one")
+        task = tasks[0]
+    try:
+        from mh_mujoco.benchmarl.score import score_experiment
+    except ImportError as exc:
+        fail(f"--benchmarl needs BenchMARL ({exc}): make setup, or the README's install line")
+    evals = [
+        score_experiment(path, task=task, episodes=args.eval_episodes) for path in args.benchmarl
+    ]
+    task, algo = evals[0]["task"], f"benchmarl/{evals[0]['algorithm']}"
+    cell = benchmarl_cell(args, evals)
+    board = load_board(args.json)
+    write_board(args.json, add_cells(board, [(task, algo, cell)], replace=args.replace))
+    print(f"wrote {task} / {algo} ({len(evals)} seeds) to {args.json}")
     return 0
 
 
@@ -438,7 +555,11 @@ def build_parser() -> argparse.ArgumentParser:
     ):
         p = sub.add_parser(name, help=help_text)
         p.set_defaults(func=func)
-        p.add_argument("--tasks", default=every, help="comma-separated suite tasks (default all)")
+        p.add_argument(
+            "--tasks",
+            default=every if name == "run" else None,
+            help="comma-separated suite tasks (default all; score --benchmarl: the one trained)",
+        )
         p.add_argument(
             "--json", default=DEFAULT_JSON, help=f"the leaderboard file ({DEFAULT_JSON})"
         )
@@ -460,8 +581,15 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument(
         "--algos",
         default=algos,
-        help=f"comma-separated algorithms ({algos}; "
-        f"benchmarl/<{'|'.join(BENCHMARL_ALGORITHMS)}> with --dry-run)",
+        help=f"comma-separated algorithms ({algos}, benchmarl/<{'|'.join(BENCHMARL_ALGORITHMS)}>)",
+    )
+    run.add_argument(
+        "--benchmarl-set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="a change to BenchMARL's published configuration (a hydra override, e.g. "
+        "experiment.lr=0.0003); recorded, and the cell is kept out of the aggregates",
     )
     run.add_argument("--seeds", type=seeds, default=[0, 1, 2], help="training seeds (0,1,2)")
     run.add_argument("--out", default="runs/leaderboard", help="where the run dirs go")
@@ -474,13 +602,21 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--address", default=None, help="with --ray: a running cluster's address")
     run.add_argument("--dry-run", action="store_true", help="print the commands, run nothing")
     score = sub.choices["score"]
-    score.add_argument("--name", required=True, help="the row's name: external/NAME")
+    score.add_argument("--name", default=None, help="the row's name: external/NAME")
     score.add_argument(
         "--policy",
         action="append",
-        required=True,
+        default=[],
         metavar="MODULE:FUNCTION",
         help="a callable on PettingZoo observations (mh_mujoco/scoring.py); one per seed",
+    )
+    score.add_argument(
+        "--benchmarl",
+        action="append",
+        default=[],
+        metavar="EXPERIMENT",
+        help="a BenchMARL checkpoint, experiment folder or save folder "
+        "(mh_mujoco/benchmarl/score.py); one per training seed; the row is benchmarl/<algo>",
     )
     p = sub.add_parser("collect", help="a learner's cell of a results file, when it matches")
     p.set_defaults(func=cmd_collect)
