@@ -194,16 +194,8 @@ def benchmarl_config(evals: list[dict], train_commands: list[str] | None = None)
     its extra `train_wall_s_mean`; UserError when the runs are not one cell (another algorithm,
     task, budget or configuration, or a training seed twice)."""
     first = evals[0]
-    for key in ("algorithm", "task", "frames", "changes_from_published"):
-        values = [e[key] for e in evals]
-        if any(value != values[0] for value in values):
-            raise UserError(
-                f"the experiments are not one cell: their {key} differ ({values}); a cell's runs "
-                "differ by their training seed alone"
-            )
+    check_one_cell(evals)
     seeds = [e["training_seed"] for e in evals]
-    if len(set(seeds)) != len(seeds):
-        raise UserError(f"the experiments repeat a training seed ({seeds}); one run per seed")
     config = {
         "algorithm": first["algorithm"],
         "benchmarl_version": first["benchmarl_version"],
@@ -216,6 +208,21 @@ def benchmarl_config(evals: list[dict], train_commands: list[str] | None = None)
     if train_commands is not None:
         config["train_commands"] = train_commands
     return config
+
+
+def check_one_cell(runs: list[dict]) -> None:
+    """UserError unless the runs (`inspect_experiment` or `score_experiment` records) differ by
+    their training seed alone."""
+    for key in ("algorithm", "task", "frames", "changes_from_published"):
+        values = [run[key] for run in runs if key in run]
+        if any(value != values[0] for value in values):
+            raise UserError(
+                f"the experiments are not one cell: their {key} differ ({values}); a cell's runs "
+                "differ by their training seed alone"
+            )
+    seeds = [run["training_seed"] for run in runs]
+    if len(set(seeds)) != len(seeds):
+        raise UserError(f"the experiments repeat a training seed ({seeds}); one run per seed")
 
 
 def train_wall_s_mean(evals: list[dict]) -> float:

@@ -462,9 +462,12 @@ def score_benchmarl(args) -> int:
             fail(f"--tasks {args.tasks}: a BenchMARL experiment trained one task; name that one")
         task = tasks[0]
     try:
-        from mh_mujoco.benchmarl.score import score_experiment
+        from mh_mujoco.benchmarl.score import inspect_experiment, score_experiment
     except ImportError as exc:
         fail(f"--benchmarl needs BenchMARL ({exc}): make setup, or the README's install line")
+    from mh_mujoco.leaderboard_benchmarl import check_one_cell
+
+    check_one_cell([inspect_experiment(path, task=task) for path in args.benchmarl])  # cheap
     evals = [
         score_experiment(path, task=task, episodes=args.eval_episodes) for path in args.benchmarl
     ]

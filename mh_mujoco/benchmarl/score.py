@@ -280,6 +280,21 @@ class BenchmarlPolicy:
         return {agent: action[:, i].astype(np.float64) for i, agent in enumerate(self.agents)}
 
 
+def inspect_experiment(path: Path | str, *, task: str | None = None) -> dict[str, Any]:
+    """What the experiment at `path` is, read from its config.pkl without building it: its
+    "checkpoint", "task" (a suite task, checked as `check_task` does), "algorithm",
+    "training_seed" and "changes_from_published"."""
+    checkpoint = find_checkpoint(path)
+    config = read_config(checkpoint)
+    return {
+        "checkpoint": checkpoint,
+        "task": check_task(config, task),
+        "algorithm": algorithm_name(config),
+        "training_seed": int(config["seed"]),
+        "changes_from_published": changes_from_published(config),
+    }
+
+
 def score_experiment(
     path: Path | str, *, task: str | None = None, episodes: int | None = None
 ) -> dict[str, Any]:
@@ -291,24 +306,20 @@ def score_experiment(
     from mh_mujoco.scoring import score_policy
     from mh_mujoco.suite import EVAL_EPISODES
 
-    checkpoint = find_checkpoint(path)
-    config = read_config(checkpoint)
-    name = check_task(config, task)
-    algorithm = algorithm_name(config)
-    changes = changes_from_published(config)
+    record = inspect_experiment(path, task=task)
+    checkpoint = record["checkpoint"]
     experiment = reload(checkpoint)
+    name = f"benchmarl/{record['algorithm']}"
     figures = score_policy(
-        name, BenchmarlPolicy(experiment), episodes or EVAL_EPISODES, f"benchmarl/{algorithm}"
+        record["task"], BenchmarlPolicy(experiment), episodes or EVAL_EPISODES, name
     )
     experiment.close()
     return {
         **figures,
-        "algorithm": algorithm,
-        "training_seed": int(config["seed"]),
+        **record,
         "frames": int(experiment.total_frames),
         "train_wall_s": float(experiment.total_time),
         "checkpoint": str(checkpoint.resolve()),
-        "changes_from_published": changes,
         "benchmarl_version": getattr(benchmarl, "__version__", None),
     }
 
