@@ -185,7 +185,9 @@ def cost_section(board: dict) -> list[str]:
         "## Cost",
         "",
         "Training wall seconds per run are each run's metrics.csv last `wall_s` (training only: "
-        "no evaluation; a resumed run counts the time of every leg up to its last checkpoint), "
+        "no evaluation; a resumed run counts the time of every leg up to its last checkpoint; "
+        "a BenchMARL run's is its checkpoint's `total_time`, BenchMARL's iterations with its own "
+        "evaluations), "
         "averaged over a cell's seeds (`train_wall_s_mean`). The total adds up every run; runs "
         "that ran side by side overlapped, so it exceeds the elapsed time. The scripted "
         "references train nothing, and no cell records its evaluation time.",
