@@ -24,6 +24,11 @@ ended, as `collection/episode_end/<figure>` and, after each evaluation, `eval/<f
 Evaluation videos are the batched env's own offscreen frames (`<run>/videos/`), written
 through imageio where torchvision is missing.
 
+Scoring on the suite: `python -m mh_mujoco.benchmarl.score EXPERIMENT` reloads an experiment's
+checkpoint and scores its deterministic policy on the suite's fixed episodes by the project's
+own evaluation (`mh_mujoco.benchmarl.score`); `tools/leaderboard.py` trains and scores the
+leaderboard's `benchmarl/<algo>` cells with it.
+
 From Python: `register()` adds the family to BenchMARL's registries, then
 `MhMujocoTask.SPREAD_LOW.get_task()` (the shipped YAML's options, or the defaults) or
 `.get_task({"num_robots": 4, ...})` is a TaskClass for `benchmarl.experiment.Experiment`;
