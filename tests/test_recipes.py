@@ -22,6 +22,7 @@ STABLE = {
     "low_nearest": ("spread_low_nearest", "mhddpg"),
     "mid_nearest_path": ("spread_mid_nearest_path", "mhddpg"),
     "high_nearest_path": ("spread_high_nearest_path", "mhddpg"),
+    "arenas_nearest_path": ("spread_high_nearest_path_arenas", "mhddpg"),
 }
 # low_nearest spelled out by hand, as a user would type it (not built from the recipe)
 LOW_NEAREST_FLAGS = [
@@ -115,12 +116,17 @@ def test_recipe_trains_what_its_results_files_runs_trained(name):
     with `--set` changes that make it the recipe's)."""
     recipe = RECIPES[name]
     protocol = _results(recipe)["protocol"]
+    if protocol.get("collected"):  # trained by hand, then collected: the commands it lists
+        listed = protocol.get("commands", [])
+    else:  # trained straight by the sweep: each run dir's own commands.jsonl lines
+        assert protocol["command"].startswith("python tools/reproduce.py --recipe ")
+        listed = [entry["command"] for runs in protocol["trained_by"].values() for entry in runs]
     commands = [
         shlex.split(command, comments=True)
-        for command in protocol.get("commands", [])
+        for command in listed
         if command.startswith("mh-mujoco train ")
     ]
-    assert protocol["collected"] and commands, f"{recipe.results} lists no train command"
+    assert commands, f"{recipe.results} lists no train command"
     expected = _resolved(recipe.task, recipe.algo, recipe.profile, recipe.update_every, recipe.sets)
     episodes = []
     for words in commands:
