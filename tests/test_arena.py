@@ -202,7 +202,7 @@ BROKEN_INLINE = {
         "spawn_region",
         {"extra": '<site name="spawn_region" type="box" pos="0 -1.95 0" size="1 .05 .01"/>'},
     ),
-    "obstacle-outside": (  # the case: x = 3 in a 4 m x 4 m arena
+    "obstacle-outside": (  # the reported case: x = 3 in a 4 m x 4 m arena
         "outside-bounds",
         "far_rock",
         {"obstacles": '<geom name="far_rock" type="box" pos="3 0 .1" size=".1 .1 .1"/>'},

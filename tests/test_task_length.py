@@ -52,7 +52,7 @@ def test_the_papers_episode_is_too_short_for_two_gates():
     numbers = {key: float(value) for key, value in NUMBERS.search(warning).groupdict().items()}
     pace = TRAVEL_FRACTION * 2.0 * 0.1  # m per step: the fraction of 2 m/s, 0.1 s steps
     assert numbers["steps"] == 40 and numbers["covered"] == pytest.approx(40 * pace, abs=0.05)
-    assert 5.5 < numbers["needed"] < numbers["longest"] < 8.0  # the 5.5-7 m of path
+    assert 5.5 < numbers["needed"] < numbers["longest"] < 8.0  # the reported 5.5-7 m of path
     assert numbers["suffices"] * pace >= numbers["longest"] - 0.05
     # what it asks for is enough, and so is the user's 80
     for horizon in (-(-int(numbers["suffices"]) // 5), 16):

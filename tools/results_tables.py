@@ -408,10 +408,10 @@ def generalisation_table(results: dict) -> list[str]:
         "",
         row(
             "arena",
-            "0.1 m",
+            "0.1 m (%)",
             "0.2 m",
             "0.3 m",
-            "coverage",
+            "coverage (%)",
             "robot-pair contacts",
             "obstacle contacts",
             "worst-goal (m)",
