@@ -11,7 +11,11 @@ through `mujoco.batch` (no per-env Python loop). It follows the layout of TorchR
   clipped, as in the batched env), or with `continuous_actions=False` a (B, N) index in 0..4
   that acts as the one-hot 5-vector (MPE's discrete actions).
 - `(group, "observation")`: (B, N, D) float32, the real level's observation (docs/MODEL.md);
-  `(group, "reward")`: (B, N, 1) float32. The group is "agents" unless `group=` says otherwise.
+  with `cartesian_features=True`, (B, N, `nets.cartesian_dim(D, R)`): the same observation with
+  `(d cos a, d sin a)` of each of its (distance, angle) pairs appended, R range readings aside
+  (`mh_mujoco.learn.nets.cartesian_features`, what the learners' `cartesian_inputs` give their
+  networks). `(group, "reward")`: (B, N, 1) float32. The group is "agents" unless `group=` says
+  otherwise.
 - `"state"`: (B, 4 N + 2 M) float32, every robot's [x, y, vx, vy], then every goal's [x, y].
 - `"success"`, `"coverage"`, `"worst_goal_distance"`: (B, 1) float32 figures of the robots now,
   at reset and at every step; at the step where `"done"` is set they are the episode's.
@@ -51,6 +55,7 @@ from mh_mujoco.adapters import (
     state_size,
 )
 from mh_mujoco.env import HierarchyEnv, make_env
+from mh_mujoco.learn.nets import cartesian_dim, cartesian_features
 from mh_mujoco.task import TaskSpec
 
 if TYPE_CHECKING:
@@ -73,6 +78,8 @@ class RealLevelTorchEnv(EnvBase):
         group: the agent group's name in the TensorDicts.
         device: where the TensorDicts live (the simulation is on the CPU).
         nthread: threads for MuJoCo's batch (0: all CPUs).
+        cartesian_features: append the Cartesian offset of every (distance, angle) pair to
+            the observation (`nets.cartesian_features`); False: the env's observation as is.
     """
 
     batch_locked = True
@@ -88,11 +95,16 @@ class RealLevelTorchEnv(EnvBase):
         group: str = "agents",
         device: str | torch.device = "cpu",
         nthread: int = 0,
+        cartesian_features: bool = False,
     ):
         if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
             raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
         if not (isinstance(group, str) and group):
             raise ValueError(f"group must be a non-empty string, got {group!r}")
+        if not isinstance(cartesian_features, bool):
+            raise ValueError(
+                f"cartesian_features must be True or False, got {cartesian_features!r}"
+            )
         self.seed = resolve_seed(seed)
         """The seed the batch's Generator started from (drawn from entropy when None)."""
         spec = flat_task(task, max_steps)
@@ -106,6 +118,10 @@ class RealLevelTorchEnv(EnvBase):
         self.max_steps = spec.episode_steps
         self._elapsed = np.zeros(num_envs, dtype=np.int64)  # (B,) steps into each episode
         self.continuous_actions = continuous_actions
+        self.cartesian_features = cartesian_features
+        """The observation has the Cartesian offsets of its polar pairs appended."""
+        self.rays = self.env.ray_count(0)
+        """R, the range readings that end the env's observation (not polar pairs)."""
         self.group = group
         self.agent_names = [f"robot_{i}" for i in range(self.num_robots)]
         self.group_map = {group: list(self.agent_names)}
@@ -116,6 +132,8 @@ class RealLevelTorchEnv(EnvBase):
 
     def _make_specs(self) -> None:
         n, dim = self.num_robots, self.env.obs_dim(0)
+        if self.cartesian_features:
+            dim = cartesian_dim(dim, self.rays)
         if self.continuous_actions:
             action = Bounded(0.0, 1.0, shape=(n, self.env.action_dim), dtype=torch.float32)
         else:
@@ -189,7 +207,10 @@ class RealLevelTorchEnv(EnvBase):
         """The TensorDict of one reset or step: (B, N, D) obs, (B, N) reward (None at reset);
         done where an environment's clock has reached T."""
         b, n = self.num_envs, self.num_robots
-        agents = {"observation": torch.from_numpy(np.ascontiguousarray(obs))}
+        observation = torch.from_numpy(np.ascontiguousarray(obs))
+        if self.cartesian_features:
+            observation = cartesian_features(observation, self.rays)
+        agents = {"observation": observation}
         if reward is not None:
             agents["reward"] = torch.from_numpy(reward).reshape(b, n, 1)
         done = torch.from_numpy(self._elapsed >= self.max_steps).reshape(b, 1)

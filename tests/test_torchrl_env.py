@@ -263,3 +263,54 @@ def test_restart_is_for_one_level_envs_and_takes_valid_indices():
     goals = flat.goals.copy()
     flat.restart([1])
     assert np.array_equal(flat.goals[0], goals[0]) and not np.allclose(flat.goals[1], goals[1])
+
+
+@pytest.mark.parametrize("task", ["spread_low", "spread_mid_sensing"])
+def test_cartesian_features_append_the_offsets_of_the_polar_pairs(task):
+    """`cartesian_features=True` widens the observation by one (dx, dy) per (distance, angle)
+    pair (range readings aside): its first D values are the default observation, byte for byte,
+    the rest are `nets.cartesian_features` of it; by default the observation is the batched
+    env's own, byte for byte, for the same actions from the same seed."""
+    from mh_mujoco.learn.nets import cartesian_dim, cartesian_features
+
+    b, seed = 3, 9
+    plain = mh_mujoco.torchrl_env(task, num_envs=b, seed=seed)
+    wide = mh_mujoco.torchrl_env(task, num_envs=b, seed=seed, cartesian_features=True)
+    check_env_specs(mh_mujoco.torchrl_env(task, num_envs=b, seed=0, cartesian_features=True))
+    n, d, rays = plain.num_robots, plain.env.obs_dim(0), plain.rays
+    assert (rays > 0) == task.endswith("sensing") and not plain.cartesian_features
+    assert plain.observation_spec["agents", "observation"].shape == (b, n, d)
+    width = wide.observation_spec["agents", "observation"].shape[-1]
+    assert width == cartesian_dim(d, rays) == d + (d - 4 - rays)
+    rollouts = [env.rollout(env.max_steps, policy=random_policy(n, 1)) for env in (plain, wide)]
+    for key in (("agents", "observation"), ("next", "agents", "observation")):
+        polar, features = rollouts[0][key], rollouts[1][key]
+        assert polar.shape[-1] == d and features.shape[-1] == width
+        assert polar.dtype == features.dtype == torch.float32
+        assert polar.numpy().tobytes() == features[..., :d].contiguous().numpy().tobytes()
+        assert torch.equal(features, cartesian_features(polar, rays))
+    # the default observation is the batched env's own
+    reference = mh_mujoco.make_env(task, num_envs=b, seed=seed, flat=True)
+    expected = [reference.reset(seed=seed)]
+    for action in rollouts[0]["agents", "action"].unbind(1):
+        expected.append(reference.step(action.numpy()).next_obs)
+    expected = np.stack(expected, axis=1)  # (B, T + 1, N, D)
+    observed = rollouts[0]["agents", "observation"].numpy()
+    assert observed.tobytes() == expected[:, :-1].astype(np.float32).tobytes()
+    final = rollouts[0]["next", "agents", "observation"].numpy()
+    assert final.tobytes() == expected[:, 1:].astype(np.float32).tobytes()
+    if task == "spread_low":  # (dx, dy) to goal j is the goal's offset from the robot
+        state = rollouts[1]["next", "state"]
+        robots = state[..., : 4 * n].unflatten(-1, (n, 4))[..., :2]  # (B, T, N, 2)
+        goals = state[..., 4 * n :].unflatten(-1, (-1, 2))  # (B, T, M, 2)
+        m = goals.shape[-2]
+        offsets = rollouts[1]["next", "agents", "observation"][..., d : d + 2 * m]
+        offsets = offsets.unflatten(-1, (m, 2))  # (B, T, N, M, 2)
+        torch.testing.assert_close(
+            offsets, goals[..., None, :, :] - robots[..., :, None, :], atol=1e-5, rtol=0
+        )
+
+
+def test_cartesian_features_must_be_a_bool():
+    with pytest.raises(ValueError, match="cartesian_features must be True or False, got 'yes'"):
+        mh_mujoco.torchrl_env("spread_low", num_envs=1, cartesian_features="yes")
