@@ -132,10 +132,49 @@ def test_the_task_options_override_the_task():
         ({"backend": "gpu"}, "unknown task.backend 'gpu'; valid: batched, pettingzoo"),
         ({"num_robots": 0}, "num_robots must be an integer >= 1"),
         ({"arena": "nowhere"}, "nowhere"),
+        ({"cartesian_features": "yes"}, "task.cartesian_features must be true or false"),
+        (
+            {"cartesian_features": True, "backend": "pettingzoo"},
+            "task.cartesian_features needs task.backend=batched",
+        ),
     ]
     for config, message in bad:
         with pytest.raises(ValueError, match=message):
             MhMujocoTask.SPREAD_LOW.get_task(config).get_env_fun(2, True, 0, "cpu")()
+
+
+def test_the_cartesian_features_option_widens_what_the_algorithms_see():
+    """`task.cartesian_features=true` (hydra's override on a shipped YAML, or the config's
+    field): the observation BenchMARL's networks get has one (dx, dy) per (distance, angle)
+    pair appended, the `nets.cartesian_features` of the env's own observation; false, the
+    shipped default, leaves it as it was."""
+    from hydra import compose, initialize_config_module
+    from omegaconf import OmegaConf
+
+    from mh_mujoco.learn.nets import cartesian_features
+
+    register()
+    overrides = ["algorithm=mappo", "task=mh_mujoco/spread_low_nearest"]
+    overrides += [f"hydra.searchpath=[{SEARCH_PATH}]", "task.cartesian_features=true"]
+    with initialize_config_module("benchmarl.conf", version_base=None):
+        composed = compose("config", overrides=overrides)
+    config = OmegaConf.to_container(composed.task, resolve=True)  # as BenchMARL reads it
+    assert config["cartesian_features"] is True and config["max_steps"] == 40
+    shipped = MhMujocoTask.SPREAD_LOW_NEAREST.get_task()
+    assert shipped.config["cartesian_features"] is False
+    tasks = (shipped, MhMujocoTask.SPREAD_LOW_NEAREST.get_task(config))
+    envs = [
+        task.get_env_fun(num_envs=2, continuous_actions=True, seed=3, device="cpu")()
+        for task in tasks
+    ]
+    d = envs[0].env.obs_dim(0)
+    widths = [
+        task.observation_spec(env)["agents", "observation"].shape[-1]
+        for task, env in zip(tasks, envs, strict=True)
+    ]
+    assert widths == [d, d + (d - 4)]
+    polar, wide = (env.reset()["agents", "observation"] for env in envs)
+    assert torch.equal(wide, cartesian_features(polar))
 
 
 def test_episode_figures_at_the_reported_radii():

@@ -33,6 +33,7 @@ from mh_mujoco.benchmarl.score import score_experiment  # noqa: E402
 from mh_mujoco.env import make_env  # noqa: E402
 from mh_mujoco.evaluate import EVAL_SEED, summarise  # noqa: E402
 from mh_mujoco.leaderboard import on_protocol  # noqa: E402
+from mh_mujoco.learn.nets import cartesian_features  # noqa: E402
 from mh_mujoco.suite import FIGURES  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -75,11 +76,9 @@ def one_error_line(capsys) -> str:
     return err
 
 
-@pytest.fixture(scope="module")
-def trained(tmp_path_factory) -> tuple[Experiment, Path]:
-    """IDDPG trained for 240 frames on the suite task through BenchMARL's Python API, its
-    checkpoint at the end: (the experiment, as training left it in memory; its save folder)."""
-    folder = tmp_path_factory.mktemp("benchmarl")
+def train(folder: Path, task) -> Experiment:
+    """IDDPG trained for 240 frames on `task` (a BenchMARL TaskClass) through BenchMARL's
+    Python API, its checkpoint at the end in `folder`."""
     config = ExperimentConfig.get_from_yaml()
     config.loggers, config.create_json, config.evaluation = [], False, False
     config.save_folder, config.checkpoint_at_end = str(folder), True
@@ -87,7 +86,7 @@ def trained(tmp_path_factory) -> tuple[Experiment, Path]:
     for key, value in SMALL_OFF_POLICY.items():
         setattr(config, key, value)
     experiment = Experiment(
-        task=MhMujocoTask[TASK.upper()].get_task(),  # the shipped YAML: the suite's task
+        task=task,
         algorithm_config=IddpgConfig.get_from_yaml(),
         model_config=MlpConfig.get_from_yaml(),
         critic_model_config=MlpConfig.get_from_yaml(),
@@ -95,16 +94,26 @@ def trained(tmp_path_factory) -> tuple[Experiment, Path]:
         config=config,
     )
     experiment.run()
-    return experiment, folder
+    return experiment
 
 
-def by_hand(experiment: Experiment, episodes: int) -> dict:
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory) -> tuple[Experiment, Path]:
+    """IDDPG trained for 240 frames on the suite task, as its shipped YAML has it: (the
+    experiment, as training left it in memory; its save folder)."""
+    folder = tmp_path_factory.mktemp("benchmarl")
+    return train(folder, MhMujocoTask[TASK.upper()].get_task()), folder
+
+
+def by_hand(experiment: Experiment, episodes: int, *, cartesian: bool = False) -> dict:
     """`summarise`'s figures of the experiment's in-memory policy, without exploration, run on
-    the task's flat env from the suite's first evaluation seed (one round)."""
+    the task's flat env from the suite's first evaluation seed (one round); with `cartesian`,
+    the observations get their Cartesian features."""
     env = make_env(TASK, num_envs=episodes, seed=EVAL_SEED, flat=True)
     env.reset(seed=EVAL_SEED)
     while True:
         obs = torch.as_tensor(env.observe(0), dtype=torch.float32)  # (B, N, D)
+        obs = cartesian_features(obs) if cartesian else obs
         agents = TensorDict({"observation": obs}, batch_size=obs.shape[:2])
         with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
             out = experiment.policy(TensorDict({"agents": agents}, batch_size=obs.shape[:1]))
@@ -141,6 +150,22 @@ def test_a_checkpoint_is_scored_on_the_suites_episodes_as_the_trained_policy_pla
     assert cell["train_wall_s_mean"] == pytest.approx(experiment.total_time)
     assert cell["config"]["changes_from_published"] == scored["changes_from_published"]
     assert not on_protocol(TASK, cell)  # a changed configuration is shown, not aggregated
+
+
+def test_a_policy_trained_with_cartesian_features_is_scored_on_them(tmp_path):
+    """`task.cartesian_features=true`: the policy takes the wider observation, the scoring
+    hands it the same (the suite's PettingZoo observations with their features appended), and
+    the option is a change from the published configuration (not aggregated)."""
+    shipped = MhMujocoTask[TASK.upper()].get_task().config
+    task = MhMujocoTask[TASK.upper()].get_task({**shipped, "cartesian_features": True})
+    experiment = train(tmp_path, task)
+    width = experiment.observation_spec["agents", "observation"].shape[-1]
+    d = make_env(TASK, num_envs=1, seed=0, flat=True).obs_dim(0)
+    assert width == 2 * d - 4  # one (dx, dy) per (distance, angle) pair
+    expected = by_hand(experiment, EPISODES, cartesian=True)
+    scored = score_experiment(tmp_path, task=TASK, episodes=EPISODES)
+    assert {key: scored[key] for key in expected} == expected
+    assert scored["changes_from_published"]["task.cartesian_features"] is True
 
 
 def test_run_trains_and_scores_a_benchmarl_cell(tmp_path, capsys):

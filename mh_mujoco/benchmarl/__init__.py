@@ -12,7 +12,10 @@ n_envs_per_worker in one call; "pettingzoo": the single-env PettingZoo adapter t
 TorchRL's PettingZooWrapper, B copies in a SerialEnv, to compare), `max_steps` (episode length
 in real steps), `nthread`, `num_robots`, `num_goals`, `arena` (a name or an .xml path) and
 `options` (any other TaskSpec field: `+task.options.goal_order=matched`,
-`+task.options.reward.target_bonus=1.0`); unset, each keeps the task's own value. The suite's
+`+task.options.reward.target_bonus=1.0`); unset, each keeps the task's own value.
+`cartesian_features` (default false; the batched backend only) appends `(d cos a, d sin a)` of
+every (distance, angle) pair to the observation, as the project's learners do for their
+networks (`Profile.cartesian_inputs`); the scoring hands a policy trained with it the same. The suite's
 tasks ship a YAML (`conf/task/mh_mujoco/<task>.yaml`, `mh_mujoco.benchmarl.configs`) that
 spells them out, as BenchMARL's task YAMLs do; `run.main` puts them on hydra's search path.
 Unless the command names `experiment.loggers`, only the csv logger is used (BenchMARL's

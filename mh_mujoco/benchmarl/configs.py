@@ -40,6 +40,7 @@ def yaml_text(name: str) -> str:
             goals_line(spec.num_robots, spec.num_goals),
             f"arena: {spec.arena}  # a name in assets/arenas/ or an MJCF .xml path",
             "options: {}",
+            "cartesian_features: false  # true: (d cos a, d sin a) of each polar pair appended",
             "",
         ]
     )

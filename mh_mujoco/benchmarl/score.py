@@ -9,15 +9,16 @@ the `experiment.save_folder` holding one such folder. The experiment is rebuilt 
 `config.pkl` and checkpoint (`Experiment.reload_from_file`, on the CPU, writing nothing into its
 folder), and its policy is run deterministically (`ExplorationType.DETERMINISTIC`, as BenchMARL
 evaluates: no exploration noise, a stochastic actor's mode, greedy Q-values) as a batched
-callable on PettingZoo observations through `mh_mujoco.scoring.score_policy`: the task's flat
-real level on the suite's episodes (rounds of min(64, N) environments, round r reset with seed
+callable on PettingZoo observations through `mh_mujoco.scoring.score_policy` (with the
+Cartesian features appended where the experiment trained with `task.cartesian_features=true`,
+as its env gave them): the task's flat real level on the suite's episodes (rounds of min(64, N) environments, round r reset with seed
 100000 + r), the figures of `mh-mujoco eval`. It prints one JSON object: those figures, the
 algorithm, the training seed, the env frames and wall seconds of its training (the
 checkpoint's `total_frames` and `total_time`: BenchMARL's iterations, its own evaluations
 included) and `changes_from_published`, every setting of the experiment that differs from
 BenchMARL's shipped YAML defaults for its algorithm (`experiment`, `algorithm`, `model` and
 `critic_model`; settings that do not change training, such as loggers, evaluation, devices
-and checkpointing, are left out).
+and checkpointing, are left out), and `task.cartesian_features` where it is true.
 
 The experiment must have trained a suite task as shipped (`task=mh_mujoco/<task>` with the
 YAML's options; `--task` names the one expected); another task, or a suite task whose options
@@ -217,6 +218,8 @@ def changes_from_published(config: dict[str, Any]) -> dict[str, Any]:
     compare("algorithm", algorithm, type(algorithm).get_from_yaml())
     compare("model", config["model_config"], MlpConfig.get_from_yaml())
     compare("critic_model", config["critic_model_config"], MlpConfig.get_from_yaml())
+    if config["task_config"].get("cartesian_features", False):  # the task YAMLs' false
+        changes["task.cartesian_features"] = True
     return changes
 
 
@@ -249,13 +252,20 @@ def reload(checkpoint: Path):
 
 class BenchmarlPolicy:
     """The deterministic policy of a reloaded experiment as a batched callable on PettingZoo
-    observations (`mh_mujoco.scoring`): {"robot_i": (B, D)} in, {"robot_i": (B, 5)} out."""
+    observations (`mh_mujoco.scoring`): {"robot_i": (B, D)} in, {"robot_i": (B, 5)} out. The
+    policy sees them as its env gave them: with `nets.cartesian_features` appended where the
+    experiment's task had `cartesian_features`."""
 
     batched = True
 
     def __init__(self, experiment):
         import torch
 
+        task = experiment.task
+        self.cartesian = bool(task.config.get("cartesian_features", False))
+        sensing = task.spec().sensing
+        self.rays = sensing.num_rays if sensing.enabled and 0 in sensing.levels else 0
+        """R, the range readings that end the observation (the flat task's level 0)."""
         self.policy = experiment.policy
         self.continuous = experiment.continuous_actions
         (self.group,) = experiment.group_map
@@ -269,9 +279,12 @@ class BenchmarlPolicy:
         torch = self.torch
         obs = np.stack([observations[agent] for agent in self.agents], axis=1)  # (B, N, D)
         b, n = obs.shape[:2]
-        agents = TensorDict(
-            {"observation": torch.as_tensor(obs, dtype=torch.float32)}, batch_size=(b, n)
-        )
+        observation = torch.as_tensor(obs, dtype=torch.float32)
+        if self.cartesian:
+            from mh_mujoco.learn.nets import cartesian_features
+
+            observation = cartesian_features(observation, self.rays)
+        agents = TensorDict({"observation": observation}, batch_size=(b, n))
         with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
             out = self.policy(TensorDict({self.group: agents}, batch_size=(b,)))
         action = out.get((self.group, "action")).numpy()

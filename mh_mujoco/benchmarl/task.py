@@ -50,6 +50,9 @@ class MhMujocoTaskConfig:
     options: dict[str, Any] = dataclasses.field(default_factory=dict)
     """Any other TaskSpec field by name, e.g. {goal_order: nearest, success_radius: 0.2,
     robot: diff_drive}; `reward` and `sensing` take a dict of their own fields."""
+    cartesian_features: bool = False
+    """Append `(d cos a, d sin a)` of every (distance, angle) pair to the observation, as the
+    project's learners do for their networks (`cartesian_inputs`); the batched backend only."""
 
 
 def option_names() -> list[str]:
@@ -70,6 +73,15 @@ def task_options(config: dict[str, Any]) -> MhMujocoTaskConfig:
     if not isinstance(options.options, dict):
         raise UserError(
             f"task.options must be a mapping of TaskSpec fields, got {options.options!r}"
+        )
+    if not isinstance(options.cartesian_features, bool):
+        raise UserError(
+            f"task.cartesian_features must be true or false, got {options.cartesian_features!r}"
+        )
+    if options.cartesian_features and options.backend != "batched":
+        raise UserError(
+            "task.cartesian_features needs task.backend=batched (the PettingZoo adapter gives "
+            "the env's observation as is)"
         )
     return options
 
@@ -156,6 +168,7 @@ class MhMujocoClass(TaskClass):
                 continuous_actions=continuous_actions,
                 device=device,
                 nthread=options.nthread,
+                cartesian_features=options.cartesian_features,
             )
         if not continuous_actions:
             raise UserError(
