@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import argparse
+import sys
+from typing import NoReturn
 
 
 def positive_int(text: str) -> int:
@@ -38,3 +40,17 @@ def positive_float(text: str) -> float:
     if not (value > 0 and value != float("inf")):
         raise argparse.ArgumentTypeError(f"expected a finite number > 0, got {text!r}")
     return value
+
+
+def fail(message: str) -> NoReturn:
+    """A tool's user error: `message` as one `error: ...` line on stderr (its whitespace
+    collapsed), exit status 2."""
+    print(f"error: {' '.join(message.split())}", file=sys.stderr)
+    raise SystemExit(2)
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """A bad flag is one `error: ...` line and exit status 2 (no usage block)."""
+
+    def error(self, message: str) -> NoReturn:
+        fail(f"{message} (see --help)")

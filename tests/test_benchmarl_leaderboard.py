@@ -5,7 +5,6 @@ input (no checkpoint, another task) as one error line. CI-sized runs (240 frames
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import pickle
 import shutil
@@ -16,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from conftest import require_extra
+from leaderboard_tool import exit_code, load_tool
 
 require_extra(
     "benchmarl", "make setup (the torchrl extra, then BenchMARL without its dependencies)"
@@ -52,22 +52,6 @@ SMALL_ON_POLICY = [  # the same for mappo through `run --benchmarl-set`
     "experiment.on_policy_minibatch_size=60",
     "experiment.evaluation=False",
 ]
-
-
-def load_tool():
-    spec = importlib.util.spec_from_file_location(
-        "leaderboard_under_test", ROOT / "tools/leaderboard.py"
-    )
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-def exit_code(function, argv: list[str]) -> int:
-    try:
-        return function(argv)
-    except SystemExit as exc:
-        return int(exc.code)
 
 
 def one_error_line(capsys) -> str:

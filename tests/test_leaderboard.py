@@ -3,13 +3,13 @@ silently, and the page's aggregates (IQM, stratified bootstrap intervals) from t
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import re
 from pathlib import Path
 
 import numpy as np
 import pytest
+from leaderboard_tool import exit_code, load_tool, one_error_line
 
 from mh_mujoco import aggregate
 from mh_mujoco.env import make_env
@@ -45,28 +45,6 @@ def wrong(observations):
 '''
 
 
-def load_tool():
-    spec = importlib.util.spec_from_file_location(
-        "leaderboard_under_test", ROOT / "tools/leaderboard.py"
-    )
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-def exit_code(tool, argv: list[str]) -> int:
-    try:
-        return tool.main(argv)
-    except SystemExit as exc:
-        return int(exc.code)
-
-
-def one_error_line(capsys) -> str:
-    err = capsys.readouterr().err
-    assert err.count("\n") == 1 and err.startswith("error: "), err
-    return err
-
-
 def test_an_outside_callable_is_scored_and_appended_never_replaced_silently(
     tmp_path, monkeypatch, capsys
 ):
@@ -97,7 +75,7 @@ def test_an_outside_callable_is_scored_and_appended_never_replaced_silently(
     before = board.read_bytes()
     capsys.readouterr()
     argv = ["score", "--name", "greedy", "--policy", "mine:still", *common]
-    assert exit_code(tool, argv) == 2
+    assert exit_code(tool.main, argv) == 2
     assert "--replace" in one_error_line(capsys) and board.read_bytes() == before
     assert tool.main([*argv, "--replace"]) == 0
     replaced = json.loads(board.read_text())["spread_low_nearest"]["external/greedy"]
@@ -115,7 +93,7 @@ def test_a_broken_outside_policy_is_one_line_and_nothing_written(tmp_path, monke
         ("nosuchmodule:act", "cannot import"),
         ("mine", "module:function"),
     ):
-        assert exit_code(tool, ["score", "--name", "bad", "--policy", policy, *common]) == 2
+        assert exit_code(tool.main, ["score", "--name", "bad", "--policy", policy, *common]) == 2
         assert says in one_error_line(capsys)
     for argv, says in (
         (["score", "--name", "bad/x", "--policy", "mine:still", *common], "external/<name>"),
@@ -125,7 +103,7 @@ def test_a_broken_outside_policy_is_one_line_and_nothing_written(tmp_path, monke
         ),
         (["score", "--name", "ok", "--policy", "mine:still", "--eval-episodes", "0"], "positive"),
     ):
-        assert exit_code(tool, argv) == 2
+        assert exit_code(tool.main, argv) == 2
         assert says in one_error_line(capsys)
     assert not board.exists()
 
@@ -235,17 +213,19 @@ def test_render_refuses_a_broken_board_with_one_line(tmp_path, capsys):
     for data, says in cases:
         path.write_text(json.dumps(data))
         argv = ["render", "--json", str(path), "--out", str(out), "--figure", str(figure)]
-        assert exit_code(tool, argv) == 2
+        assert exit_code(tool.main, argv) == 2
         assert says in one_error_line(capsys)
     path.write_text("{ not json")
     assert (
-        exit_code(tool, ["render", "--json", str(path), "--out", str(out), "--figure", str(figure)])
+        exit_code(
+            tool.main, ["render", "--json", str(path), "--out", str(out), "--figure", str(figure)]
+        )
         == 2
     )
     assert "JSON" in one_error_line(capsys)
     assert (
         exit_code(
-            tool,
+            tool.main,
             [
                 "render",
                 "--json",
@@ -305,7 +285,7 @@ def test_run_scores_the_references_into_the_board_and_refuses_them_again(tmp_pat
     assert "--policy heuristic --episodes 4 --seed 100000" in cells["heuristic"]["command"]
     before = board.read_bytes()
     capsys.readouterr()
-    assert exit_code(tool, argv) == 2
+    assert exit_code(tool.main, argv) == 2
     assert "spread_low / heuristic" in one_error_line(capsys) and board.read_bytes() == before
 
 

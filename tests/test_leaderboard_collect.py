@@ -4,12 +4,12 @@ states the training cost."""
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import shutil
 from pathlib import Path
 
 import pytest
+from leaderboard_tool import exit_code, load_tool, one_error_line
 
 from mh_mujoco.suite import FIGURES, SCORE, suite_task
 
@@ -21,28 +21,6 @@ CANDIDATES = [
     ("nearest_bonus_15k.json", "spread_low_nearest", "maddpg"),
 ]
 MHDDPG = "mhddpg:upper_noise_scale=0.1667,hindsight_goals=final"
-
-
-def load_tool():
-    spec = importlib.util.spec_from_file_location(
-        "leaderboard_collect_under_test", ROOT / "tools/leaderboard.py"
-    )
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-def exit_code(tool, argv: list[str]) -> int:
-    try:
-        return tool.main(argv)
-    except SystemExit as exc:
-        return int(exc.code)
-
-
-def one_error_line(capsys) -> str:
-    err = capsys.readouterr().err
-    assert err.count("\n") == 1 and err.startswith("error: "), err
-    return err
 
 
 def source_cell(results: dict, task: str, algo: str) -> dict:
@@ -100,7 +78,7 @@ def test_matching_results_cells_are_collected_with_their_provenance(board, capsy
     capsys.readouterr()
     name, task, algo = CANDIDATES[0]
     argv = ["collect", "--results", str(RESULTS / name), "--task", task, "--algo", algo]
-    assert exit_code(tool, [*argv, "--json", str(board)]) == 2
+    assert exit_code(tool.main, [*argv, "--json", str(board)]) == 2
     assert "--replace" in one_error_line(capsys) and board.read_bytes() == before
     assert tool.main([*argv, "--json", str(board), "--replace"]) == 0
 
@@ -165,7 +143,7 @@ def test_a_mismatch_is_refused_with_one_line_naming_it(edit, says, tmp_path, cap
     source.write_text(json.dumps(changed(edit)))
     out = tmp_path / "leaderboard.json"
     argv = ["collect", "--results", str(source), "--task", "spread_low_nearest"]
-    assert exit_code(load_tool(), [*argv, "--algo", "mhddpg", "--json", str(out)]) == 2
+    assert exit_code(load_tool().main, [*argv, "--algo", "mhddpg", "--json", str(out)]) == 2
     assert says in one_error_line(capsys)
     assert not out.exists()
 
@@ -187,7 +165,7 @@ def test_bad_collect_input_is_one_line(argv, says, tmp_path, capsys, monkeypatch
     for flag, value in zip(argv[::2], argv[1::2], strict=True):
         given[flag] = value
     flags = [item for pair in given.items() for item in pair]
-    assert exit_code(load_tool(), ["collect", *flags, "--json", str(out)]) == 2
+    assert exit_code(load_tool().main, ["collect", *flags, "--json", str(out)]) == 2
     assert says in one_error_line(capsys)
     assert not out.exists()
 
@@ -248,5 +226,5 @@ def test_a_sweeps_trained_by_commands_are_the_ones_checked(tmp_path, capsys):
     protocol["trained_by"][f"spread_low_nearest/{MHDDPG.replace(':', '+')}/s1"][0]["command"] = bad
     source.write_text(json.dumps(results))
     capsys.readouterr()
-    assert exit_code(tool, [*argv, "--json", str(out), "--replace"]) == 2
+    assert exit_code(tool.main, [*argv, "--json", str(out), "--replace"]) == 2
     assert "hindsight_goals=future" in one_error_line(capsys)

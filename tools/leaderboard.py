@@ -53,11 +53,11 @@ import shlex
 import sys
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
-from typing import NoReturn
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from mh_mujoco.cli_args import OneLineParser, fail, positive_int  # noqa: E402
 from mh_mujoco.errors import UserError  # noqa: E402
 from mh_mujoco.leaderboard import (  # noqa: E402
     BENCHMARL_ALGORITHMS,
@@ -83,18 +83,6 @@ which has no recipe), or a named recipe's method (`mh-mujoco recipes`: its profi
 DEFAULT_JSON = "docs/results/leaderboard.json"
 NUM_ENVS = 64
 """B of the learners' training (`run --num-envs`'s default; `collect` takes cells of this B)."""
-
-
-def fail(message: str) -> NoReturn:
-    print(f"error: {' '.join(message.split())}", file=sys.stderr)
-    raise SystemExit(2)
-
-
-class OneLineParser(argparse.ArgumentParser):
-    """A bad flag is one `error: ...` line and exit status 2 (no usage block)."""
-
-    def error(self, message: str) -> NoReturn:
-        fail(f"{message} (see --help)")
 
 
 def learner_config(algo: str) -> dict:
@@ -525,16 +513,6 @@ def cmd_render(args) -> int:
     return 0
 
 
-def positive(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}")
-    return value
-
-
 def seeds(text: str) -> list[int]:
     try:
         values = [int(item) for item in text.split(",") if item]
@@ -569,13 +547,13 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--replace", action="store_true", help="replace cells already in --json")
         p.add_argument(
             "--eval-episodes",
-            type=positive,
+            type=positive_int,
             default=EVAL_EPISODES,
             help=f"evaluation episodes ({EVAL_EPISODES}; fewer is a slice: shown, not aggregated)",
         )
         p.add_argument(
             "--frames",
-            type=positive,
+            type=positive_int,
             default=None,
             help="training frames (run: instead of each task's budget; score: what the outside "
             "policy trained on); a cell counts in the aggregates only at the suite's budget",
@@ -597,10 +575,10 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--seeds", type=seeds, default=[0, 1, 2], help="training seeds (0,1,2)")
     run.add_argument("--out", default="runs/leaderboard", help="where the run dirs go")
     run.add_argument(
-        "--num-envs", type=positive, default=NUM_ENVS, help=f"B while training ({NUM_ENVS})"
+        "--num-envs", type=positive_int, default=NUM_ENVS, help=f"B while training ({NUM_ENVS})"
     )
-    run.add_argument("--jobs", type=positive, default=2, help="cells side by side here (2)")
-    run.add_argument("--cpus-per-cell", type=positive, default=1, help="train --threads (1)")
+    run.add_argument("--jobs", type=positive_int, default=2, help="cells side by side here (2)")
+    run.add_argument("--cpus-per-cell", type=positive_int, default=1, help="train --threads (1)")
     run.add_argument("--ray", action="store_true", help="run the cells as Ray tasks")
     run.add_argument("--address", default=None, help="with --ray: a running cluster's address")
     run.add_argument("--dry-run", action="store_true", help="print the commands, run nothing")

@@ -27,21 +27,20 @@ change it, is refused in one line, exit status 2, as is a path without a checkpo
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 import dataclasses
 import io
 import json
 import pickle
 import re
-import sys
 import tempfile
 import warnings
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import Any
 
 import numpy as np
 
+from mh_mujoco.cli_args import OneLineParser, fail, positive_int
 from mh_mujoco.errors import UserError
 
 CHECKPOINT = re.compile(r"checkpoint_(\d+)\.pt")
@@ -337,22 +336,6 @@ def score_experiment(
     }
 
 
-def fail(message: str) -> NoReturn:
-    print(f"error: {' '.join(message.split())}", file=sys.stderr)
-    raise SystemExit(2)
-
-
-class OneLineParser(argparse.ArgumentParser):
-    def error(self, message: str) -> NoReturn:
-        fail(f"{message} (see --help)")
-
-
-def positive(text: str) -> int:
-    if not text.isdigit() or int(text) < 1:
-        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}")
-    return int(text)
-
-
 def main(argv: list[str] | None = None) -> int:
     parser = OneLineParser(
         prog="python -m mh_mujoco.benchmarl.score", description=__doc__.splitlines()[0]
@@ -360,7 +343,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("experiment", help="a checkpoint, its experiment folder or save folder")
     parser.add_argument("--task", default=None, help="the suite task it must have trained")
     parser.add_argument(
-        "--episodes", type=positive, default=None, help="evaluation episodes (the suite's 200)"
+        "--episodes", type=positive_int, default=None, help="evaluation episodes (the suite's 200)"
     )
     args = parser.parse_args(argv)
     try:

@@ -130,6 +130,14 @@ class Recipe:
         raise KeyError(f"{self.results} holds no cell {self.task} / {self.variant}")
 
 
+HIGH_SETS = (
+    "upper_noise_scale=0.1667",
+    "hindsight_goals=final",
+    "hindsight_subgoals=final",
+    "reward.subgoal_bonus=3.0",
+)
+"""The `--set` changes of the high configuration, which the one policy trains across arenas."""
+
 RECIPES: dict[str, Recipe] = {
     recipe.name: recipe
     for recipe in (
@@ -166,12 +174,7 @@ RECIPES: dict[str, Recipe] = {
             algo="mhddpg",
             profile="strong",
             update_every=16,
-            sets=(
-                "upper_noise_scale=0.1667",
-                "hindsight_goals=final",
-                "hindsight_subgoals=final",
-                "reward.subgoal_bonus=3.0",
-            ),
+            sets=HIGH_SETS,
             episodes=15_000,
             num_envs=64,
             seeds=(0, 1, 2),
@@ -184,12 +187,7 @@ RECIPES: dict[str, Recipe] = {
             algo="mhddpg",
             profile="strong",
             update_every=16,
-            sets=(
-                "upper_noise_scale=0.1667",
-                "hindsight_goals=final",
-                "hindsight_subgoals=final",
-                "reward.subgoal_bonus=3.0",
-            ),
+            sets=HIGH_SETS,
             episodes=15_000,
             num_envs=64,
             seeds=(0, 1, 2),
