@@ -31,6 +31,19 @@ def seed(text: str) -> int:
     return value
 
 
+def seed_list(text: str) -> tuple[int, ...]:
+    """Comma-separated different seeds, e.g. `0,1,2`."""
+    parts = [part.strip() for part in text.split(",")]
+    values = tuple(seed(part) for part in parts if part)
+    if not values or len(values) != len(parts):
+        raise argparse.ArgumentTypeError(
+            f"expected seeds separated by commas (0,1,2), got {text!r}"
+        )
+    if len(set(values)) != len(values):
+        raise argparse.ArgumentTypeError(f"expected different seeds, got {text!r}")
+    return values
+
+
 def positive_float(text: str) -> float:
     """A finite number > 0, or an argparse error naming what was given."""
     try:

@@ -29,6 +29,7 @@ import torch
 
 import mh_mujoco.learn.mhddpg as mhddpg
 from mh_mujoco.learn.buffer import ReplayBuffer
+from mh_mujoco.learn.overrides import apply_overrides, parse_overrides
 from mh_mujoco.learn.profiles import PROFILES
 from mh_mujoco.learn.run import Run
 from mh_mujoco.task import load_task
@@ -56,10 +57,14 @@ def main() -> int:
     parser.add_argument("--rounds", type=int, default=3, help="rounds of B episodes timed")
     parser.add_argument("--learner-threads", type=int, default=1, help="1, or 2 (a helper)")
     parser.add_argument("--ops", action="store_true", help="also a torch.profiler table")
+    parser.add_argument(
+        "--set", action="append", default=[], metavar="FIELD=VALUE", help="as train's --set"
+    )
     args = parser.parse_args()
     torch.set_num_threads(1)  # as the trainer (TrainConfig.num_threads)
-    profile = PROFILES[args.profile]
-    run = Run(load_task(args.task), args.algo, profile, 0, args.envs, args.learner_threads)
+    changes = parse_overrides(args.set)
+    profile, task = apply_overrides(PROFILES[args.profile], load_task(args.task), changes)
+    run = Run(task, args.algo, profile, 0, args.envs, args.learner_threads)
     for _ in range(args.warmup_rounds):
         run.play_round()
 

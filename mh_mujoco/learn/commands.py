@@ -10,6 +10,7 @@ import argparse
 import json
 from pathlib import Path
 
+from mh_mujoco.cli_args import seed_list
 from mh_mujoco.errors import UserError
 
 # Only for --help, so that building the CLI parser does not import torch (about 1.5 s); the
@@ -34,9 +35,15 @@ def cmd_train(args: argparse.Namespace) -> int:
         if out is None:
             stem = Path(args.arena).stem
             out = Path("runs") / f"{method['task']}_in_{stem}_{method['algo']}_s{args.seed}"
+    seeds = args.seeds or ()
+    if seeds and args.seed != 0:
+        raise UserError("give --seed S or --seeds S1,S2,..., not both")
+    if seeds and args.arena is not None and args.out is None:
+        raise UserError("--seeds with --arena needs --out DIR (the seeds' run dirs DIR/s<seed>)")
     config = TrainConfig(
         **method,
         seed=args.seed,
+        seeds=seeds,
         out=out,
         resume=args.resume,
         checkpoint_every=args.checkpoint_every,
@@ -46,8 +53,9 @@ def cmd_train(args: argparse.Namespace) -> int:
         physics_threads=args.threads,
         command=("mh-mujoco", *args.argv) if hasattr(args, "argv") else (),
     )
-    run_dir = train(config)
-    print(run_dir)
+    run_dirs = train(config)
+    for run_dir in run_dirs if isinstance(run_dirs, list) else [run_dirs]:
+        print(run_dir)
     return 0
 
 
@@ -197,6 +205,15 @@ def register(subparsers) -> None:
     )
     p.add_argument(
         "--seed", type=int, default=0, help="seed of weights, noise and episodes (default 0)"
+    )
+    p.add_argument(
+        "--seeds",
+        type=seed_list,
+        default=None,
+        metavar="S1,S2,...",
+        help="train one run per seed in one process, their networks and updates batched "
+        "(run dirs OUT/s<seed>, or each seed's default); each equals its lone --seed run up to "
+        "float rounding",
     )
     p.add_argument(
         "--num-envs",

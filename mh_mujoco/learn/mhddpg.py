@@ -41,6 +41,7 @@ from mh_mujoco.learn.maddpg import (
     make_maddpg,
     update_draws,
     update_group,
+    update_seeds,
 )
 from mh_mujoco.learn.nets import cartesian_dim, cartesian_features, load_adam_state
 
@@ -93,10 +94,14 @@ class HierarchicalLearner(nn.Module):
         """K (1 for DDPG and MADDPG)."""
         return len(self.groups)
 
-    def act(
-        self, level: int, obs: np.ndarray, explore: bool, generator: torch.Generator | None
-    ) -> np.ndarray:
-        """Actions of level `level`'s agents. obs `(B, N, D_k)` -> float32 `(B, N, 5)` in [0, 1]."""
+    @property
+    def seeds(self) -> int:
+        """S, the runs stacked in its groups (`learn.seeds`; 1 for a lone run)."""
+        return self.groups[0].seeds if self.groups else 1
+
+    def act(self, level: int, obs: np.ndarray, explore: bool, generator) -> np.ndarray:
+        """Actions of level `level`'s agents. obs `(B, N, D_k)` -> float32 `(B, N, 5)` in [0, 1]
+        (S seeds: `(S, B, N, D_k)` -> `(S, B, N, 5)`, `generator` one per seed)."""
         obs_t = torch.from_numpy(np.ascontiguousarray(obs, dtype=np.float32))
         return self.groups[level].act(self.inputs(obs_t, level), explore, generator).numpy()
 
@@ -272,160 +277,261 @@ def run_episode(
         The env's episode statistics: `(B,)` arrays `return`, `success`, `coverage`,
         `collisions`, `obstacle_hits`.
     """
-    if env.num_levels != learner.num_levels:
-        raise ValueError(f"env has {env.num_levels} levels, learner {learner.num_levels}")
-    env.reset(seed=seed)
-    num_envs = env.num_envs
+    if learner.seeds != 1:
+        raise ValueError("a seed-stacked learner plays with run_episodes")
+    return run_episodes(
+        [env],
+        learner,
+        seeds=[seed],
+        explore=explore,
+        generators=[generator],
+        learnings=None if learning is None else [learning],
+        sample_rngs=[sample_rng],
+        fixed_levels=fixed_levels,
+    )[0]
+
+
+def run_episodes(
+    envs: Sequence,
+    learner: HierarchicalLearner,
+    *,
+    seeds: Sequence[int],
+    explore: bool,
+    generators: Sequence[torch.Generator | None],
+    learnings: Sequence[LearningState] | None = None,
+    sample_rngs: Sequence[np.random.Generator | None] = (),
+    fixed_levels: Mapping[int, Callable[[np.ndarray], np.ndarray]] | None = None,
+) -> list[dict[str, np.ndarray]]:
+    """`run_episode` for S runs in lockstep, one env of B per run, with a learner of S seeds
+    (`learner.seeds`; 1 for a lone run): seed s's env, reset seed, generator, buffers and
+    minibatch generator are the s-th of each argument, and it plays and learns exactly as its
+    lone run would, while every act and update round is one batched call for all S seeds.
+    Returns each run's episode statistics."""
+    for env, seed in zip(envs, seeds, strict=True):
+        if env.num_levels != learner.num_levels:
+            raise ValueError(f"env has {env.num_levels} levels, learner {learner.num_levels}")
+        env.reset(seed=seed)
+    if len(envs) != learner.seeds:
+        raise ValueError(f"{len(envs)} envs for a learner of {learner.seeds} seeds")
+    runs = range(len(envs))
+    num_envs = envs[0].num_envs
+    learning = learnings is not None
+    lone = learner.seeds == 1
     fixed_levels = fixed_levels or {}
-    top = env.num_levels - 1
+    top = envs[0].num_levels - 1
     hindsight = (
-        learning is not None
+        learning
         and top not in fixed_levels
         and learner.groups[top].profile.hindsight_goals != "off"
     )
-    top_steps: list = []  # the top level's transitions of this episode, for hindsight
+    top_steps: list[list] = [[] for _ in runs]  # each run's top-level transitions, for hindsight
     # Abstract levels that store where the level below got (Profile.upper_transitions): their
-    # step waits here, (obs, action, start positions), until the level below has run its
-    # segment, i.e. until a level >= k is about to act or the episode ends.
+    # step waits here, per run (obs, action, start positions), until the level below has run
+    # its segment, i.e. until a level >= k is about to act or the episode ends.
     achieving = {
         k
         for k in range(1, learner.num_levels)
-        if learning is not None
+        if learning
         and k not in fixed_levels
         and learner.groups[k].profile.upper_transitions != "plan"
     }
-    waiting: dict[int, tuple] = {}
+    waiting: dict[int, list[tuple]] = {}
     # Levels below the top that relabel their segments (Profile.hindsight_subgoals): each
     # collects its current segment's transitions with the subgoals they were made against.
-    segments: dict[int, list] = {
-        k: []
+    segments: dict[int, list[list]] = {
+        k: [[] for _ in runs]
         for k in range(top)
-        if learning is not None
+        if learning
         and k not in fixed_levels
         and k not in achieving  # their rows are stored after the level below has run
         and learner.groups[k].profile.hindsight_subgoals != "off"
     }
 
-    def store(level: int, obs, action, reward, next_obs) -> None:
-        learning.buffers[level].add(obs, action, reward, next_obs)
+    def record(level: int, run: int, obs, action, reward, next_obs) -> None:
+        learnings[run].buffers[level].add(obs, action, reward, next_obs)
         if hindsight and level == top:
-            top_steps.append((obs, action, reward, next_obs))
+            top_steps[run].append((obs, action, reward, next_obs))
         if level in segments:
-            segments[level].append((obs, action, reward, next_obs, env.targets(level).copy()))
-        _maybe_update(learner, learning, level, num_envs, generator, sample_rng)
+            segments[level][run].append(
+                (obs, action, reward, next_obs, envs[run].targets(level).copy())
+            )
+
+    def learn(level: int) -> None:
+        _maybe_update(learner, learnings, level, num_envs, generators, sample_rngs)
 
     def store_achieved(up_to: int) -> None:  # bottom-up: level k re-syncs to k-1 first
         for k in sorted(k for k in waiting if k <= up_to):
-            obs, action, start = waiting.pop(k)
-            next_obs, reward, end = env.achieved_transition(k, start)
             kind = learner.groups[k].profile.upper_transitions
-            achieving_action = hindsight_action(env, k, start, end) if kind != "achieved" else None
-            store(k, obs, action if kind != "hindsight" else achieving_action, reward, next_obs)
+            extra = []
+            for run, (obs, action, start) in zip(runs, waiting.pop(k), strict=True):
+                env = envs[run]
+                next_obs, reward, end = env.achieved_transition(k, start)
+                achieving_action = (
+                    hindsight_action(env, k, start, end) if kind != "achieved" else None
+                )
+                stored = action if kind != "hindsight" else achieving_action
+                record(k, run, obs, stored, reward, next_obs)
+                extra.append((obs, achieving_action, reward, next_obs))
+            learn(k)
             if kind == "both":  # the extra rows do not count toward update_every
-                learning.buffers[k].add(obs, achieving_action, reward, next_obs)
+                for run, rows in zip(runs, extra, strict=True):
+                    learnings[run].buffers[k].add(*rows)
 
     try:
         while True:
-            level = env.acting_level
+            level = envs[0].acting_level
             if waiting:
                 store_achieved(level)
-            start = env.level_state(level)[0].copy() if level in achieving else None
+            starts = [
+                env.level_state(level)[0].copy() if level in achieving else None for env in envs
+            ]
             if level in fixed_levels:
-                action = fixed_levels[level](env.observe(level))
+                actions = [fixed_levels[level](env.observe(level)) for env in envs]
             else:
-                if learning is not None:  # its actor acts as updated by its due rounds
-                    _settle(learner, learning, level)
-                action = learner.act(level, env.observe(level), explore, generator)
-            step = env.step(action)
-            if step.level == 0:
-                if learning is not None:
-                    learning.env_steps += num_envs
-            if learning is not None and step.level not in fixed_levels:
-                if step.level in achieving:
-                    waiting[step.level] = (step.obs, step.action, start)
+                if learning:  # its actor acts as updated by its due rounds
+                    _settle(learner, learnings, level)
+                if lone:
+                    actions = [learner.act(level, envs[0].observe(level), explore, generators[0])]
                 else:
-                    store(step.level, step.obs, step.action, step.reward, step.next_obs)
+                    obs = np.stack([env.observe(level) for env in envs])
+                    actions = learner.act(level, obs, explore, generators)
+            steps = [env.step(action) for env, action in zip(envs, actions, strict=True)]
+            step = steps[0]
+            if learning and step.level == 0:
+                for run in runs:
+                    learnings[run].env_steps += num_envs
+            if learning and step.level not in fixed_levels:
+                if step.level in achieving:
+                    waiting[step.level] = [
+                        (s.obs, s.action, start) for s, start in zip(steps, starts, strict=True)
+                    ]
+                else:
+                    for run, s in zip(runs, steps, strict=True):
+                        record(step.level, run, s.obs, s.action, s.reward, s.next_obs)
+                    learn(step.level)
                 if step.level in segments and step.segment_end:
-                    add_hindsight_subgoals(
-                        env,
-                        learning.buffers[step.level],
-                        step.level,
-                        segments[step.level],
-                        learner.groups[step.level].profile.hindsight_subgoals,
-                        sample_rng,
-                    )
-                    segments[step.level] = []
+                    for run in runs:
+                        add_hindsight_subgoals(
+                            envs[run],
+                            learnings[run].buffers[step.level],
+                            step.level,
+                            segments[step.level][run],
+                            learner.groups[step.level].profile.hindsight_subgoals,
+                            sample_rngs[run],
+                        )
+                        segments[step.level][run] = []
             if step.episode_end:
                 if waiting:
                     store_achieved(top)
                 if hindsight:
-                    add_hindsight_goals(
-                        env,
-                        learning.buffers[top],
-                        top_steps,
-                        sample_rng,
-                        learner.groups[top].profile.hindsight_goals,
-                    )
-                return step.episode
+                    for run in runs:
+                        add_hindsight_goals(
+                            envs[run],
+                            learnings[run].buffers[top],
+                            top_steps[run],
+                            sample_rngs[run],
+                            learner.groups[top].profile.hindsight_goals,
+                        )
+                return [s.episode for s in steps]
     finally:
-        if learning is not None:  # everything is updated when an episode's round returns
+        if learning:  # everything is updated when an episode's round returns
             for k in range(learner.num_levels):
-                _settle(learner, learning, k)
+                _settle(learner, learnings, k)
 
 
-def _settle(learner: HierarchicalLearner, learning: LearningState, level: int) -> None:
-    """Wait for level `level`'s rounds on the helper thread and record their stats."""
+def _settle(learner: HierarchicalLearner, learnings: Sequence[LearningState], level: int) -> None:
+    """Wait for level `level`'s rounds on the helper thread and record their stats (a
+    stacked learner's: one dict per seed)."""
     stats = learner.settle(level)
-    learning.last_stats.update({f"level{level}/{k}": v for k, v in stats.items()})
+    per_run = stats if isinstance(stats, list) else [stats]
+    for learning, run_stats in zip(learnings, per_run, strict=False):  # {} when none ran
+        learning.last_stats.update({f"level{level}/{k}": v for k, v in run_stats.items()})
 
 
 def _maybe_update(
     learner: HierarchicalLearner,
-    learning: LearningState,
+    learnings: Sequence[LearningState],
     level: int,
     added: int,
-    generator: torch.Generator | None,
-    sample_rng: np.random.Generator | None,
+    generators: Sequence[torch.Generator | None],
+    sample_rngs: Sequence[np.random.Generator | None],
 ) -> None:
-    """Count `added` transitions of `level`; run the update rounds that are due."""
-    if sample_rng is None:
+    """Count `added` transitions of `level` in each run; run the update rounds that are due
+    (for S seeds one batched round per round that any seed has due: `maddpg.update_seeds`)."""
+    if any(rng is None for rng in sample_rngs) or len(sample_rngs) != len(learnings):
         raise ValueError("learning needs a sample_rng for the minibatch indices")
-    buffer = learning.buffers[level]
     group = learner.groups[level]
-    every = learning.update_every
+    every = learnings[0].update_every
     if level > 0 and group.profile.update_every_upper is not None:
         every = group.profile.update_every_upper
-    learning.pending[level] += added
-    if len(buffer) < max(learning.learning_starts, group.profile.batch_size):
-        learning.pending[level] %= every
+    rounds = []
+    for learning in learnings:
+        learning.pending[level] += added
+        if len(learning.buffers[level]) < max(learning.learning_starts, group.profile.batch_size):
+            learning.pending[level] %= every
+            rounds.append(0)
+            continue
+        rounds.append(learning.pending[level] // every)
+        learning.pending[level] -= rounds[-1] * every
+        learning.updates[level] += rounds[-1]
+    if max(rounds) == 0:
         return
-    rounds = learning.pending[level] // every
-    if rounds == 0:
-        return
-    learning.pending[level] -= rounds * every
-    _settle(learner, learning, level)  # its group's state, read by update_draws, is final
+    _settle(learner, learnings, level)  # its group's state, read by update_draws, is final
     size = group.profile.batch_size
     # The rounds' random numbers, drawn now in the order the rounds would draw them one by one
     # (indices from sample_rng, noise from generator: two separate streams).
-    plans = [
-        (buffer.sample_indices(size, sample_rng), update_draws(group, size, generator, ahead=r))
-        for r in range(rounds)
-    ]
-    learning.updates[level] += rounds
+    plans = []
+    for r in range(max(rounds)):
+        active = [count > r for count in rounds]
+        indices = [
+            learning.buffers[level].sample_indices(size, rng) if takes_part else None
+            for learning, rng, takes_part in zip(learnings, sample_rngs, active, strict=True)
+        ]
+        if learner.seeds == 1:
+            plans.append((indices, update_draws(group, size, generators[0], ahead=r), active))
+        else:
+            draws = update_draws(group, size, generators, ahead=r, active=active)
+            plans.append((indices, draws, active))
+    buffers = [learning.buffers[level] for learning in learnings]
     if level > 0 and learner.helper is not None:
         # Nothing reads this level's group or buffer before the level acts again (or the round
         # of episodes ends), and each waits for these rounds then (`_settle`). This thread
         # gathers each round's minibatch and its input features, the helper updates: round r
         # runs there while this thread prepares round r + 1, then goes on with the levels below.
         jobs = learner.jobs.setdefault(level, [])
-        for index, draws in plans:
-            batch = network_batch(learner, level, buffer.rows(index))
-            jobs.append(learner.helper.submit(update_group, group, batch, None, draws))
+        for indices, draws, active in plans:
+            batch = network_batch(learner, level, _gathered(buffers, indices))
+            jobs.append(learner.helper.submit(_update, group, batch, draws, active))
     else:
-        stats: dict[str, float] = {}
-        for index, draws in plans:
-            stats = update_round(learner, level, buffer.rows(index), None, draws)
-        learning.last_stats.update({f"level{level}/{k}": v for k, v in stats.items()})
+        stats: dict | list = {}
+        for indices, draws, active in plans:
+            batch = network_batch(learner, level, _gathered(buffers, indices))
+            stats = _update(group, batch, draws, active)
+        per_run = stats if isinstance(stats, list) else [stats]
+        for learning, run_stats in zip(learnings, per_run, strict=True):
+            learning.last_stats.update({f"level{level}/{k}": v for k, v in run_stats.items()})
+
+
+def _gathered(buffers: Sequence[ReplayBuffer], indices: Sequence) -> dict[str, torch.Tensor]:
+    """A round's minibatch: a lone run's rows, or S seeds' stacked `(S, R, ...)`; a seed
+    without a round this time gets another seed's rows (`update_seeds` leaves it as it was)."""
+    if len(buffers) == 1:
+        return buffers[0].rows(indices[0])
+    donor = next(run for run, index in enumerate(indices) if index is not None)
+    parts = [
+        buffers[run if index is not None else donor].rows(
+            index if index is not None else indices[donor]
+        )
+        for run, index in enumerate(indices)
+    ]
+    return {name: torch.stack([part[name] for part in parts]) for name in parts[0]}
+
+
+def _update(group: ActorCriticGroup, batch, draws: UpdateDraws, active) -> dict | list:
+    """One update round: `update_group` for a lone run's group, `update_seeds` for S seeds."""
+    if group.seeds == 1:
+        return update_group(group, batch, None, draws)
+    return update_seeds(group, batch, draws, active)
 
 
 def network_batch(

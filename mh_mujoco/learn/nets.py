@@ -35,6 +35,8 @@ class BatchedMLP(nn.Module):
         hidden_layers: number of hidden ReLU layers (>= 0).
         generator: torch random generator for the initial weights (PyTorch's nn.Linear
             default: uniform in +-1/sqrt(in) for weight and bias).
+        hidden_dtype: the dtype of the hidden layers' matmuls and activations (torch.bfloat16:
+            `Profile.hidden_precision`); the output layer and the weights stay float32.
     """
 
     def __init__(
@@ -45,8 +47,10 @@ class BatchedMLP(nn.Module):
         hidden_units: int,
         hidden_layers: int,
         generator: torch.Generator | None = None,
+        hidden_dtype: torch.dtype = torch.float32,
     ) -> None:
         super().__init__()
+        self.hidden_dtype = hidden_dtype
         self.members = members
         self.in_dim = in_dim
         self.out_dim = out_dim
@@ -64,33 +68,60 @@ class BatchedMLP(nn.Module):
         """Evaluate every member (feature-major).
 
         Args:
-            x: `(A, in, S)` one input per member, or `(in, S)` one input shared by all members
+            x: `(A, in, S)` one input per member; or `(G, in, S)` with G < A dividing A, one
+                input shared by each run of A/G consecutive members (the centralised critics of
+                one seed of a seed-stacked group); or `(in, S)` one input shared by all members
                 (a centralised critic: the first layer is then one GEMM for all members).
 
         Returns:
             `(A, out, S)`.
         """
-        last = len(self.weights) - 1
-        for index, (weight, bias) in enumerate(zip(self.weights, self.biases, strict=True)):
-            if x.dim() == 2:
-                members, fan_out, fan_in = weight.shape
-                flat = torch.addmm(
-                    bias.reshape(members * fan_out, 1), weight.reshape(-1, fan_in), x
-                )
-                x = flat.view(members, fan_out, -1)
-            else:
-                x = torch.baddbmm(bias, weight, x)
-            if index < last:
-                x = x.relu_()  # in place: baddbmm/addmm do not keep their output for backward
+        return self.after_first_layer(self.first_layer(x), in_place=True)
+
+    def first_layer(self, x: torch.Tensor) -> torch.Tensor:
+        """The first layer's output before its activation, `(A, h, S)`, for the inputs that
+        `forward` takes."""
+        weight, bias, x = self._layer(0, x)
+        members, fan_out, fan_in = weight.shape
+        if x.dim() == 3 and x.shape[0] == 1 and members > 1:
+            x = x[0]  # one input for all members: the 2-D case
+        if x.dim() == 2:
+            flat = torch.addmm(bias.reshape(members * fan_out, 1), weight.reshape(-1, fan_in), x)
+            return flat.view(members, fan_out, -1)
+        inputs = x.shape[0]
+        if inputs == members:
+            return torch.baddbmm(bias, weight, x)
+        if members % inputs:
+            raise ValueError(f"{inputs} inputs do not divide the {members} members")
+        share = members // inputs
+        flat = torch.baddbmm(
+            bias.reshape(inputs, share * fan_out, 1), weight.reshape(inputs, -1, fan_in), x
+        )
+        return flat.view(members, fan_out, -1)
+
+    def after_first_layer(
+        self, pre_activation: torch.Tensor, in_place: bool = False
+    ) -> torch.Tensor:
+        """The network from the first layer's output on: pre_activation `(A, h, S)` (before its
+        ReLU) -> `(A, out, S)`. Lets a caller compute the first layer its own way; `in_place`
+        only where the caller does not keep `pre_activation` (baddbmm/addmm do not keep their
+        output for backward)."""
+        x = pre_activation
+        for index in range(1, len(self.weights)):
+            x = x.relu_() if in_place else torch.relu(x)
+            weight, bias, x = self._layer(index, x)
+            x = torch.baddbmm(bias, weight, x)
+            in_place = True
         return x
 
-    def after_first_layer(self, pre_activation: torch.Tensor) -> torch.Tensor:
-        """The network from the first layer's output on: pre_activation `(A, h, S)` (before its
-        ReLU) -> `(A, out, S)`. Lets a caller compute the first layer its own way."""
-        x = pre_activation
-        for weight, bias in zip(list(self.weights)[1:], list(self.biases)[1:], strict=True):
-            x = torch.baddbmm(bias, weight, torch.relu(x))  # not in place: x may be a caller's
-        return x
+    def _layer(self, index: int, x: torch.Tensor):
+        """Layer `index`'s weight and bias, and its input, in the layer's dtype (hidden layers:
+        `hidden_dtype`; the output layer float32)."""
+        weight, bias = self.weights[index], self.biases[index]
+        dtype = self.hidden_dtype if index < len(self.weights) - 1 else torch.float32
+        if dtype != torch.float32:
+            weight, bias = weight.to(dtype), bias.to(dtype)
+        return weight, bias, x.to(dtype)
 
     def member_modules(self) -> list[nn.Sequential]:
         """The same networks as A separate `nn.Sequential` of `nn.Linear` (copies of the weights),
@@ -115,6 +146,46 @@ def make_adam(params, lr: float) -> torch.optim.Adam:
     """torch's Adam on its fused kernel (`fused=True`): default betas and eps, no weight decay.
     One Adam over a batched network's parameters is N independent Adams (Adam is elementwise)."""
     return torch.optim.Adam(params, lr=lr, fused=True)
+
+
+class SeedAdam(torch.optim.Optimizer):
+    """Adam (default betas and eps, no weight decay) over parameters stacked over S seeds,
+    with one step count per seed: the leading dimension of every parameter is S runs of
+    members, and seed s's slice steps exactly as its lone run's Adam would, its bias
+    corrections by its own count. A seed-stacked group needs that: at the start of learning
+    one seed's level can begin its updates a step before another's (`mhddpg`)."""
+
+    def __init__(self, params, lr: float, seeds: int) -> None:
+        super().__init__(params, dict(lr=lr, betas=(0.9, 0.999), eps=1e-8))
+        self.seeds = seeds
+        for group in self.param_groups:  # the state exists from the start, as zeros
+            for param in group["params"]:
+                self.state[param] = {
+                    "step": torch.zeros(seeds),
+                    "exp_avg": torch.zeros_like(param),
+                    "exp_avg_sq": torch.zeros_like(param),
+                }
+
+    @torch.no_grad()
+    def step(self, closure=None):  # noqa: D102 (torch.optim.Optimizer's)
+        seeds = self.seeds
+        for group in self.param_groups:
+            beta1, beta2 = group["betas"]
+            for param in group["params"]:
+                if param.grad is None:
+                    continue
+                state = self.state[param]
+                steps = state["step"].add_(1)
+                grad = param.grad.view(seeds, -1)
+                exp_avg = state["exp_avg"].view(seeds, -1)
+                exp_avg_sq = state["exp_avg_sq"].view(seeds, -1)
+                exp_avg.lerp_(grad, 1 - beta1)
+                exp_avg_sq.mul_(beta2).addcmul_(grad, grad, value=1 - beta2)
+                step_size = (group["lr"] / (1 - beta1**steps)).unsqueeze(1)
+                correction2 = (1 - beta2**steps).sqrt_().unsqueeze(1)
+                denom = (exp_avg_sq.sqrt() / correction2).add_(group["eps"])
+                param.view(seeds, -1).sub_(exp_avg * step_size / denom)
+        return None
 
 
 def load_adam_state(optimizer: torch.optim.Adam, state: dict) -> None:

@@ -14,6 +14,7 @@ ACTION_HEADS = ("softmax", "tanh")
 HINDSIGHT_GOALS = ("off", "final", "future")
 HINDSIGHT_SUBGOALS = ("off", "final", "future")
 UPPER_TRANSITIONS = ("plan", "achieved", "hindsight", "both")
+HIDDEN_PRECISIONS = ("float32", "bfloat16")
 
 
 class ProfileError(UserError):
@@ -173,6 +174,14 @@ class Profile:
     rows, only the first counting toward `update_every`. "hindsight" and "both" write the
     command in the tanh head's encoding and need action_head "tanh"."""
 
+    hidden_precision: str = "float32"
+    """The arithmetic of every network's hidden layers. "bfloat16": their matmuls take
+    bfloat16 inputs (weights kept in float32 and rounded per use; products accumulated in
+    float32 by oneDNN) and give bfloat16 activations, forward and backward, where a CPU with
+    AVX-512 BF16 multiplies about 3.5x faster than in float32; each network's output layer
+    (Q-values, action logits), the losses and the optimiser stay float32. "float32": all
+    float32 (the paper)."""
+
     @staticmethod
     def from_dict(data) -> Profile:
         """A profile from a stored config.json's "profile" object: unknown keys, missing
@@ -251,6 +260,11 @@ class Profile:
             raise ProfileError(
                 f"upper_transitions {self.upper_transitions!r} writes hindsight commands in "
                 "the tanh head's encoding: it needs action_head 'tanh'"
+            )
+        if self.hidden_precision not in HIDDEN_PRECISIONS:
+            raise ProfileError(
+                f"hidden_precision must be one of {', '.join(HIDDEN_PRECISIONS)}, "
+                f"got {self.hidden_precision!r}"
             )
         if not self.upper_noise_scale > 0:
             raise ProfileError(f"upper_noise_scale must be > 0, got {self.upper_noise_scale!r}")

@@ -16,6 +16,7 @@ from mh_mujoco.learn.mhddpg import (
     make_learner,
     make_learning_state,
     run_episode,
+    run_episodes,
 )
 from mh_mujoco.learn.profiles import Profile
 from mh_mujoco.learn.rundir import CHECKPOINT_FORMAT, one_line
@@ -120,10 +121,7 @@ class Run:
 
     def play_round(self) -> dict[str, np.ndarray]:
         """One training round of B episodes (in the round's arena: `training_arena`)."""
-        if self.task.training_arenas:
-            self.env = self.training_envs[
-                training_arena(self.seed, self.rounds, len(self.training_envs))
-            ]
+        self.choose_arena()
         stats = run_episode(
             self.env,
             self.learner,
@@ -135,6 +133,13 @@ class Run:
         )
         self.rounds += 1
         return stats
+
+    def choose_arena(self) -> None:
+        """Make `env` the arena of the round it plays next (`training_arena`)."""
+        if self.task.training_arenas:
+            self.env = self.training_envs[
+                training_arena(self.seed, self.rounds, len(self.training_envs))
+            ]
 
     def state(self) -> dict:
         """A checkpoint: tensors and primitive containers only."""
@@ -181,6 +186,44 @@ class Run:
                 f"B = {self.env.num_envs} and predates the record of that round's other "
                 "episodes, so a resume would differ from a straight run"
             )
+
+
+class SeedRuns:
+    """S runs of one configuration that differ only in their seed, played and learned in
+    lockstep with one seed-stacked learner (`learn.seeds`): each run keeps its own envs,
+    buffers, random streams and counters, and plays the rounds its lone run would. `runs[s]`
+    is seed s's `Run`; its `learner` is brought up to date by `sync_learners` (for its
+    checkpoint)."""
+
+    def __init__(self, runs: list[Run], learner_threads: int = 1) -> None:
+        from mh_mujoco.learn.seeds import stack_learners
+
+        self.runs = runs
+        self.learner = stack_learners([run.learner for run in runs], learner_threads)
+
+    def play_round(self) -> list[dict[str, np.ndarray]]:
+        """One training round of B episodes in every run (each in its round's arena)."""
+        for run in self.runs:
+            run.choose_arena()
+        stats = run_episodes(
+            [run.env for run in self.runs],
+            self.learner,
+            seeds=[episode_seed(run.seed, run.rounds) for run in self.runs],
+            explore=True,
+            generators=[run.noise for run in self.runs],
+            learnings=[run.learning for run in self.runs],
+            sample_rngs=[run.sample_rng for run in self.runs],
+        )
+        for run in self.runs:
+            run.rounds += 1
+        return stats
+
+    def sync_learners(self) -> None:
+        """Give each run its seed's lone learner (copies of the stacked one's state)."""
+        from mh_mujoco.learn.seeds import seed_learner
+
+        for seed, run in enumerate(self.runs):
+            run.learner = seed_learner(self.learner, seed)
 
 
 class InexactResume(Exception):

@@ -56,7 +56,7 @@ from mh_mujoco.learn.mhddpg import (
     ALGORITHMS,
 )
 from mh_mujoco.learn.overrides import apply_overrides, with_flag_changes
-from mh_mujoco.learn.run import Run
+from mh_mujoco.learn.run import Run, SeedRuns
 from mh_mujoco.learn.run_checks import (
     StoredRun,
     check_run_options,
@@ -100,6 +100,12 @@ class TrainConfig:
     """The run's total of recorded episodes (with resume: train up to this total)."""
     seed: int = 0
     """Seeds weights, noise, minibatches and the episodes' spawns and goals."""
+    seeds: tuple[int, ...] = ()
+    """`--seeds 0,1,2`: S runs, one per seed (`seed` unused), trained in one process with one
+    seed-stacked learner (`learn.seeds`): run dirs `out/s<seed>` (without `out`, each seed's
+    lone default). Each run dir is its lone run's (same files, its checkpoints a lone run's),
+    and its training equals its lone run's up to float rounding; its wall_s is the batched
+    process's."""
     num_envs: int | None = None
     """B, parallel envs (None: min(64, episodes); on resume: the run's own)."""
     out: Path | None = None
@@ -165,6 +171,11 @@ def _validate(config: TrainConfig) -> None:
         raise UserError(f"--episodes must be a positive integer, got {config.episodes!r}")
     if not (isinstance(config.seed, int) and config.seed >= 0):
         raise UserError(f"--seed must be a non-negative integer, got {config.seed!r}")
+    if config.seeds:
+        if not all(isinstance(s, int) and s >= 0 for s in config.seeds):
+            raise UserError(f"--seeds must be non-negative integers, got {list(config.seeds)!r}")
+        if len(set(config.seeds)) != len(config.seeds):
+            raise UserError(f"--seeds must be different seeds, got {list(config.seeds)!r}")
     if config.num_envs is not None and not (
         isinstance(config.num_envs, int) and config.num_envs >= 1
     ):
@@ -213,11 +224,14 @@ def _versions() -> dict[str, str]:
     }
 
 
-def train(config: TrainConfig) -> Path:
-    """Train (or resume) a run; returns its run dir. Raises UserError for a user's mistake."""
+def train(config: TrainConfig) -> Path | list[Path]:
+    """Train (or resume) a run; returns its run dir (with `seeds`: the list of the seeds' run
+    dirs). Raises UserError for a user's mistake."""
     _validate(config)
     task = load_task(config.task)
     resolve_profile(config, task)  # a bad --set is refused before the run dir is touched
+    if config.seeds:
+        return train_seeds(config, task)
     run_dir, stored = prepare_run_dir(config, task)
     created = stored is None and not run_dir.exists()
     if stored is None:  # nothing in it yet (checked); the lock needs the directory
@@ -237,9 +251,38 @@ def train(config: TrainConfig) -> Path:
 def _train_locked(
     config: TrainConfig, task: TaskSpec, run_dir: Path, stored: StoredRun | None
 ) -> Path:
+    opened = _open_run(config, task, run_dir, stored)
+    try:
+        _train_loop([opened], config)
+    finally:
+        opened.run.learner.close()
+    return run_dir
+
+
+@dataclass
+class _OpenRun:
+    """A run ready to train: its live state and its run dir's files."""
+
+    run: Run
+    config: TrainConfig
+    run_dir: Path
+    validation: Validation | None
+
+
+def _open_run(
+    config: TrainConfig,
+    task: TaskSpec,
+    run_dir: Path,
+    stored: StoredRun | None,
+    checkpoint: Path | None = None,
+    learner_threads: int | None = None,
+) -> _OpenRun:
+    """Everything of a start or resume before the first round: the run built (from its newest
+    checkpoint, or `checkpoint`), its run dir's files checked, then cleaned or created, the
+    command recorded."""
     checkpoint_state = None
     if stored is not None:
-        latest = latest_checkpoint(run_dir / "checkpoints")
+        latest = checkpoint or latest_checkpoint(run_dir / "checkpoints")
         if latest is None:
             raise UserError(
                 f"cannot resume: {run_dir / 'checkpoints'} holds no checkpoint (the run stopped "
@@ -273,7 +316,7 @@ def _train_locked(
         profile,
         config.seed,
         num_envs,
-        config.learner_threads,
+        config.learner_threads if learner_threads is None else learner_threads,
         config.physics_threads,
     )
     metrics_path, evals_path = run_dir / "metrics.csv", run_dir / EVALS_FILE
@@ -315,6 +358,8 @@ def _train_locked(
             "eval_every": eval_every,
             "eval_episodes": eval_episodes,
         }
+        if config.seeds:  # trained batched with these seeds (`TrainConfig.seeds`)
+            record["seeds_batched"] = list(config.seeds)
         if config.recipe is not None:
             record.update(recipe=config.recipe["name"], recipe_resolved=config.recipe)
         atomic_write_text(run_dir / "config.json", json.dumps(record, indent=2) + "\n")
@@ -323,11 +368,7 @@ def _train_locked(
             atomic_write_text(evals_path, ",".join(EVAL_COLUMNS) + "\n")
         (run_dir / "checkpoints").mkdir(exist_ok=True)
     record_command(run_dir, config, run.episodes)
-    try:
-        _train_loop(run, config, run_dir, metrics_path, validation)
-    finally:
-        run.learner.close()
-    return run_dir
+    return _OpenRun(run, config, run_dir, validation)
 
 
 def stored_eval_options(
@@ -382,87 +423,209 @@ def _write_all(handle, data: bytes) -> None:
         view = view[handle.write(view) :]
 
 
-def _train_loop(
-    run: Run,
-    config: TrainConfig,
-    run_dir: Path,
-    metrics_path: Path,
-    validation: Validation | None,
-) -> None:
+def _train_loop(opened: list[_OpenRun], config: TrainConfig, seeds: SeedRuns | None = None) -> None:
+    """Play rounds until every run has `config.episodes`: one run's own rounds, or with
+    `seeds` the batched rounds of all of them (their runs are `opened`'s, in order)."""
     from tqdm import tqdm
 
-    writer = _tensorboard(run_dir)
+    runs = [item.run for item in opened]
+    first = runs[0]
+    label = f"{first.task.name} {first.algo}" + (f" x{len(runs)} seeds" if seeds else "")
     bar = tqdm(
         total=config.episodes,
-        initial=run.episodes,
+        initial=first.episodes,
         disable=not config.progress,
-        desc=f"{run.task.name} {run.algo}",
+        desc=label,
         unit="ep",
         dynamic_ncols=True,
     )
-    next_checkpoint = (run.episodes // config.checkpoint_every + 1) * config.checkpoint_every
+    logs = [_RunLog(item, config) for item in opened]
     last_checkpoint = time.monotonic()
-    if validation is not None:
-        validation.start(run.episodes)
-    evals_path = run_dir / EVALS_FILE
     try:
-        # Unbuffered appends, one write() of whole lines per round: a kill leaves at most a
-        # torn last line, past the last checkpoint, which a resume drops.
         with contextlib.ExitStack() as files:
-            metrics_file = files.enter_context(metrics_path.open("ab", buffering=0))
-            evals_file = None
-            if validation is not None:
-                evals_file = files.enter_context(evals_path.open("ab", buffering=0))
-            while run.episodes < config.episodes:
-                if run.pending_rows:  # a resume inside the last round: record its episodes
-                    lines = run.pending_rows[: config.episodes - run.episodes]
-                    run.pending_rows = run.pending_rows[len(lines) :]
-                    stats = None
+            for log in logs:
+                log.open(files)
+            while first.episodes < config.episodes:
+                if first.pending_rows:  # a resume inside the last round: record its episodes
+                    all_stats: list = [None] * len(runs)
                 else:
                     start = time.perf_counter()
-                    stats = run.play_round()
-                    run.wall_s += time.perf_counter() - start
-                    lines = []
-                    for b in range(run.env.num_envs):
-                        row = [str(run.episodes + b + 1), str(run.learning.env_steps)]
-                        row += [f"{float(stats[k][b]):.6g}" for k in STAT_KEYS]
-                        lines.append(",".join(row + [f"{run.wall_s:.3f}"]) + "\n")
-                    keep = min(run.env.num_envs, config.episodes - run.episodes)
-                    lines, run.pending_rows = lines[:keep], lines[keep:]
-                _write_all(metrics_file, "".join(lines).encode())
-                run.episodes += len(lines)
-                bar.update(len(lines))
-                if stats is not None:
-                    success, ret = float(stats["success"].mean()), float(stats["return"].mean())
+                    all_stats = seeds.play_round() if seeds is not None else [first.play_round()]
+                    elapsed = time.perf_counter() - start
+                    for run in runs:
+                        run.wall_s += elapsed
+                for log, stats in zip(logs, all_stats, strict=True):
+                    log.record(stats)
+                bar.update(logs[0].recorded)
+                if all_stats[0] is not None:
+                    success = float(np.mean([float(st["success"].mean()) for st in all_stats]))
+                    ret = float(np.mean([float(st["return"].mean()) for st in all_stats]))
                     bar.set_postfix(success=f"{success:.2f}", ret=f"{ret:.1f}")
-                if writer is not None and stats is not None:
-                    writer.add_scalar("perf/return", ret, run.episodes)
-                    writer.add_scalar("perf/success", success, run.episodes)
-                    for key, value in run.learning.last_stats.items():
-                        writer.add_scalar(key, value, run.episodes)
-                if validation is not None and validation.due(run.episodes):
-                    # its own env and clock: the training's state and wall_s are untouched
-                    evaluation = validation.evaluate(
-                        run.learner,
-                        episode=run.episodes,
-                        env_steps=run.learning.env_steps,
-                        wall_s=run.wall_s,
-                    )
-                    _write_all(evals_file, eval_line(evaluation).encode())
-                    if writer is not None:
-                        for key in ("success_rate", "coverage", "return_mean"):
-                            writer.add_scalar(f"eval/{key}", evaluation[key], run.episodes)
                 overdue = time.monotonic() - last_checkpoint >= config.checkpoint_seconds
-                if run.episodes >= next_checkpoint or run.episodes >= config.episodes or overdue:
-                    os.fsync(metrics_file.fileno())  # its rows are on disk before the checkpoint
-                    if evals_file is not None:
-                        os.fsync(evals_file.fileno())
-                    save_checkpoint(run_dir / "checkpoints", run.episodes, run.state())
+                evaluating = any(log.evaluation_due() for log in logs)
+                saving = overdue or any(log.checkpoint_due() for log in logs)
+                if seeds is not None and (evaluating or saving):
+                    seeds.sync_learners()  # each run's lone learner, for its evaluation and file
+                for log in logs:
+                    log.evaluate()
+                if saving:
+                    for log in logs:
+                        log.checkpoint()
                     last_checkpoint = time.monotonic()
-                    next_checkpoint = (
-                        run.episodes // config.checkpoint_every + 1
-                    ) * config.checkpoint_every
     finally:
         bar.close()
-        if writer is not None:
-            writer.close()
+        for log in logs:
+            log.close()
+
+
+class _RunLog:
+    """One run's files while it trains: metrics.csv and evals.csv rows (unbuffered appends, one
+    write() of whole lines per round: a kill leaves at most a torn last line, past the last
+    checkpoint, which a resume drops), TensorBoard, its evaluations and checkpoints."""
+
+    def __init__(self, opened: _OpenRun, config: TrainConfig) -> None:
+        self.run, self.run_dir, self.validation = opened.run, opened.run_dir, opened.validation
+        self.config = config
+        self.writer = _tensorboard(self.run_dir)
+        self.every = config.checkpoint_every
+        self.next_checkpoint = (self.run.episodes // self.every + 1) * self.every
+        self.metrics_file = self.evals_file = None
+        self.recorded = 0
+        """Episodes the last `record` wrote."""
+        self.last_stats: dict | None = None
+        if self.validation is not None:
+            self.validation.start(self.run.episodes)
+
+    def open(self, files: contextlib.ExitStack) -> None:
+        self.metrics_file = files.enter_context(
+            (self.run_dir / "metrics.csv").open("ab", buffering=0)
+        )
+        if self.validation is not None:
+            self.evals_file = files.enter_context(
+                (self.run_dir / EVALS_FILE).open("ab", buffering=0)
+            )
+
+    def record(self, stats: dict | None) -> None:
+        """The metrics rows of a round (`stats`; None: the rows a resume had pending)."""
+        run, total = self.run, self.config.episodes
+        if stats is None:
+            lines = run.pending_rows[: total - run.episodes]
+            run.pending_rows = run.pending_rows[len(lines) :]
+        else:
+            lines = []
+            for b in range(run.env.num_envs):
+                row = [str(run.episodes + b + 1), str(run.learning.env_steps)]
+                row += [f"{float(stats[k][b]):.6g}" for k in STAT_KEYS]
+                lines.append(",".join(row + [f"{run.wall_s:.3f}"]) + "\n")
+            keep = min(run.env.num_envs, total - run.episodes)
+            lines, run.pending_rows = lines[:keep], lines[keep:]
+        _write_all(self.metrics_file, "".join(lines).encode())
+        run.episodes += len(lines)
+        self.recorded = len(lines)
+        if self.writer is not None and stats is not None:
+            self.writer.add_scalar("perf/return", float(stats["return"].mean()), run.episodes)
+            self.writer.add_scalar("perf/success", float(stats["success"].mean()), run.episodes)
+            for key, value in run.learning.last_stats.items():
+                self.writer.add_scalar(key, value, run.episodes)
+
+    def evaluation_due(self) -> bool:
+        return self.validation is not None and self.validation.due(self.run.episodes)
+
+    def checkpoint_due(self) -> bool:
+        return (
+            self.run.episodes >= self.next_checkpoint or self.run.episodes >= self.config.episodes
+        )
+
+    def evaluate(self) -> None:
+        """Evaluate on the validation episodes if due (its own env and clock: the training's
+        state and wall_s are untouched)."""
+        if not self.evaluation_due():
+            return
+        run = self.run
+        evaluation = self.validation.evaluate(
+            run.learner, episode=run.episodes, env_steps=run.learning.env_steps, wall_s=run.wall_s
+        )
+        _write_all(self.evals_file, eval_line(evaluation).encode())
+        if self.writer is not None:
+            for key in ("success_rate", "coverage", "return_mean"):
+                self.writer.add_scalar(f"eval/{key}", evaluation[key], run.episodes)
+
+    def checkpoint(self) -> None:
+        """Write a checkpoint, its metrics and evaluation rows on disk before it."""
+        os.fsync(self.metrics_file.fileno())
+        if self.evals_file is not None:
+            os.fsync(self.evals_file.fileno())
+        save_checkpoint(self.run_dir / "checkpoints", self.run.episodes, self.run.state())
+        self.next_checkpoint = (self.run.episodes // self.every + 1) * self.every
+
+    def close(self) -> None:
+        if self.writer is not None:
+            self.writer.close()
+
+
+def train_seeds(config: TrainConfig, task: TaskSpec) -> list[Path]:
+    """`train --seeds`: every seed's run dir checked and locked, the runs opened, then trained
+    together (`TrainConfig.seeds`). A resume continues every seed from the newest checkpoint
+    they all have, so that they stay in step."""
+    configs = [
+        dataclasses.replace(
+            config,
+            seed=seed,
+            out=None if config.out is None else Path(config.out) / f"s{seed}",
+        )
+        for seed in config.seeds
+    ]
+    prepared = [prepare_run_dir(c, task) for c in configs]  # every check before any write
+    checkpoints = [None] * len(configs)
+    if config.resume:
+        checkpoints = common_checkpoints([run_dir for run_dir, _ in prepared])
+    created = []
+    with contextlib.ExitStack() as locks:
+        try:
+            for run_dir, stored in prepared:
+                if stored is None and not run_dir.exists():
+                    run_dir.mkdir(parents=True)
+                    created.append(run_dir)
+                locks.enter_context(exclusive(run_dir))
+                if stored is None and (run_dir / "config.json").exists():
+                    raise UserError(f"run dir {run_dir} was started meanwhile by another process")
+        except BaseException:
+            for run_dir in created:  # a refusal before anything was written leaves no dirs
+                with contextlib.suppress(OSError):
+                    run_dir.rmdir()
+            raise
+        opened = [
+            _open_run(c, task, run_dir, stored, checkpoint, learner_threads=1)
+            for c, (run_dir, stored), checkpoint in zip(configs, prepared, checkpoints, strict=True)
+        ]
+        episodes = {item.run.episodes for item in opened}
+        if len(episodes) != 1:
+            raise UserError(
+                f"cannot resume the seeds together: they are at {sorted(episodes)} episodes"
+            )
+        seeds = SeedRuns([item.run for item in opened], config.learner_threads)
+        try:
+            _train_loop(opened, config, seeds)
+        finally:
+            seeds.learner.close()
+    return [run_dir for run_dir, _ in prepared]
+
+
+def common_checkpoints(run_dirs: list[Path]) -> list[Path | None]:
+    """Each run dir's checkpoint at the most episodes that all of them have one for (a kill
+    between the seeds' checkpoint writes leaves one seed a checkpoint ahead); all None when
+    some run dir has none (the resume then refuses, as a lone one does)."""
+    found = []
+    for run_dir in run_dirs:
+        directory = run_dir / "checkpoints"
+        found.append({p.name: p for p in directory.glob("ckpt_*.pt")} if directory.is_dir() else {})
+    shared = set.intersection(*(set(names) for names in found))
+    if not shared:
+        if any(found):
+            raise UserError(
+                "cannot resume the seeds together: their run dirs share no checkpoint "
+                f"({', '.join(str(d) for d in run_dirs)})"
+            )
+        return [None] * len(run_dirs)
+    name = max(shared)
+    return [items[name] for items in found]
