@@ -106,6 +106,13 @@ class ActorCriticGroup(nn.Module):
         self.own_first = (torch.arange(num_agents)[:, None] + torch.arange(num_agents)) % (
             num_agents
         )
+        # A shared centralised critic's inputs, folded (`folded_input`): feature f of robot
+        # i's own-first view is row fold_rows[f, i] of the joint [o_1..o_N, a_1..a_N].
+        d, a = obs_dim, ACTION_DIM
+        slots = self.own_first.T  # (slot j, robot i) -> the robot in robot i's slot j
+        obs_rows = (slots[:, None, :] * d + torch.arange(d)[None, :, None]).flatten(0, 1)
+        action_rows = num_agents * d + slots[:, None, :] * a + torch.arange(a)[None, :, None]
+        self.fold_rows = torch.cat((obs_rows, action_rows.flatten(0, 1))).flatten()
         # One Adam over the batched parameters == N independent Adams (Adam is elementwise).
         if seeds == 1:
             self.actor_optimizer = make_adam(self.actor.parameters(), lr=profile.lr)
@@ -121,14 +128,9 @@ class ActorCriticGroup(nn.Module):
         minibatch and unfolded after."""
         if not self.shared:
             return net(x)
-        agents = self.num_agents
-        if x.dim() == 2 or x.shape[0] != self.seeds * agents:
+        if x.dim() == 2 or x.shape[0] != self.seeds * self.num_agents:
             raise ValueError("a shared-parameter group takes per-agent inputs (S N, in, R)")
-        _, features, samples = x.shape
-        folded = x.view(self.seeds, agents, features, samples).transpose(1, 2)
-        out = net(folded.reshape(self.seeds, features, agents * samples))
-        out = out.view(self.seeds, -1, agents, samples).transpose(1, 2)
-        return out[0] if self.seeds == 1 else out.flatten(0, 1)
+        return self.unfold(net(self.fold(x)))
 
     def logits(self, obs: torch.Tensor, target: bool = False) -> torch.Tensor:
         """Actor outputs, feature-major: obs `(N, D, S)` -> `(N, 5, S)` logits (softmax head)
@@ -206,19 +208,50 @@ class ActorCriticGroup(nn.Module):
         if not self.centralised:
             x = torch.cat((obs, action if own is None else own), dim=1)
         elif self.shared:
-            per_seed = (self.seeds, self.num_agents)
-            # (S, N, N, 5, R): agent i's view, own first
-            actions = action.unflatten(0, per_seed)[:, self.own_first]
-            if own is not None:
-                own_first = own.unflatten(0, per_seed).unsqueeze(2)
-                actions = torch.cat((own_first, actions[:, :, 1:]), dim=2)
-            views = obs.unflatten(0, per_seed)[:, self.own_first].flatten(2, 3)
-            x = torch.cat((views, actions.flatten(2, 3)), dim=2).flatten(0, 1)
+            x = self.folded_input(obs, action)
+            if own is not None:  # robot i's slot 0 of the actions is its own
+                start = self.num_agents * self.obs_dim
+                own_rows = self.fold(own)
+                x = torch.cat((x[:, :start], own_rows, x[:, start + ACTION_DIM :]), dim=1)
+            return self.unfold(critic(x))
         elif own is None:
             x = self.critic_input(obs, action)
         else:
             x = self.critic_input_own_action(obs, action, own)
         return self.run(critic, x)
+
+    def fold(self, x: torch.Tensor) -> torch.Tensor:
+        """Per-agent rows `(S N, F, R)` -> each seed's member's minibatch `(S, F, N R)`, robot
+        i's rows at columns i R .. i R + R - 1 (a shared-parameter group's layout)."""
+        agents, (_, features, samples) = self.num_agents, x.shape
+        folded = x.view(self.seeds, agents, features, samples).transpose(1, 2)
+        return folded.reshape(self.seeds, features, agents * samples)
+
+    def unfold(self, out: torch.Tensor) -> torch.Tensor:
+        """Inverse of `fold`: `(S, F, N R)` -> `(S N, F, R)`."""
+        samples = out.shape[2] // self.num_agents
+        out = out.view(self.seeds, -1, self.num_agents, samples).transpose(1, 2)
+        return out[0] if self.seeds == 1 else out.flatten(0, 1)
+
+    def folded_input(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        """A shared centralised critic's inputs for a joint action, folded: `(S, F, N R)`,
+        column i R + r robot i's own-first view of row r (F = N D + N 5). obs `(S N, D, R)`,
+        action `(S N, 5, R)`, neither needing a gradient (the actor's own action goes in after:
+        `q_values`)."""
+        samples = obs.shape[2]
+        joint = torch.cat(
+            (
+                obs.reshape(self.seeds, -1, samples),
+                action.reshape(self.seeds, -1, samples),
+            ),
+            dim=1,
+        )
+        # joint's rows of every seed as one list: a row gather along dim 0 is a memcpy per row.
+        # Stored rows need no gradient; with grad mode on, index_select takes ~15x longer here.
+        seed_rows = self.fold_rows + joint.shape[1] * torch.arange(self.seeds)[:, None]
+        with torch.no_grad():
+            rows = torch.index_select(joint.view(-1, samples), 0, seed_rows.flatten())
+        return rows.view(self.seeds, -1, self.num_agents * samples)  # row f N + i of (F N, R)
 
     def critic_input(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
         """Critic input for a joint action, feature-major.

@@ -158,16 +158,33 @@ class SeedAdam(torch.optim.Optimizer):
     def __init__(self, params, lr: float, seeds: int) -> None:
         super().__init__(params, dict(lr=lr, betas=(0.9, 0.999), eps=1e-8))
         self.seeds = seeds
-        for group in self.param_groups:  # the state exists from the start, as zeros
-            for param in group["params"]:
-                self.state[param] = {
-                    "step": torch.zeros(seeds),
-                    "exp_avg": torch.zeros_like(param),
-                    "exp_avg_sq": torch.zeros_like(param),
-                }
+        params = [p for group in self.param_groups for p in group["params"]]
+        # While every seed has the same count (all but the first rounds of learning), one step
+        # is torch's fused Adam over the same moments (the same arithmetic, one kernel).
+        self.fused = make_adam(params, lr)
+        for param in params:  # the state exists from the start, as zeros
+            self.state[param] = {
+                "step": torch.zeros(seeds),
+                "exp_avg": torch.zeros_like(param),
+                "exp_avg_sq": torch.zeros_like(param),
+            }
+            self.fused.state[param] = {
+                "step": torch.zeros(()),
+                "exp_avg": self.state[param]["exp_avg"],
+                "exp_avg_sq": self.state[param]["exp_avg_sq"],
+            }
 
     @torch.no_grad()
     def step(self, closure=None):  # noqa: D102 (torch.optim.Optimizer's)
+        params = [p for group in self.param_groups for p in group["params"]]
+        counts = self.state[params[0]]["step"]  # every parameter's counts are alike
+        if bool((counts == counts[0]).all()):
+            for param in params:
+                self.fused.state[param]["step"].fill_(counts[0])
+            self.fused.step()
+            for param in params:
+                self.state[param]["step"].add_(1)
+            return None
         seeds = self.seeds
         for group in self.param_groups:
             beta1, beta2 = group["betas"]
@@ -186,6 +203,12 @@ class SeedAdam(torch.optim.Optimizer):
                 denom = (exp_avg_sq.sqrt() / correction2).add_(group["eps"])
                 param.view(seeds, -1).sub_(exp_avg * step_size / denom)
         return None
+
+    def load_state_dict(self, state_dict) -> None:  # noqa: D102 (keeps the fused one's moments)
+        super().load_state_dict(state_dict)
+        for param in self.state:
+            self.fused.state[param]["exp_avg"] = self.state[param]["exp_avg"]
+            self.fused.state[param]["exp_avg_sq"] = self.state[param]["exp_avg_sq"]
 
 
 def load_adam_state(optimizer: torch.optim.Adam, state: dict) -> None:
