@@ -148,8 +148,9 @@ def test_seeds_trained_together_are_their_lone_runs(tmp_path, profile):
         mine, theirs = metrics(run_dir), metrics(lone)
         assert [r["episode"] for r in mine] == [r["episode"] for r in theirs]
         assert [r["env_steps"] for r in mine] == [r["env_steps"] for r in theirs]
-        # the first round of episodes is played before any update: identical
-        assert mine[:4] == [{**r, "wall_s": m["wall_s"]} for r, m in zip(theirs[:4], mine[:4])]
+        # the first round's episodes (updates begin inside it): the same outcomes
+        for key in ("success", "coverage", "collisions"):
+            assert [r[key] for r in mine[:4]] == [r[key] for r in theirs[:4]], key
         for r, m in zip(theirs, mine, strict=True):
             assert float(m["return"]) == pytest.approx(float(r["return"]), rel=1e-3, abs=1e-3)
         a, b = (load_checkpoint(latest_checkpoint(d / "checkpoints")) for d in (lone, run_dir))
