@@ -84,6 +84,9 @@ def test_bench_learners_quick():
         "train_env_steps_per_s_mhddpg_paper",
         "train_env_steps_per_s_mhddpg_paper_1_thread",
         "train_env_steps_per_s_maddpg_paper",
+        "recipe_train_env_steps_per_s",
+        "seeds_3_over_1",
+        "seeds_3_over_1_bfloat16",
     ):
         assert math.isfinite(result[key]) and result[key] > 0, key
     assert result["learner_speedup"] == pytest.approx(

@@ -387,3 +387,39 @@ def test_a_recipe_sweeps_the_cells_of_its_results_file(name, capsys):
     assert exc.value.code == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "known recipes: low_nearest" in err[0]
+
+
+def test_batch_seeds_trains_each_variants_seeds_in_one_process(tmp_path):
+    """--batch-seeds: one `train --seeds` per task and variant into the cells' own run dirs;
+    a unit whose cells are in different states runs them alone (dry run), and a tiny sweep
+    trains two seeds together, evaluates both and writes their results."""
+    runs = tmp_path / "runs"
+    fake_cell(runs / "spread_low" / "ddpg" / "s1", episodes=None, checkpoint=True)  # resume
+    args = ["--tasks", "spread_low", "--algos", "ddpg,maddpg", "--seeds", "0,1"]
+    args += ["--episodes", "8", "--num-envs", "4", "--eval-episodes", "4", "--batch-seeds"]
+    args += ["--out", str(runs), "--results", str(tmp_path / "r.json"), "--plots", str(tmp_path)]
+    dry = reproduce(*args, "--dry-run")
+    assert dry.returncode == 0, dry.stderr
+    trains = [shlex.split(line) for line in dry.stdout.splitlines() if " train " in line]
+    batched = [words for words in trains if "--seeds" in words]
+    assert len(batched) == 1 and batched[0][batched[0].index("--seeds") + 1] == "0,1"
+    assert batched[0][batched[0].index("--out") + 1] == str(runs / "spread_low" / "maddpg")
+    alone = sorted(words[words.index("--out") + 1] for words in trains if "--seed" in words)
+    assert alone == [str(runs / "spread_low" / "ddpg" / f"s{seed}") for seed in (0, 1)]
+    shutil.rmtree(runs)
+    args[args.index("ddpg,maddpg")] = "maddpg"
+    result = reproduce(*args)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.count(" s\n") == 2  # both cells reported
+    cell = json.loads((tmp_path / "r.json").read_text())["spread_low"]["maddpg"]
+    assert cell["seeds"] == 2 and cell["episodes"] == 8
+    for seed in (0, 1):
+        config = json.loads(
+            (runs / "spread_low" / "maddpg" / f"s{seed}" / "config.json").read_text()
+        )
+        assert config["seed"] == seed and config["seeds_batched"] == [0, 1]
+
+
+def test_batch_seeds_is_refused_with_ray(tmp_path):
+    result = reproduce("--batch-seeds", "--ray", "--out", str(tmp_path / "runs"), "--dry-run")
+    assert result.returncode == 2 and "--batch-seeds trains on this machine" in result.stderr

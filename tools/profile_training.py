@@ -5,12 +5,14 @@ for `Run.play_round` (`mh_mujoco.learn.trainer`) after a warm-up that fills the 
 
     python tools/profile_training.py [--task spread_mid] [--algo mhddpg] [--profile paper]
                                      [--envs 64] [--warmup-rounds 4] [--rounds 3]
-                                     [--learner-threads 1] [--ops]
+                                     [--learner-threads 1] [--ops] [--set FIELD=VALUE ...]
+                                     [--seeds S]
 
 Each part is timed by wrapping the functions the loop calls (`env.step`, `learner.act` with
 its input features, `ReplayBuffer.add`/`sample_indices`/`rows`, `mhddpg.network_batch` (the
 minibatches' input features), `maddpg.update_group` per level, `HierarchicalLearner.settle`);
-"other" is the round's wall time minus the main thread's parts. With `--learner-threads 2` the
+"other" is the round's wall time minus the main thread's parts. `--seeds S` profiles S seeds
+batched (`train --seeds`, `run.SeedRuns`): the update rounds are then `maddpg.update_seeds`. With `--learner-threads 2` the
 upper levels' update rounds run on the helper thread beside the main thread's parts, and
 "waiting for the helper" is the main thread's idle time where it needs their result. `--ops`
 adds a `torch.profiler` table of the top level's update rounds (operators by their own CPU
@@ -31,7 +33,7 @@ import mh_mujoco.learn.mhddpg as mhddpg
 from mh_mujoco.learn.buffer import ReplayBuffer
 from mh_mujoco.learn.overrides import apply_overrides, parse_overrides
 from mh_mujoco.learn.profiles import PROFILES
-from mh_mujoco.learn.run import Run
+from mh_mujoco.learn.run import Run, SeedRuns
 from mh_mujoco.task import load_task
 
 
@@ -60,17 +62,25 @@ def main() -> int:
     parser.add_argument(
         "--set", action="append", default=[], metavar="FIELD=VALUE", help="as train's --set"
     )
+    parser.add_argument("--seeds", type=int, default=1, help="S seeds batched (train --seeds)")
     args = parser.parse_args()
     torch.set_num_threads(1)  # as the trainer (TrainConfig.num_threads)
     changes = parse_overrides(args.set)
     profile, task = apply_overrides(PROFILES[args.profile], load_task(args.task), changes)
-    run = Run(task, args.algo, profile, 0, args.envs, args.learner_threads)
+    if args.seeds > 1:
+        lone = [Run(task, args.algo, profile, s, args.envs, 1) for s in range(args.seeds)]
+        run = SeedRuns(lone, args.learner_threads)
+        envs, learning = [r.env for r in lone], lone[0].learning
+    else:
+        run = Run(task, args.algo, profile, 0, args.envs, args.learner_threads)
+        envs, learning = [run.env], run.learning
     for _ in range(args.warmup_rounds):
         run.play_round()
 
     totals: dict = defaultdict(float)
     counts: dict = defaultdict(int)
-    run.env.step = _timed(totals, counts, "env.step", run.env.step)
+    for env in envs:
+        env.step = _timed(totals, counts, "env.step", env.step)
     run.learner.act = _timed(totals, counts, "learner.act", run.learner.act)
     run.learner.settle = _timed(totals, counts, "waiting for the helper", run.learner.settle)
     network_batch = mhddpg.network_batch  # the minibatches' input features (main thread)
@@ -80,18 +90,18 @@ def main() -> int:
     ReplayBuffer.sample_indices = _timed(totals, counts, "buffer.sample_indices", indices)
     ReplayBuffer.rows = _timed(totals, counts, "buffer.rows (gather)", rows_of)
     level_of = {id(group): k for k, group in enumerate(run.learner.groups)}
-    update_group = mhddpg.update_group  # called by the rounds, on the helper thread too
-    mhddpg.update_group = _timed(
-        totals, counts, lambda g, *_: f"update rounds, level {level_of[id(g)]}", update_group
+    update = mhddpg._update  # called by the rounds, on the helper thread too
+    mhddpg._update = _timed(
+        totals, counts, lambda g, *_: f"update rounds, level {level_of[id(g)]}", update
     )
-    steps_before, start = run.learning.env_steps, time.perf_counter()
+    steps_before, start = learning.env_steps, time.perf_counter()
     for _ in range(args.rounds):
         run.play_round()
     wall = time.perf_counter() - start
     ReplayBuffer.add, ReplayBuffer.sample_indices, ReplayBuffer.rows = add, indices, rows_of
-    mhddpg.update_group, mhddpg.network_batch = update_group, network_batch
+    mhddpg._update, mhddpg.network_batch = update, network_batch
 
-    env_steps = run.learning.env_steps - steps_before
+    env_steps = (learning.env_steps - steps_before) * args.seeds
     # with a helper (learner_threads 2) the upper levels' rounds run beside this thread, whose
     # own time is its other parts plus its waits for the helper
     beside = {f"update rounds, level {k}" for k in range(1, run.learner.num_levels)}
@@ -106,18 +116,20 @@ def main() -> int:
                 "task": args.task,
                 "algo": args.algo,
                 "profile": profile.name,
+                "sets": args.set,
+                "seeds": args.seeds,
                 "learner_threads": args.learner_threads,
                 "num_envs": args.envs,
                 "rounds": args.rounds,
                 "wall_s": wall,
-                "train_env_steps_per_s": env_steps / wall,
+                "train_env_steps_per_s": env_steps / wall,  # summed over the seeds
                 "load_average": os.getloadavg(),
                 "parts": rows,
             },
             indent=2,
         )
     )
-    if args.ops:
+    if args.ops and args.seeds == 1:
         _ops_table(run)
     return 0
 

@@ -107,6 +107,12 @@ def build_parser() -> argparse.ArgumentParser:
         "--ray", action="store_true", help="run the cells as Ray tasks (needs mh_mujoco[ray])"
     )
     parser.add_argument(
+        "--batch-seeds",
+        action="store_true",
+        help="train the seeds of each task and variant in one `train --seeds` process (their "
+        "run dirs the cells' own; cells in different states run alone); not with --ray",
+    )
+    parser.add_argument(
         "--address",
         default=None,
         help="with --ray: a running cluster's HOST:PORT, ray://HOST:PORT or auto (default: "
@@ -199,6 +205,8 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
             "--jobs sets the cells side by side on this machine; on a cluster (--address) each "
             "node runs as many cells as its CPUs / --cpus-per-cell"
         )
+    if args.batch_seeds and args.ray:
+        fail("--batch-seeds trains on this machine; on Ray each cell is its own task (drop one)")
     args.jobs = args.jobs or 2
     args.out = str(Path(args.out).resolve())  # train runs with cwd=ROOT, Ray workers anywhere
     return args
@@ -221,6 +229,7 @@ def protocol_of(args: argparse.Namespace) -> sweep.Protocol:
         eval_every=args.eval_every,
         cpus_per_cell=args.cpus_per_cell,
         cwd=ROOT,
+        batch_seeds=args.batch_seeds,
     )
 
 
@@ -246,13 +255,23 @@ def dry_run(args: argparse.Namespace, protocol: sweep.Protocol) -> None:
         "restart": "run dir killed before its first checkpoint: deleted, then trained anew",
         "new": "trained anew",
     }
-    for job in jobs:
-        task, variant, seed = job
-        print(f"# {task} {variant} seed {seed}: {notes[states[job]]}")
-        if states[job] != "done":
-            run_dir = sweep.cell_dir(protocol.out, job)
-            train = sweep.train_argv(protocol, job, resume=states[job] == "resume")
+    for unit in sweep.seed_batches(protocol, jobs):
+        plan = sweep.batch_plan(protocol, unit) if len(unit) > 1 else None
+        for job in unit:
+            task, variant, seed = job
+            print(f"# {task} {variant} seed {seed}: {notes[states[job]]}")
+        if plan is not None:
+            todo, resume = plan
+            seeds = [job[2] for job in todo]
+            train = sweep.train_argv(protocol, todo[0], resume=resume, seeds=seeds)
             print(shlex.join(["mh-mujoco", *train]))
+        for job in unit:
+            if states[job] == "done":
+                continue
+            run_dir = sweep.cell_dir(protocol.out, job)
+            if plan is None:
+                train = sweep.train_argv(protocol, job, resume=states[job] == "resume")
+                print(shlex.join(["mh-mujoco", *train]))
             print(shlex.join(["mh-mujoco", *sweep.eval_argv(protocol, run_dir)]))
     tasks = [t for t, _, _ in protocol.main_jobs() + protocol.ablation_jobs()]
     references = [

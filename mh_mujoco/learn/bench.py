@@ -15,7 +15,15 @@
   `train_env_steps_per_s_mhddpg_paper`;
 - `train_env_steps_per_s_mhddpg_paper_1_thread`: the same training on one thread;
 - `train_env_steps_per_s_maddpg_paper`: MADDPG (the flat task, one level: one thread) the same
-  way. The training runs are timed in alternating rounds, so that load hits them alike.
+  way. The training runs are timed in alternating rounds, so that load hits them alike;
+- `recipe_train_env_steps_per_s`: one seed of the high configuration (recipe
+  `high_nearest_path`: spread_high_nearest_path, the strong profile, as the trainer runs it);
+- `seeds_3_over_1`: the wall time of a round of 3 seeds of it batched (`train --seeds 0,1,2`,
+  `run.SeedRuns`) over that of the lone seed's round, the same episodes per seed (below 3:
+  batching pays); `seeds_3_over_1_bfloat16` the same with `hidden_precision=bfloat16` in the
+  batched run, over the float32 lone seed; `recipe_rounds`: the timed rounds of each. Their
+  rounds alternate as above, after warm-up rounds that start every level's learning. Quick mode
+  (the tests) plays B = 16 with `learning_starts` 256.
 """
 
 from __future__ import annotations
@@ -256,6 +264,55 @@ TRAIN_RUNS = {
 """The training figures of `bench_learners` (algo, profile, learner_threads)."""
 
 
+RECIPE = "high_nearest_path"
+"""The recipe of `recipe_rates`."""
+
+
+def recipe_rates(quick: bool = False) -> dict[str, float]:
+    """`recipe_train_env_steps_per_s`, `seeds_3_over_1` and `seeds_3_over_1_bfloat16` (see the
+    module docstring)."""
+    from mh_mujoco.learn.overrides import apply_overrides, parse_overrides
+    from mh_mujoco.learn.recipes import RECIPES
+    from mh_mujoco.learn.run import Run, SeedRuns
+    from mh_mujoco.task import load_task
+
+    recipe = RECIPES[RECIPE]
+    changes = {"update_every": recipe.update_every, **parse_overrides(list(recipe.sets))}
+    num_envs, rounds, warmup = (16, 1, 3) if quick else (recipe.num_envs, 2, 2)
+    if quick:
+        changes["learning_starts"] = 256
+    profile, task = apply_overrides(PROFILES[recipe.profile], load_task(recipe.task), changes)
+    low, _ = apply_overrides(profile, task, {"hidden_precision": "bfloat16"})
+
+    def seeds(chosen):
+        return SeedRuns([Run(task, recipe.algo, chosen, s, num_envs, 1) for s in range(3)], 2)
+
+    live = {"lone": Run(task, recipe.algo, profile, 0, num_envs, 2), "float32": seeds(profile)}
+    live["bfloat16"] = seeds(low)
+    seconds = dict.fromkeys(live, 0.0)
+    try:
+        for _ in range(warmup):
+            for run in live.values():
+                run.play_round()
+        steps_before = live["lone"].learning.env_steps
+        for _ in range(rounds):
+            for name, run in live.items():
+                start = time.perf_counter()
+                run.play_round()
+                seconds[name] += time.perf_counter() - start
+        steps = live["lone"].learning.env_steps - steps_before
+    finally:
+        for run in live.values():
+            run.learner.close()
+    return {
+        "recipe_train_env_steps_per_s": steps / seconds["lone"],
+        "seeds_3_over_1": seconds["float32"] / seconds["lone"],
+        "seeds_3_over_1_bfloat16": seconds["bfloat16"] / seconds["lone"],
+        "recipe_rounds": rounds,
+        "recipe_num_envs": num_envs,
+    }
+
+
 def bench_learners(quick: bool = False) -> dict:
     """The learner figures of `mh-mujoco bench` (see the module docstring)."""
     threads = torch.get_num_threads()
@@ -263,6 +320,7 @@ def bench_learners(quick: bool = False) -> dict:
     try:
         batched, naive = update_rates(seconds=0.5 if quick else 4.5)
         train = train_rates(TRAIN_RUNS, rounds=1 if quick else 3, warmup_rounds=4)
+        recipe = recipe_rates(quick)
     finally:
         torch.set_num_threads(threads)
     return {
@@ -271,6 +329,7 @@ def bench_learners(quick: bool = False) -> dict:
         "learner_speedup": batched / naive,
         "train_env_steps_per_s": train["train_env_steps_per_s_mhddpg_paper"],
         **train,
+        **recipe,
         "learner_batch": BATCH,
         "learner_agents": NUM_AGENTS,
         "torch_threads": 1,

@@ -82,6 +82,9 @@ class Protocol:
     """Threads a cell's trainer, OpenMP and BLAS may use (`train --threads`)."""
     cwd: Path | None = None
     """Working directory of the `mh-mujoco` commands (None: this process's)."""
+    batch_seeds: bool = False
+    """Train the seeds of each (task, variant) in one `train --seeds` process (`seed_batches`);
+    their run dirs are the cells' own. False: one process per cell."""
 
     def main_jobs(self) -> list[Job]:
         return [(t, a, s) for t in self.tasks for a in self.algos for s in self.seeds]
@@ -203,17 +206,21 @@ def resume_flags(run_dir: Path) -> list[str]:
     return []
 
 
-def train_argv(protocol: Protocol, job: Job, *, resume: bool) -> list[str]:
-    """The `mh-mujoco train` arguments of a cell."""
+def train_argv(
+    protocol: Protocol, job: Job, *, resume: bool, seeds: list[int] | None = None
+) -> list[str]:
+    """The `mh-mujoco train` arguments of a cell (with `seeds`: of those seeds of the cell's
+    task and variant, trained together into their cells' run dirs)."""
     task, variant, seed = job
     algo, sets = variant_parts(variant)
+    which = ["--seed", str(seed)] if seeds is None else ["--seeds", ",".join(map(str, seeds))]
+    out = cell_dir(protocol.out, job)
     return [
         "train",
         task,
         "--algo",
         algo,
-        "--seed",
-        str(seed),
+        *which,
         "--episodes",
         str(protocol.episodes),
         "--num-envs",
@@ -221,7 +228,7 @@ def train_argv(protocol: Protocol, job: Job, *, resume: bool) -> list[str]:
         "--profile",
         protocol.profile,
         "--out",
-        str(cell_dir(protocol.out, job)),
+        str(out if seeds is None else out.parent),
         "--no-progress",
         *[flag for pair in sets for flag in ("--set", pair)],
         *(["--update-every", str(protocol.update_every)] if protocol.update_every else []),
@@ -309,6 +316,48 @@ def run_cell(protocol: Protocol, job: Job) -> float | None:
     return time.time() - start
 
 
+def seed_batches(protocol: Protocol, jobs: list[Job]) -> list[list[Job]]:
+    """The units a sweep runs: with `batch_seeds`, the cells of each (task, variant) together
+    (in `jobs`' order), else one cell each."""
+    if not protocol.batch_seeds:
+        return [[job] for job in jobs]
+    units: dict[tuple[str, str], list[Job]] = {}
+    for job in jobs:
+        units.setdefault(job[:2], []).append(job)
+    return list(units.values())
+
+
+def batch_plan(protocol: Protocol, unit: list[Job]) -> tuple[list[Job], bool] | None:
+    """How a unit of `seed_batches` trains together: (its cells to train, resume), or None when
+    they cannot (one cell, or cells in different states: each then runs alone). Reads only."""
+    states = {job: cell_state(protocol, cell_dir(protocol.out, job)) for job in unit}
+    todo = [job for job in unit if states[job] != "done"]
+    kinds = {states[job] for job in todo}
+    if len(todo) < 2 or kinds not in ({"new"}, {"resume"}):
+        return None
+    return todo, kinds == {"resume"}
+
+
+def run_batch(protocol: Protocol, unit: list[Job]) -> list[tuple[Job, float]]:
+    """Train (or resume) and evaluate a unit of `seed_batches`: its cells in one `train --seeds`
+    process when `batch_plan` allows, else each alone (`run_cell`); returns (cell, seconds) of
+    each cell trained (a batch's cells report the batch's seconds)."""
+    plan = batch_plan(protocol, unit)
+    if plan is None:
+        done = [(job, run_cell(protocol, job)) for job in unit]
+        return [(job, seconds) for job, seconds in done if seconds is not None]
+    todo, resume = plan
+    log = cell_log(protocol, todo[0]).with_name(cell_log(protocol, todo[0]).stem + "_seeds.log")
+    threads, cwd = protocol.cpus_per_cell, protocol.cwd
+    start = time.time()
+    seeds = [job[2] for job in todo]
+    mh(train_argv(protocol, todo[0], resume=resume, seeds=seeds), log=log, threads=threads, cwd=cwd)
+    for job in todo:
+        mh(eval_argv(protocol, cell_dir(protocol.out, job)), log=log, threads=threads, cwd=cwd)
+    seconds = time.time() - start
+    return [(job, seconds) for job in todo]
+
+
 def report_cell(job: Job, seconds: float) -> None:
     task, variant, seed = job
     print(f"{task:12s} {variant:7s} seed {seed}: {seconds:6.0f} s", flush=True)
@@ -321,13 +370,12 @@ def run_cells_here(
     trained cell finishes. Raises RuntimeError when a cell's command fails."""
     from concurrent.futures import ThreadPoolExecutor
 
-    def one(job: Job) -> None:
-        seconds = run_cell(protocol, job)
-        if seconds is not None:
+    def one(unit: list[Job]) -> None:
+        for job, seconds in run_batch(protocol, unit):
             report(job, seconds)
 
     with ThreadPoolExecutor(max_workers=workers) as pool:
-        list(pool.map(one, jobs))
+        list(pool.map(one, seed_batches(protocol, jobs)))
 
 
 def scripted_reference(protocol: Protocol, task: str, policy: str) -> dict:
