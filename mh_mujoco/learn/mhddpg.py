@@ -19,6 +19,10 @@ level k > 0 run there while this thread plays on with the levels below, which do
 level's networks or buffer: the rounds' minibatch indices and random numbers are drawn here, in
 the order the rounds would draw them, and the level waits for its rounds before it acts again.
 The trained result is bit-identical to one thread's.
+
+`run_episodes` plays S seeds' runs in lockstep with one seed-stacked learner (`learn.seeds`,
+`train --seeds`): each run keeps its own env, buffers and random streams, and every act and
+update round is one batched call for all seeds (`maddpg.update_seeds`).
 """
 
 from __future__ import annotations

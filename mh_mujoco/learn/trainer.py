@@ -24,6 +24,11 @@ before each checkpoint and a resume keeps the evaluations made at or before the 
 episodes, then continues the schedule. Every check (config, checkpoint, metrics) runs before
 anything in the run dir changes. A trainer holds an flock on the run dir for its lifetime, so a
 second trainer on the same dir is refused; the kernel releases it when the process dies.
+
+`train --seeds S1,S2,...` (`TrainConfig.seeds`, `train_seeds`) trains S such run dirs in one
+process with one seed-stacked learner (`run.SeedRuns`): every seed's dir is checked and locked
+before any is written, each gets its own files as above, and a resume continues all of them
+from the newest checkpoint they share.
 """
 
 from __future__ import annotations
