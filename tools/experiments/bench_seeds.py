@@ -8,6 +8,7 @@ DIR is a checkout of the older commit (`git worktree add DIR 17a22cc`); its pack
 this environment's Python and libraries. Each measurement is a fresh `mh-mujoco train` process
 of the high configuration (`recipes.HIGH_SETS`, the strong profile, update_every 16, B = 64):
 the old checkout trains one seed, each variant of this checkout all --seeds in one process
+(and with --also-lone the first seed alone)
 (`--variant bf16=hidden_precision=bfloat16`; the default variants: "float32", no change, and
 "bfloat16"). Reported per run: the process's wall seconds and the training's own (`wall_s` of
 the last metrics row); `seed_runs_per_s_over_old` divides a variant's seeds per training second
@@ -70,6 +71,11 @@ def main() -> int:
         metavar="NAME=SET,SET",
         help="a named list of --set changes for this checkout's batched run (repeatable)",
     )
+    parser.add_argument(
+        "--also-lone",
+        action="store_true",
+        help="also time this checkout's lone first seed with each variant (what batching adds)",
+    )
     parser.add_argument("--out", type=Path, default=None, help="write the figures here")
     args = parser.parse_args()
     variants = {"float32": [], "bfloat16": ["hidden_precision=bfloat16"]}
@@ -80,7 +86,7 @@ def main() -> int:
             variants[name] = [s for s in sets.split(",") if s]
     episodes = ["--episodes", str(args.episodes)]
     seeds = args.seeds.split(",")
-    results: dict = {"old": [], "new": {}}
+    results: dict = {"old": [], "new": {}, "new_lone": {}}
     with tempfile.TemporaryDirectory() as scratch:
         scratch_dir = Path(scratch)
 
@@ -100,10 +106,16 @@ def main() -> int:
             changes = [arg for change in sets for arg in ("--set", change)]
             run = [*episodes, "--seeds", args.seeds, "--out", str(out), *changes]
             results["new"][name] = _train(ROOT, run, out)
+            if args.also_lone:
+                out = scratch_dir / f"lone_{name}"
+                run = [*episodes, "--seed", seeds[0], "--out", str(out), *changes]
+                results["new_lone"][name] = _train(ROOT, run, out)
         old(1)
     old_train = sum(r["train_s"] for r in results["old"]) / len(results["old"])
     for figures in results["new"].values():
         figures["seed_runs_per_s_over_old"] = len(seeds) * old_train / figures["train_s"]
+    for figures in results["new_lone"].values():
+        figures["seed_runs_per_s_over_old"] = old_train / figures["train_s"]
     results.update(
         command=[sys.argv[0], *sys.argv[1:]],
         episodes=args.episodes,
