@@ -20,6 +20,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shlex
 import subprocess
 import sys
 import tempfile
@@ -117,7 +118,7 @@ def main() -> int:
     for figures in results["new_lone"].values():
         figures["seed_runs_per_s_over_old"] = old_train / figures["train_s"]
     results.update(
-        command=[sys.argv[0], *sys.argv[1:]],
+        command=shlex.join(["python", "tools/experiments/bench_seeds.py", *sys.argv[1:]]),
         episodes=args.episodes,
         seeds=seeds,
         old_commit=subprocess.run(
