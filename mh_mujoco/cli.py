@@ -290,7 +290,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_eval)
 
     p = sub.add_parser(
-        "make-arena", help="generate arenas that pass check-arena and the heuristic's 95 % check"
+        "make-arena", help="generate arenas that pass check-arena and the heuristic's 95 %% check"
     )
     p.add_argument("--seed", type=_seed, required=True, help="the layout's seed (>= 0)")
     p.add_argument(

@@ -165,3 +165,15 @@ def test_a_tasks_bad_arena_is_named_in_its_error_line(tmp_path, command):
     }[command[0]]
     result = mh(*command, str(task), *extra, check=False)
     assert_one_line_error(result, f"{NONCONVEX}: rule 'mesh-convex': mesh 'ell' of geom")
+
+
+def test_help_of_every_command_prints():
+    """argparse formats each help string with %: one unescaped % breaks `--help`."""
+    from mh_mujoco.cli import build_parser
+
+    parser = build_parser()
+    parser.format_help()
+    (commands,) = [a for a in parser._actions if a.choices and hasattr(a, "_name_parser_map")]
+    for name, sub in commands.choices.items():
+        assert sub.format_help(), name
+    assert "make-arena" in mh("--help").stdout
