@@ -178,27 +178,35 @@ class HierarchyEnv:
     def obs_dim(self, level: int) -> int:
         """D_k, the observation size of level k."""
         targets = self.num_goals if level == self.num_levels - 1 else self.num_robots
-        return 4 + 2 * targets + 2 * (self.num_robots - 1) + self.ray_count(level)
+        return 4 + 2 * targets + 2 * (self.num_robots - 1) + self.tail_count(level)
 
     def obs_bounds(self, level: int) -> tuple[np.ndarray, np.ndarray]:
         """(D_k,) low and high of level k's observation: positions within the arena bounds
         (a real robot up to 1 m beyond them, where the env counts a fault), distances up to
         the bounds' diagonal plus that (3 times that for path lengths), angles in [-pi, pi],
-        range readings in [0, 1]; velocities are unbounded."""
+        range readings and the heading's cosine and sine in [0, 1] and [-1, 1]; velocities are
+        unbounded."""
         low, high = self.arena.bounds
         slack = 1.0 if level == 0 else 0.0
         reach = float(np.linalg.norm(high - low)) + 2 * slack
         rays = self.ray_count(level)
-        pairs = (self.obs_dim(level) - 4 - rays) // 2
+        heading = self.tail_count(level) - rays
+        pairs = (self.obs_dim(level) - 4 - rays - heading) // 2
         targets = self.num_goals if level == self.num_levels - 1 else self.num_robots
         viewed = self._path_view if level == self.num_levels - 1 else self._subgoal_path_view
         # a path length is at most twice the diagonal (where no path exists) plus the way
         # from a blocked cell to the nearest free one
         path_reach = 3 * reach if viewed else reach
         distance_high = np.array([path_reach] * targets + [reach] * (pairs - targets))
-        lows = [low - slack, [-np.inf, -np.inf], np.tile([0.0, -np.pi], pairs), np.zeros(rays)]
+        lows = [
+            low - slack,
+            [-np.inf, -np.inf],
+            np.tile([0.0, -np.pi], pairs),
+            np.zeros(rays),
+            -np.ones(heading),
+        ]
         pair_highs = np.stack((distance_high, np.full(pairs, np.pi)), axis=-1).reshape(-1)
-        highs = [high + slack, [np.inf, np.inf], pair_highs, np.ones(rays)]
+        highs = [high + slack, [np.inf, np.inf], pair_highs, np.ones(rays), np.ones(heading)]
         return (
             np.concatenate(lows).astype(np.float32),
             np.concatenate(highs).astype(np.float32),
@@ -207,6 +215,11 @@ class HierarchyEnv:
     def ray_count(self, level: int) -> int:
         """R if level k senses range, else 0."""
         return self.task.sensing.num_rays if level in self.sensing_levels else 0
+
+    def tail_count(self, level: int) -> int:
+        """Values of level k's observation after its pairs (`TaskSpec.tail_columns`): the
+        range readings, then at level 0 with `heading_view` the heading's cosine and sine."""
+        return self.task.tail_columns(level)
 
     def ray_readings(self, level: int) -> np.ndarray:
         """(B, N, R) range readings of level k's robots now, in [0, 1] (`sim/rays.py`): real
@@ -254,6 +267,9 @@ class HierarchyEnv:
         ]
         if level in self.sensing_levels:
             parts.append(self.ray_readings(level))
+        if level == 0 and self.task.heading_view:
+            heading = self.real.headings()
+            parts.append(np.stack((np.cos(heading), np.sin(heading)), axis=-1))
         return np.concatenate(parts, axis=-1).astype(np.float32)
 
     def _goal_pairs(self, positions: np.ndarray, goals: np.ndarray, own_goals: bool) -> np.ndarray:

@@ -40,6 +40,7 @@ Importing this module imports neither torch nor mujoco.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 from dataclasses import dataclass
@@ -120,9 +121,20 @@ FINGERPRINTS = {
 """`task_fingerprint` of each suite task at SUITE_VERSION (tests/test_suite.py checks them)."""
 
 
+LATER_FIELDS = ("heading_view",)
+"""TaskSpec fields added after SUITE_VERSION 1 whose default keeps the model: a fingerprint
+leaves each out while it is at its default, so that adding one changes no suite task."""
+
+
 def task_fingerprint(spec) -> str:
-    """The first 12 hex digits of the SHA-256 of a TaskSpec's `to_dict()` as sorted JSON."""
-    text = json.dumps(spec.to_dict(), sort_keys=True)
+    """The first 12 hex digits of the SHA-256 of a TaskSpec's `to_dict()` as sorted JSON
+    (without the `LATER_FIELDS` at their defaults)."""
+    data = spec.to_dict()
+    defaults = {f.name: f.default for f in dataclasses.fields(spec)}
+    for name in LATER_FIELDS:
+        if data.get(name) == defaults[name]:
+            del data[name]
+    text = json.dumps(data, sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()[:12]
 
 

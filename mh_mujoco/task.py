@@ -209,6 +209,12 @@ class TaskSpec:
     """How the levels below the top observe their subgoals (their own first, then the other
     robots'): "straight" (the paper) or "path", as `goal_view`. With the paper's free abstract
     moves a subgoal may lie behind an obstacle; "path" shows the robot the way round to it."""
+    heading_view: bool = False
+    """True: each real robot also observes the cosine and sine of its heading, the last two
+    values of level 0's observation (after any range readings; the flat task's only level
+    likewise). A differential-drive robot's rays turn with it and its wheels drive along its
+    heading, neither of which the paper's observation shows; a point mass does not turn (its
+    heading reads (1, 0)). False (the paper): no heading."""
     training_arenas: tuple[str, ...] = ()
     """Arenas (names or MJCF paths, as `arena`) that training draws from, one per round of B
     envs: round r of a run of seed s plays `training_arenas[i]`, i drawn from (s, r) alone, so
@@ -310,6 +316,13 @@ class TaskSpec:
             raise TaskError(
                 f"physics_substeps must be an integer >= 1, got {self.physics_substeps!r}"
             )
+
+    def tail_columns(self, level: int) -> int:
+        """Values of level k's observation after its (distance, angle) pairs: R range readings
+        where level k senses range, then the heading's cosine and sine at level 0 with
+        `heading_view`. Learners leave them out of the pairs' Cartesian features."""
+        rays = self.sensing.num_rays if self.sensing.enabled and level in self.sensing.levels else 0
+        return rays + (2 if self.heading_view and level == 0 else 0)
 
     @property
     def num_levels(self) -> int:

@@ -120,8 +120,9 @@ class RealLevelTorchEnv(EnvBase):
         self.continuous_actions = continuous_actions
         self.cartesian_features = cartesian_features
         """The observation has the Cartesian offsets of its polar pairs appended."""
-        self.rays = self.env.ray_count(0)
-        """R, the range readings that end the env's observation (not polar pairs)."""
+        self.rays = self.env.tail_count(0)
+        """The values that end the env's observation after its polar pairs (range readings,
+        the heading with `heading_view`)."""
         self.group = group
         self.agent_names = [f"robot_{i}" for i in range(self.num_robots)]
         self.group_map = {group: list(self.agent_names)}

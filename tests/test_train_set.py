@@ -80,7 +80,7 @@ def test_changes_reach_the_run_and_its_config(tmp_path):
     [
         ("bogus=1", "Profile has no field 'bogus'; valid: hidden_layers"),
         ("name=x", "Profile has no field 'name'"),
-        ("twin_critics=3", "twin_critics: expected a value of type bool"),
+        ("twin_critics=3", "twin_critics: expected True or False"),
         ("hidden_units=1.5", "hidden_units: expected a value of type int"),
         ("lr=fast", "lr: expected a value of type float"),
         ("action_head=softmax", "target_noise must be >= 0, and > 0 only with action_head 'tanh'"),
@@ -95,7 +95,7 @@ def test_changes_reach_the_run_and_its_config(tmp_path):
         ("task.levels.0.speed=4", "LevelSpec levels.0 has no field 'speed'; valid: sensitivity"),
         ("task.levels.0.horizon=0", "level horizon must be an integer >= 1, got 0"),
         ("task.levels.1.sensitivity=1.0", "sensitivities must not decrease upwards"),
-        ("task.sensing.see_robots=3", "see_robots: expected a value of type bool"),
+        ("task.sensing.see_robots=3", "see_robots: expected True or False"),
         ("task.arena.size=3", "TaskSpec field 'arena' has no fields of its own"),
     ],
 )

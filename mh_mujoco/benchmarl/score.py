@@ -262,9 +262,8 @@ class BenchmarlPolicy:
 
         task = experiment.task
         self.cartesian = bool(task.config.get("cartesian_features", False))
-        sensing = task.spec().sensing
-        self.rays = sensing.num_rays if sensing.enabled and 0 in sensing.levels else 0
-        """R, the range readings that end the observation (the flat task's level 0)."""
+        self.rays = task.spec().tail_columns(0)
+        """The values that end the observation after its pairs (the flat task's level 0)."""
         self.policy = experiment.policy
         self.continuous = experiment.continuous_actions
         (self.group,) = experiment.group_map

@@ -168,8 +168,8 @@ def make_learner(
             networks get `nets.cartesian_dim(D_k)` inputs).
         profile: hyper-parameters.
         generator: torch generator for the initial weights.
-        rays: R_k per level, range readings at the end of D_k (the env's `ray_count(k)`;
-            () for none).
+        rays: per level, the values that end D_k after its pairs (the env's `tail_count(k)`:
+            range readings, the heading with `heading_view`; () for none).
         threads: 1, or 2 for a helper thread for the upper levels' updates
             (`HierarchicalLearner`).
 

@@ -278,14 +278,15 @@ def clip_grad_per_member(params: list[nn.Parameter], max_norm: float) -> None:
 
 def cartesian_dim(obs_dim: int, rays: int = 0) -> int:
     """Width of `cartesian_features` of an env observation of width `obs_dim` that ends with
-    `rays` range readings."""
+    `rays` values after its pairs (range readings, the heading: `TaskSpec.tail_columns`)."""
     return obs_dim + (obs_dim - 4 - rays)
 
 
 def cartesian_features(obs: torch.Tensor, rays: int = 0) -> torch.Tensor:
     """Env observations `(..., D)` `[x, y, vx, vy, (d, a) pairs, R range readings]` ->
     `(..., cartesian_dim(D, R))`: the observation with `(d cos a, d sin a)` of every pair
-    appended (same pair order); `rays` = R readings end the observation, left as they are."""
+    appended (same pair order); the last `rays` values (range readings, the heading) are
+    left as they are."""
     pairs = obs[..., 4 : obs.shape[-1] - rays].unflatten(-1, (-1, 2))
     # contiguous copies: cos and sin of a strided view are ~10x slower here (the same values)
     distance, angle = pairs[..., 0].contiguous(), pairs[..., 1].contiguous()

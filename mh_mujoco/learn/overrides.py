@@ -78,6 +78,7 @@ def _checked(owner, name: str, value, what: str):
     elif isinstance(current, bool) or "bool" in str(fields[name].type):
         if isinstance(value, bool):
             return value
+        raise UserError(f"--set {name}: expected True or False, got {value!r}")
     elif isinstance(current, float) or str(fields[name].type).startswith("float"):
         if isinstance(value, int | float) and not isinstance(value, bool):
             return float(value)

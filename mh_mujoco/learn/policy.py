@@ -79,7 +79,7 @@ def load_run_policy(run_dir: Path, num_envs: int, seed: int, arena: str | None =
     state = load_checkpoint(latest)
     env = mh_mujoco.make_env(task, num_envs=num_envs, seed=seed, flat=algo != "mhddpg")
     obs_dims = [env.obs_dim(k) for k in range(env.num_levels)]
-    rays = [env.ray_count(k) for k in range(env.num_levels)]
+    rays = [env.tail_count(k) for k in range(env.num_levels)]
     stored_learner = state.get("learner") if isinstance(state, dict) else None
     stored_model = stored_learner.get("model") if isinstance(stored_learner, dict) else None
     if arena is not None and isinstance(stored_model, dict):

@@ -100,7 +100,7 @@ class Run:
             obs_dims=obs_dims,
             profile=profile,
             generator=torch.Generator().manual_seed(int(init_seed)),
-            rays=[self.env.ray_count(k) for k in range(self.env.num_levels)],
+            rays=[self.env.tail_count(k) for k in range(self.env.num_levels)],
             threads=learner_threads,
         )
         self.noise = torch.Generator().manual_seed(int(noise_seed))
