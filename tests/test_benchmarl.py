@@ -36,8 +36,9 @@ from mh_mujoco.benchmarl.evaluation import (  # noqa: E402
     evaluation_ends,
     torchvision_loads,
 )
-from mh_mujoco.benchmarl.run import SEARCH_PATH, hydra_arguments  # noqa: E402
+from mh_mujoco.benchmarl.run import SEARCH_PATH, check_overrides, hydra_arguments  # noqa: E402
 from mh_mujoco.benchmarl.task import CONF_DIR, task_spec  # noqa: E402
+from mh_mujoco.errors import UserError  # noqa: E402
 from mh_mujoco.suite import suite_names  # noqa: E402
 from mh_mujoco.task import load_task, task_names  # noqa: E402
 
@@ -299,6 +300,42 @@ def test_the_command_refuses_a_bad_task_option_in_one_line(tmp_path):
     assert result.stderr.strip().splitlines()[-1] == (
         "error: mh_mujoco/spread_low: unknown goal_order 'sideways'; valid: fixed, matched, nearest"
     )
+
+
+@pytest.mark.parametrize(
+    "args, line",
+    [
+        (
+            ["algorithm=nope", "task=mh_mujoco/spread_low"],
+            "Could not find 'algorithm/nope'; valid: iddpg, ippo, iql, isac, maddpg, mappo, "
+            "masac, qmix, vdn",
+        ),
+        (["algorithm=mappo", "task=mh_mujoco/nope"], "valid: mh_mujoco/spread_high, "),
+        (
+            ["algorithm=mappo", "task=mh_mujoco/spread_low", "experiment.nope=3"],
+            "Could not override 'experiment.nope'. (Key 'nope' not in 'ExperimentConfig')",
+        ),
+        (
+            ["algorithm=mappo", "task=mh_mujoco/spread_low", "experiment.max_n_frames=abc"],
+            "experiment.max_n_frames=abc (Value 'abc' of type 'str' could not be converted",
+        ),
+    ],
+)
+def test_hydras_own_refusals_are_one_line(args, line):
+    with pytest.raises(UserError) as caught:
+        check_overrides(hydra_arguments(args))
+    assert line in str(caught.value) and "\n" not in str(caught.value)
+    check_overrides(hydra_arguments(["algorithm=mappo", "task=mh_mujoco/spread_low"]))
+
+
+def test_the_command_refuses_an_unknown_algorithm_with_exit_2(tmp_path):
+    command = [sys.executable, "-m", "mh_mujoco.benchmarl", "algorithm=mapo"]
+    command += ["task=mh_mujoco/spread_low", f"hydra.run.dir={tmp_path}"]
+    result = subprocess.run(command, cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert result.returncode == 2, result.stderr[-2000:]
+    last = result.stderr.strip().splitlines()[-1]
+    assert last.startswith("error: ") and "'algorithm/mapo'; valid: " in last
+    assert "HYDRA_FULL_ERROR" not in result.stderr and not (tmp_path / ".hydra").exists()
 
 
 def test_the_pettingzoo_backend_runs_the_same_task_with_evaluation_figures(tmp_path):

@@ -7,7 +7,7 @@ import sys
 import warnings
 
 from mh_mujoco.benchmarl.evaluation import EvaluationFigures
-from mh_mujoco.benchmarl.task import register
+from mh_mujoco.benchmarl.task import CONF_DIR, register
 from mh_mujoco.errors import UserError
 
 SEARCH_PATH = "pkg://mh_mujoco.benchmarl.conf"
@@ -30,6 +30,40 @@ def hydra_arguments(args: list[str]) -> list[str]:
     else:
         args.insert(0, f"hydra.searchpath=[{SEARCH_PATH}]")
     return args
+
+
+def check_overrides(args: list[str]) -> None:
+    """Compose BenchMARL's configuration from `args` (as `hydra_arguments` gives them) before
+    anything runs; UserError with one line where hydra would print a page and exit 1: an
+    unknown algorithm or task (with the valid ones), a key the configuration lacks, a value
+    of the wrong type."""
+    from hydra import compose, initialize_config_module
+    from hydra.core.global_hydra import GlobalHydra
+    from hydra.errors import HydraException
+    from omegaconf.errors import OmegaConfBaseException
+
+    register()  # the family's schema, which its YAMLs name
+    GlobalHydra.instance().clear()
+    try:
+        with initialize_config_module(config_module="benchmarl.conf", version_base=None):
+            compose(config_name="config", overrides=args, return_hydra_config=True)
+    except (HydraException, OmegaConfBaseException) as exc:
+        message = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        cause = exc.__cause__
+        if cause is not None and str(cause).strip():
+            message += f" ({str(cause).strip().splitlines()[0]})"
+        # hydra lists a group's YAMLs beside the schemas registered for them (`*_config`)
+        options = [o for o in getattr(exc, "options", None) or [] if not o.endswith("_config")]
+        if "Could not find 'task/mh_mujoco/" in message:
+            options = [
+                f"mh_mujoco/{path.stem}"
+                for path in (CONF_DIR / "task" / "mh_mujoco").glob("*.yaml")
+            ]
+        if options:
+            message += f"; valid: {', '.join(sorted(options))}"
+        raise UserError(message) from None
+    finally:
+        GlobalHydra.instance().clear()
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -59,5 +93,10 @@ def main(argv: list[str] | None = None) -> None:
         built.run()
 
     args = hydra_arguments(sys.argv[1:] if argv is None else argv)
+    try:
+        check_overrides(args)
+    except UserError as error:
+        print(f"error: {error}", file=sys.stderr)
+        sys.exit(2)
     sys.argv = [sys.argv[0], *args]
     experiment()
