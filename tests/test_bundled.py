@@ -209,7 +209,7 @@ def test_bundled_policy_reproduces_its_eval_on_other_seeds(name, capsys):
     policy_dir = CHECKPOINTS_DIR / name
     config, shipped = _shipped(name)
     size = sum(p.stat().st_size for p in policy_dir.rglob("*") if p.is_file())
-    assert size < 2_000_000  # weights only
+    assert size < 3_000_000  # weights and logs only (a replay buffer is hundreds of MB)
     n = shipped["episodes"]
     assert (
         main(["eval", str(policy_dir), "--episodes", str(n), "--seed", str(DEMO_SEED), "--json"])

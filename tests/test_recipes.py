@@ -23,6 +23,7 @@ STABLE = {
     "mid_nearest_path": ("spread_mid_nearest_path", "mhddpg"),
     "high_nearest_path": ("spread_high_nearest_path", "mhddpg"),
     "arenas_nearest_path": ("spread_high_nearest_path_arenas", "mhddpg"),
+    "arenas_nearest_path_30k": ("spread_high_nearest_path_arenas", "mhddpg"),
 }
 # low_nearest spelled out by hand, as a user would type it (not built from the recipe)
 LOW_NEAREST_FLAGS = [
