@@ -101,6 +101,7 @@ def test_a_representative_task_keeps_every_field():
         "abstract_moves": "free",
         "goal_view": "straight",
         "subgoal_view": "path",
+        "heading_view": False,
         "training_arenas": [],
     }
     assert json.loads(json.dumps(load_task("spread_high_nearest_path").to_dict())) == expected
