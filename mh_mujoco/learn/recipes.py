@@ -138,6 +138,21 @@ HIGH_SETS = (
 )
 """The `--set` changes of the high configuration, which the one policy trains across arenas."""
 
+ARENAS = Recipe(
+    name="arenas_nearest_path",
+    description="the one policy: high_nearest_path's method trained across low, mid, high and warehouse",
+    task="spread_high_nearest_path_arenas",
+    algo="mhddpg",
+    profile="strong",
+    update_every=16,
+    sets=HIGH_SETS,
+    episodes=15_000,
+    num_envs=64,
+    seeds=(0, 1, 2),
+    results="docs/results/arenas_nearest_path_15k.json",
+)
+"""The one-policy recipe; its longer-budget recipe differs in name, episodes and file alone."""
+
 RECIPES: dict[str, Recipe] = {
     recipe.name: recipe
     for recipe in (
@@ -180,30 +195,12 @@ RECIPES: dict[str, Recipe] = {
             seeds=(0, 1, 2),
             results="docs/results/path_subbonus_high_15k.json",
         ),
-        Recipe(
-            name="arenas_nearest_path",
-            description="the one policy: high_nearest_path's method trained across low, mid, high and warehouse",
-            task="spread_high_nearest_path_arenas",
-            algo="mhddpg",
-            profile="strong",
-            update_every=16,
-            sets=HIGH_SETS,
-            episodes=15_000,
-            num_envs=64,
-            seeds=(0, 1, 2),
-            results="docs/results/arenas_nearest_path_15k.json",
-        ),
-        Recipe(
+        ARENAS,
+        dataclasses.replace(
+            ARENAS,
             name="arenas_nearest_path_30k",
             description="the one policy trained twice as long (30,000 episodes): what `mh-mujoco demo` plays",
-            task="spread_high_nearest_path_arenas",
-            algo="mhddpg",
-            profile="strong",
-            update_every=16,
-            sets=HIGH_SETS,
             episodes=30_000,
-            num_envs=64,
-            seeds=(0, 1, 2),
             results="docs/results/arenas_nearest_path_30k.json",
         ),
         Recipe(
