@@ -121,7 +121,7 @@ FINGERPRINTS = {
 """`task_fingerprint` of each suite task at SUITE_VERSION (tests/test_suite.py checks them)."""
 
 
-LATER_FIELDS = ("heading_view",)
+LATER_FIELDS = ("heading_view", "arena_curriculum_rounds")
 """TaskSpec fields added after SUITE_VERSION 1 whose default keeps the model: a fingerprint
 leaves each out while it is at its default, so that adding one changes no suite task."""
 

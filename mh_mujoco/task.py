@@ -221,6 +221,12 @@ class TaskSpec:
     a resume draws as a straight run does. Empty (the paper): `arena` alone. Evaluation,
     rollouts and demos play `arena` (or `--arena`); the arenas must share the robots' playable
     bounds only as far as the task's goals and spawns need (check-arena's rules)."""
+    arena_curriculum_rounds: int = 0
+    """A curriculum over `training_arenas`, listed easiest first: over the first C rounds the
+    arenas open one by one in their order, round r drawing among the first
+    min(n, 1 + floor(r n / C)) of the n (the first arena alone until round C / n, ...), all n
+    from round C on. Still a function of (seed, round) alone. 0 (the default): every arena
+    from the first round. Needs `training_arenas`."""
 
     def __post_init__(self) -> None:
         check_field_types(self, TaskError)
@@ -228,6 +234,13 @@ class TaskSpec:
         if not all(isinstance(a, str) and a for a in self.training_arenas):
             raise TaskError(
                 f"training_arenas must be arena names or .xml paths, got {self.training_arenas!r}"
+            )
+        if self.arena_curriculum_rounds < 0 or (
+            self.arena_curriculum_rounds and not self.training_arenas
+        ):
+            raise TaskError(
+                "arena_curriculum_rounds must be >= 0, and > 0 only with training_arenas, got "
+                f"{self.arena_curriculum_rounds!r}"
             )
         if not self.reward.goal_weight > 0:
             raise TaskError(f"reward goal_weight must be > 0, got {self.reward.goal_weight!r}")

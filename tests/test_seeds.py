@@ -26,15 +26,16 @@ from mh_mujoco.learn.trainer import train
 from tests.test_learn_train import tiny_config
 
 N, D, ROWS = 3, 10, 64
-GROUPS = {  # (profile, shared, centralised): MADDPG's, the strong shared one, DDPG's
-    "paper centralised": ("paper", False, True),
-    "strong shared": ("strong", True, True),
-    "strong local": ("strong", False, False),
+GROUPS = {  # (profile, shared, centralised, pooled): MADDPG's, the strong shared one, DDPG's
+    "paper centralised": ("paper", False, True, False),
+    "strong shared": ("strong", True, True, False),
+    "strong local": ("strong", False, False, False),
+    "strong pooled": ("strong", True, True, True),
 }
 
 
 def groups(name, seeds=3):
-    profile_name, shared, centralised = GROUPS[name]
+    profile_name, shared, centralised, pooled = GROUPS[name]
     profile = dataclasses.replace(PROFILES[profile_name], share_parameters=shared)
     return [
         ActorCriticGroup(
@@ -43,6 +44,7 @@ def groups(name, seeds=3):
             profile=profile,
             centralised=centralised,
             generator=torch.Generator().manual_seed(seed),
+            pooled_critic=pooled,
         )
         for seed in range(seeds)
     ]

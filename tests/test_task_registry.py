@@ -103,6 +103,7 @@ def test_a_representative_task_keeps_every_field():
         "subgoal_view": "path",
         "heading_view": False,
         "training_arenas": [],
+        "arena_curriculum_rounds": 0,
     }
     assert json.loads(json.dumps(load_task("spread_high_nearest_path").to_dict())) == expected
 

@@ -55,6 +55,40 @@ def test_the_draws_depend_on_seed_and_round_alone():
     assert draws != [training_arena(4, r, 4) for r in range(400)]
 
 
+def test_the_curriculum_opens_the_arenas_in_their_order():
+    curriculum = 120  # 4 arenas: arena k opens at round 30 k
+    draws = [training_arena(3, r, 4, curriculum) for r in range(600)]
+    assert set(draws[:30]) == {0}
+    assert set(draws[30:60]) == {0, 1}
+    assert set(draws[60:90]) == {0, 1, 2}
+    assert set(draws[90:]) == {0, 1, 2, 3}
+    # once every arena is open it draws as without the curriculum
+    assert draws[120:] == [training_arena(3, r, 4) for r in range(120, 600)]
+
+
+@pytest.mark.parametrize(
+    "changes",
+    [{"arena_curriculum_rounds": 10}, {"arena_curriculum_rounds": -1, "training_arenas": ("low",)}],
+)
+def test_a_curriculum_needs_training_arenas_and_a_count(task_file, changes):
+    from mh_mujoco.task import TaskError
+
+    with pytest.raises(TaskError, match="arena_curriculum_rounds must be >= 0"):
+        dataclasses.replace(load_task(task_file), **changes)
+
+
+def test_a_curriculum_run_plays_the_first_arena_first(task_file, tmp_path):
+    task = dataclasses.replace(
+        load_task(task_file), training_arenas=("low", "high"), arena_curriculum_rounds=4
+    )
+    run = Run(task, "mhddpg", PROFILES["paper"], seed=3, num_envs=4)
+    arenas = []
+    for _ in range(2):
+        run.play_round()
+        arenas.append(run.env.task.arena)
+    assert arenas == ["low", "low"]  # rounds 0 and 1 of 4: only the first arena is open
+
+
 def test_each_round_plays_its_drawn_arena(task_file):
     task = dataclasses.replace(load_task(task_file), training_arenas=("low", "mid", "high"))
     run = Run(task, "mhddpg", PROFILES["paper"], seed=3, num_envs=4)

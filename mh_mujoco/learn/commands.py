@@ -108,6 +108,8 @@ def arena_overrides(task_name: str, arena: str) -> dict:
     changes: dict = {"task.arena": where}
     if task.training_arenas:
         changes["task.training_arenas"] = ""
+    if task.arena_curriculum_rounds:
+        changes["task.arena_curriculum_rounds"] = 0
     return changes
 
 

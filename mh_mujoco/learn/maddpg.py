@@ -38,6 +38,7 @@ from torch import nn
 
 from mh_mujoco.learn.nets import (
     BatchedMLP,
+    PooledCritic,
     SeedAdam,
     clip_grad_per_member,
     gumbel_softmax,
@@ -58,6 +59,8 @@ class ActorCriticGroup(nn.Module):
         profile: hyper-parameters.
         centralised: critics see all observations and actions (MADDPG) or only their own (DDPG).
         generator: torch generator for the initial weights.
+        pooled_critic: the critics pool the other robots (`nets.PooledCritic`; needs a shared,
+            centralised group: `Profile.pooled_critic` says at which levels).
         seeds: S independent runs stacked (`stack_groups`): every network holds S x the members
             (seed-major) and every tensor of agents is `(S N, ...)`, seed s's agents at rows
             s N .. s N + N - 1; a minibatch is `(S, rows, N, ...)`. S = 1 is a lone run.
@@ -71,10 +74,14 @@ class ActorCriticGroup(nn.Module):
         profile: Profile,
         centralised: bool,
         generator: torch.Generator | None = None,
+        pooled_critic: bool = False,
         seeds: int = 1,
     ) -> None:
         super().__init__()
+        if pooled_critic and not (centralised and profile.share_parameters):
+            raise ValueError("a pooled critic needs a shared, centralised group")
         self.seeds = seeds
+        self.pooled_critic = pooled_critic
         self.num_agents = num_agents
         self.obs_dim = obs_dim
         self.profile = profile
@@ -90,13 +97,21 @@ class ActorCriticGroup(nn.Module):
             hidden_dtype=getattr(torch, profile.hidden_precision),
         )
         self.actor = BatchedMLP(members, obs_dim, outputs, generator=generator, **shape)
-        self.critic = BatchedMLP(members, critic_in, 1, generator=generator, **shape)
+
+        def make_critic():
+            if pooled_critic:
+                return PooledCritic(
+                    members, num_agents, obs_dim, ACTION_DIM, generator=generator, **shape
+                )
+            return BatchedMLP(members, critic_in, 1, generator=generator, **shape)
+
+        self.critic = make_critic()
         self.target_actor = copy.deepcopy(self.actor).requires_grad_(False)
         self.target_critic = copy.deepcopy(self.critic).requires_grad_(False)
         critic_params = list(self.critic.parameters())
-        self.critic2: BatchedMLP | None = None
+        self.critic2: BatchedMLP | PooledCritic | None = None
         if profile.twin_critics:
-            self.critic2 = BatchedMLP(members, critic_in, 1, generator=generator, **shape)
+            self.critic2 = make_critic()
             self.target_critic2 = copy.deepcopy(self.critic2).requires_grad_(False)
             critic_params += list(self.critic2.parameters())
         if profile.policy_delay > 1:
@@ -684,13 +699,19 @@ def _restore_rows(kept) -> None:
 
 
 def make_maddpg(
-    *, num_agents: int, obs_dim: int, profile: Profile, generator: torch.Generator | None
+    *,
+    num_agents: int,
+    obs_dim: int,
+    profile: Profile,
+    generator: torch.Generator | None,
+    pooled_critic: bool = False,
 ) -> ActorCriticGroup:
-    """MADDPG's single group: centralised critics."""
+    """MADDPG's single group: centralised critics (`pooled_critic`: `nets.PooledCritic`)."""
     return ActorCriticGroup(
         num_agents=num_agents,
         obs_dim=obs_dim,
         profile=profile,
         centralised=True,
         generator=generator,
+        pooled_critic=pooled_critic,
     )

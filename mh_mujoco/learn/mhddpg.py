@@ -48,6 +48,7 @@ from mh_mujoco.learn.maddpg import (
     update_seeds,
 )
 from mh_mujoco.learn.nets import cartesian_dim, cartesian_features, load_adam_state
+from mh_mujoco.learn.profiles import ProfileError
 
 ALGORITHMS = ("ddpg", "maddpg", "mhddpg")
 
@@ -179,18 +180,25 @@ def make_learner(
         raise ValueError(f"unknown algorithm {algo!r}; valid: {', '.join(ALGORITHMS)}")
     if algo != "mhddpg" and len(obs_dims) != 1:
         raise ValueError(f"{algo} runs on the flat task (one level), got {len(obs_dims)} levels")
-    build = {"ddpg": make_ddpg, "maddpg": make_maddpg, "mhddpg": make_maddpg}[algo]
-    groups = [
-        build(
+    if algo == "ddpg" and profile.pooled_critic != "off":
+        raise ProfileError(
+            "pooled_critic pools the other robots in a centralised critic; DDPG's critics are "
+            "local: use pooled_critic='off' with ddpg"
+        )
+    top = len(obs_dims) - 1
+    groups = []
+    for level, (d, r) in enumerate(zip(obs_dims, list(rays) or [0] * len(obs_dims), strict=True)):
+        shape = dict(
             num_agents=num_agents,
             obs_dim=cartesian_dim(d, r) if profile.cartesian_inputs else d,
             profile=profile if level == 0 else profile.upper_level(),
             generator=generator,
         )
-        for level, (d, r) in enumerate(
-            zip(obs_dims, list(rays) or [0] * len(obs_dims), strict=True)
-        )
-    ]
+        if algo == "ddpg":
+            groups.append(make_ddpg(**shape))
+            continue
+        pooled = profile.pooled_critic == "all" or (profile.pooled_critic == "top" and level == top)
+        groups.append(make_maddpg(**shape, pooled_critic=pooled))
     return HierarchicalLearner(algo, groups, rays, threads)
 
 

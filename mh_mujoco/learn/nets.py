@@ -142,6 +142,57 @@ class BatchedMLP(nn.Module):
         return modules
 
 
+class PooledCritic(nn.Module):
+    """A centralised critic invariant to the order of the other robots (Deep Sets, Zaheer et
+    al. 2017): `Q(x_self, mean_j phi(x_j))`, x_j = (o_j, a_j) of robot j, phi one shared ReLU
+    layer, the mean over the N - 1 others, then the critic MLP on (x_self, the mean).
+
+    It takes what a shared centralised critic takes (`maddpg.ActorCriticGroup.folded_input`):
+    `(A, N D + N 5, R)`, rows the N observation slots then the N action slots of each
+    column's own-first view, slot 0 its own robot. Members and dtypes as `BatchedMLP`; every
+    parameter's leading dimension is the members (seed stacking, per-member clipping and Adam
+    treat it as a BatchedMLP's).
+    """
+
+    def __init__(
+        self,
+        members: int,
+        num_agents: int,
+        obs_dim: int,
+        action_dim: int,
+        hidden_units: int,
+        hidden_layers: int,
+        generator: torch.Generator | None = None,
+        hidden_dtype: torch.dtype = torch.float32,
+    ) -> None:
+        super().__init__()
+        if num_agents < 2:
+            raise ValueError("a pooled critic needs at least 2 robots (one to pool)")
+        self.members, self.num_agents = members, num_agents
+        self.obs_dim, self.action_dim = obs_dim, action_dim
+        slot = obs_dim + action_dim
+        self.encoder = BatchedMLP(  # phi: one layer (its ReLU below), shared by every other
+            members, slot, hidden_units, hidden_units, 0, generator, hidden_dtype
+        )
+        self.head = BatchedMLP(
+            members, slot + hidden_units, 1, hidden_units, hidden_layers, generator, hidden_dtype
+        )
+        self.in_dim = num_agents * slot
+        self.out_dim = 1
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """`(A, N D + N 5, R)` -> `(A, 1, R)`."""
+        members, _, samples = x.shape
+        n, d = self.num_agents, self.obs_dim
+        obs = x[:, : n * d].view(members, n, d, samples)
+        action = x[:, n * d :].view(members, n, self.action_dim, samples)
+        slots = torch.cat((obs, action), dim=2)  # (A, N, D + 5, R)
+        others = slots[:, 1:].permute(0, 2, 1, 3).reshape(members, -1, (n - 1) * samples)
+        encoded = self.encoder(others).relu_().view(members, -1, n - 1, samples)
+        pooled = encoded.mean(dim=2).to(torch.float32)
+        return self.head(torch.cat((slots[:, 0], pooled), dim=1))
+
+
 def make_adam(params, lr: float) -> torch.optim.Adam:
     """torch's Adam on its fused kernel (`fused=True`): default betas and eps, no weight decay.
     One Adam over a batched network's parameters is N independent Adams (Adam is elementwise)."""

@@ -15,6 +15,7 @@ HINDSIGHT_GOALS = ("off", "final", "future")
 HINDSIGHT_SUBGOALS = ("off", "final", "future")
 UPPER_TRANSITIONS = ("plan", "achieved", "hindsight", "both")
 HIDDEN_PRECISIONS = ("float32", "bfloat16")
+POOLED_CRITICS = ("off", "top", "all")
 
 
 class ProfileError(UserError):
@@ -174,6 +175,15 @@ class Profile:
     rows, only the first counting toward `update_every`. "hindsight" and "both" write the
     command in the tanh head's encoding and need action_head "tanh"."""
 
+    pooled_critic: str = "off"
+    """A centralised critic that does not depend on the order of the other robots
+    (`nets.PooledCritic`, Deep Sets): robot i's critic sees its own observation and action,
+    and the mean of one shared ReLU layer over each other robot's (observation, action),
+    instead of all of them concatenated in the own-first order. "top": at the level that sees
+    the task goals (MH-DDPG's top level, the flat learners' only level); "all": at every
+    level. Needs share_parameters (the own-first view) and centralised critics (not DDPG).
+    "off" (the paper): the concatenated joint input."""
+
     hidden_precision: str = "float32"
     """The arithmetic of every network's hidden layers. "bfloat16": their matmuls take
     bfloat16 inputs (weights kept in float32 and rounded per use; products accumulated in
@@ -265,6 +275,16 @@ class Profile:
             raise ProfileError(
                 f"hidden_precision must be one of {', '.join(HIDDEN_PRECISIONS)}, "
                 f"got {self.hidden_precision!r}"
+            )
+        if self.pooled_critic not in POOLED_CRITICS:
+            raise ProfileError(
+                f"pooled_critic must be one of {', '.join(POOLED_CRITICS)}, "
+                f"got {self.pooled_critic!r}"
+            )
+        if self.pooled_critic != "off" and not self.share_parameters:
+            raise ProfileError(
+                "pooled_critic pools the other robots of the own-first view: it needs "
+                "share_parameters=True"
             )
         if not self.upper_noise_scale > 0:
             raise ProfileError(f"upper_noise_scale must be > 0, got {self.upper_noise_scale!r}")

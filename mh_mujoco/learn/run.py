@@ -35,10 +35,15 @@ ARENA_STREAM = 0x41524E41
 """Mixed into the seed of the arena draws, so they are a stream of their own."""
 
 
-def training_arena(seed: int, round_index: int, count: int) -> int:
+def training_arena(seed: int, round_index: int, count: int, curriculum_rounds: int = 0) -> int:
     """The index of the training arena that round `round_index` of a run of `seed` plays: a
-    function of the two alone, so that a resume draws exactly as a straight run."""
-    return int(np.random.default_rng([seed, round_index, ARENA_STREAM]).integers(count))
+    function of the two alone, so that a resume draws exactly as a straight run. With
+    `curriculum_rounds` C (`TaskSpec.arena_curriculum_rounds`) the round draws among the first
+    min(count, 1 + floor(round count / C)) arenas only."""
+    opened = count
+    if curriculum_rounds:
+        opened = min(count, 1 + round_index * count // curriculum_rounds)
+    return int(np.random.default_rng([seed, round_index, ARENA_STREAM]).integers(opened))
 
 
 def arena_env(task, arena, obs_dims, num_envs, seed, algo, physics_threads, cache_mb):
@@ -47,7 +52,7 @@ def arena_env(task, arena, obs_dims, num_envs, seed, algo, physics_threads, cach
     import mh_mujoco
 
     env = mh_mujoco.make_env(
-        dataclasses.replace(task, arena=arena, training_arenas=()),
+        dataclasses.replace(task, arena=arena, training_arenas=(), arena_curriculum_rounds=0),
         num_envs=num_envs,
         seed=seed,
         flat=algo != "mhddpg",
@@ -138,7 +143,12 @@ class Run:
         """Make `env` the arena of the round it plays next (`training_arena`)."""
         if self.task.training_arenas:
             self.env = self.training_envs[
-                training_arena(self.seed, self.rounds, len(self.training_envs))
+                training_arena(
+                    self.seed,
+                    self.rounds,
+                    len(self.training_envs),
+                    self.task.arena_curriculum_rounds,
+                )
             ]
 
     def state(self) -> dict:

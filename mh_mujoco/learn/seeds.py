@@ -29,6 +29,7 @@ def _like(group: ActorCriticGroup, seeds: int) -> ActorCriticGroup:
         profile=group.profile,
         centralised=group.centralised,
         generator=torch.Generator().manual_seed(0),
+        pooled_critic=group.pooled_critic,
         seeds=seeds,
     )
 
