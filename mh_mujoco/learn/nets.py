@@ -149,9 +149,9 @@ class PooledCritic(nn.Module):
 
     It takes what a shared centralised critic takes (`maddpg.ActorCriticGroup.folded_input`):
     `(A, N D + N 5, R)`, rows the N observation slots then the N action slots of each
-    column's own-first view, slot 0 its own robot. Members and dtypes as `BatchedMLP`; every
-    parameter's leading dimension is the members (seed stacking, per-member clipping and Adam
-    treat it as a BatchedMLP's).
+    column's own-first view, slot 0 its own robot. Members and dtypes as `BatchedMLP` (phi,
+    a one-layer BatchedMLP, is its output layer: float32); every parameter's leading dimension
+    is the members (seed stacking, per-member clipping and Adam treat it as a BatchedMLP's).
     """
 
     def __init__(
@@ -189,8 +189,7 @@ class PooledCritic(nn.Module):
         slots = torch.cat((obs, action), dim=2)  # (A, N, D + 5, R)
         others = slots[:, 1:].permute(0, 2, 1, 3).reshape(members, -1, (n - 1) * samples)
         encoded = self.encoder(others).relu_().view(members, -1, n - 1, samples)
-        pooled = encoded.mean(dim=2).to(torch.float32)
-        return self.head(torch.cat((slots[:, 0], pooled), dim=1))
+        return self.head(torch.cat((slots[:, 0], encoded.mean(dim=2)), dim=1))
 
 
 def make_adam(params, lr: float) -> torch.optim.Adam:
