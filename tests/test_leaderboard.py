@@ -298,3 +298,30 @@ def test_docs_leaderboard_is_the_render_of_its_json(tmp_path):
     argv = ["render", "--json", str(ROOT / "docs/results/leaderboard.json"), "--out", str(page)]
     assert load_tool().main([*argv, "--figure", str(figure)]) == 0
     assert page.read_text() == (ROOT / "docs" / "LEADERBOARD.md").read_text()
+
+
+def test_merge_brings_another_files_cells_in_and_never_replaces_silently(tmp_path, capsys):
+    tool = load_tool()
+    source = json.loads(board_file(tmp_path).read_text())
+    mine = {
+        "suite": source["suite"],
+        "spread_low": {"heuristic": source["spread_low"]["heuristic"]},
+    }
+    theirs = {"suite": source["suite"], "spread_mid": source["spread_mid"]}
+    first, other, target = (tmp_path / f"{name}.json" for name in ("mine", "theirs", "board"))
+    first.write_text(json.dumps(mine))
+    other.write_text(json.dumps(theirs))
+    assert tool.main(["merge", str(first), "--json", str(target)]) == 0  # a new board
+    assert tool.main(["merge", str(other), "--json", str(target)]) == 0
+    merged = json.loads(target.read_text())
+    assert merged["spread_mid"] == source["spread_mid"]
+    assert merged["spread_low"] == mine["spread_low"]
+    before = target.read_bytes()
+    capsys.readouterr()
+    assert exit_code(tool.main, ["merge", str(other), "--json", str(target)]) == 2
+    assert "spread_mid / " in one_error_line(capsys) and target.read_bytes() == before
+    broken = json.loads(json.dumps(theirs))
+    broken["spread_mid"]["ddpg"]["per_seed"]["success_rate_at_0.1m"][0] = 1.5
+    other.write_text(json.dumps(broken))
+    assert exit_code(tool.main, ["merge", str(other), "--json", str(target), "--replace"]) == 2
+    assert "outside [0, 1]" in one_error_line(capsys) and target.read_bytes() == before

@@ -9,6 +9,7 @@
     python tools/leaderboard.py score --benchmarl EXPERIMENT [--benchmarl EXPERIMENT ...]
     python tools/leaderboard.py collect --results docs/results/top_levers_15k.json \
         --task spread_low_nearest --algo mhddpg   # a results file's cell, when it is this one's
+    python tools/leaderboard.py merge runs/leaderboard/board.json   # cells made into another file
     python tools/leaderboard.py render                    # docs/LEADERBOARD.md and its figure
 
 `run` trains the project's learners with `mh-mujoco train` at each suite task's budget (its
@@ -39,7 +40,11 @@ method and B, the suite task, its budget and the evaluation protocol, checked fr
 stored protocol, cell and training commands (`mh_mujoco.leaderboard_collect`); a mismatch is
 exit 2 and one line naming what differs. The cell records its provenance (`collected_from`).
 
-All three append to --json (docs/results/leaderboard.json; docs/FORMATS.md, "Leaderboard file") and
+`merge` brings every cell of other leaderboard files (a sweep written to its own --json, on
+this machine or on a cluster) into --json, each cell checked as `run` checks its own, with the
+commands and provenance it carries.
+
+All four append to --json (docs/results/leaderboard.json; docs/FORMATS.md, "Leaderboard file") and
 never replace a cell there unless --replace says so (exit 2 otherwise, nothing written).
 `render` writes docs/LEADERBOARD.md (IQM and stratified bootstrap intervals across tasks, a
 performance profile in docs/figures/leaderboard_profile.png) from the json alone.
@@ -495,6 +500,27 @@ def cmd_collect(args) -> int:
     return 0
 
 
+def cmd_merge(args) -> int:
+    board = load_board(args.json)
+    cells = []
+    for name in args.files:
+        if not Path(name).is_file():
+            fail(f"{name}: no such leaderboard file")
+        other = load_board(Path(name))  # UserError for a broken file or another suite
+        cells += [
+            (task, algo, cell)
+            for task, row in other.items()
+            if task not in ("suite", "protocol")
+            for algo, cell in row.items()
+        ]
+    twice = sorted({(t, a) for t, a, _ in cells if [c[:2] for c in cells].count((t, a)) > 1})
+    if twice:
+        fail(f"the files give {twice[0][0]} / {twice[0][1]} more than once; merge one of them")
+    write_board(args.json, add_cells(board, cells, replace=args.replace))
+    print(f"merged {len(cells)} cell(s) into {args.json}")
+    return 0
+
+
 def cmd_render(args) -> int:
     from mh_mujoco.leaderboard import aggregated_scores
     from mh_mujoco.leaderboard_page import page, plot_profile
@@ -606,6 +632,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--algo", required=True, help=f"the learner: {', '.join(LEARNERS)}")
     p.add_argument("--json", default=DEFAULT_JSON, help=f"the leaderboard file ({DEFAULT_JSON})")
     p.add_argument("--replace", action="store_true", help="replace the cell already in --json")
+    p = sub.add_parser("merge", help="the cells of other leaderboard files, into --json")
+    p.set_defaults(func=cmd_merge)
+    p.add_argument("files", nargs="+", help="leaderboard files whose cells to add")
+    p.add_argument("--json", default=DEFAULT_JSON, help=f"the leaderboard file ({DEFAULT_JSON})")
+    p.add_argument("--replace", action="store_true", help="replace cells already in --json")
     p = sub.add_parser("render", help="docs/LEADERBOARD.md and its figure from --json")
     p.set_defaults(func=cmd_render)
     p.add_argument("--json", default=DEFAULT_JSON, help=f"the leaderboard file ({DEFAULT_JSON})")
