@@ -1,6 +1,6 @@
 """Where an MH-DDPG policy loses its goals: the top level's plan, or level 0's tracking of it.
 
-    python tools/diagnose_hierarchy.py RUN_DIR [--episodes 200] [--seed 100000]
+    python tools/diagnose_hierarchy.py RUN_DIR [--episodes 200] [--seed 100000] [--arena NAME|FILE.xml]
 
 At the last real step of each evaluation episode (deterministic policy) it measures
 - plan: max_j min_i d(abstract robot i, goal j), the worst goal the top level's own robots leave;
@@ -73,12 +73,19 @@ def main() -> int:
     parser.add_argument("--episodes", type=int, default=200)
     parser.add_argument("--seed", type=int, default=EVAL_SEED)
     parser.add_argument(
+        "--arena",
+        default=None,
+        help="the run's task in another arena (as `mh-mujoco eval --arena`)",
+    )
+    parser.add_argument(
         "--near", type=float, default=0.3, help="the distance (m) the failure modes call near"
     )
     args = parser.parse_args()
     if not args.near > 0:
         parser.error(f"--near must be a positive distance in metres, got {args.near}")
-    loaded = load_run_policy(args.run_dir, num_envs=min(64, args.episodes), seed=args.seed)
+    loaded = load_run_policy(
+        args.run_dir, num_envs=min(64, args.episodes), seed=args.seed, arena=args.arena
+    )
     env, policy = loaded.env, loaded.policy
     radius = env.task.success_radius
     plan, tracking, real, segments, hits, collisions = [], [], [], [], [], []
@@ -117,6 +124,7 @@ def main() -> int:
             apart = goal_distances(positions, positions) + np.diag(np.full(env.num_robots, np.inf))
             last_touching.append(apart.min(axis=2) <= 2 * ROBOT_RADIUS + 0.01)
     result: dict = {"run_dir": str(args.run_dir), "task": loaded.task, "algo": loaded.algo}
+    result["arena"] = args.arena or loaded.env.task.arena
 
     def describe(values: list[np.ndarray]) -> dict:
         v = np.concatenate(values)[: args.episodes]
