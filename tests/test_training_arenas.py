@@ -89,6 +89,25 @@ def test_a_curriculum_run_plays_the_first_arena_first(task_file, tmp_path):
     assert arenas == ["low", "low"]  # rounds 0 and 1 of 4: only the first arena is open
 
 
+def test_train_in_one_arena_also_drops_the_curriculum(tmp_path):
+    from mh_mujoco.learn.commands import arena_overrides
+
+    path = tmp_path / "curriculum_tiny.py"
+    path.write_text(
+        TASK_FILE.replace(
+            "num_goals=2,",
+            'num_goals=2, training_arenas=("low", "mid"), arena_curriculum_rounds=8,',
+        )
+    )
+    assert load_task(path).arena_curriculum_rounds == 8
+    changes = arena_overrides(str(path), "high")
+    assert changes == {
+        "task.arena": "high",
+        "task.training_arenas": "",
+        "task.arena_curriculum_rounds": 0,
+    }
+
+
 def test_each_round_plays_its_drawn_arena(task_file):
     task = dataclasses.replace(load_task(task_file), training_arenas=("low", "mid", "high"))
     run = Run(task, "mhddpg", PROFILES["paper"], seed=3, num_envs=4)
