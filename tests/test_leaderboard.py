@@ -317,9 +317,17 @@ def test_merge_brings_another_files_cells_in_and_never_replaces_silently(tmp_pat
     assert merged["spread_mid"] == source["spread_mid"]
     assert merged["spread_low"] == mine["spread_low"]
     before = target.read_bytes()
+    assert tool.main(["merge", str(other), "--json", str(target)]) == 0  # the same cells again
+    assert target.read_bytes() == before
+    changed = json.loads(json.dumps(theirs))
+    changed["spread_mid"]["ddpg"]["seeds"] = 2
+    changed["spread_mid"]["ddpg"]["per_seed"] = {
+        key: values[:2] for key, values in changed["spread_mid"]["ddpg"]["per_seed"].items()
+    }
+    other.write_text(json.dumps(changed))
     capsys.readouterr()
     assert exit_code(tool.main, ["merge", str(other), "--json", str(target)]) == 2
-    assert "spread_mid / " in one_error_line(capsys) and target.read_bytes() == before
+    assert "spread_mid / ddpg" in one_error_line(capsys) and target.read_bytes() == before
     broken = json.loads(json.dumps(theirs))
     broken["spread_mid"]["ddpg"]["per_seed"]["success_rate_at_0.1m"][0] = 1.5
     other.write_text(json.dumps(broken))

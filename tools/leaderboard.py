@@ -42,7 +42,8 @@ exit 2 and one line naming what differs. The cell records its provenance (`colle
 
 `merge` brings every cell of other leaderboard files (a sweep written to its own --json, on
 this machine or on a cluster) into --json, each cell checked as `run` checks its own, with the
-commands and provenance it carries.
+commands and provenance it carries; a cell already there exactly as it is is left alone, any
+other cell already there is refused without --replace.
 
 All four append to --json (docs/results/leaderboard.json; docs/FORMATS.md, "Leaderboard file") and
 never replace a cell there unless --replace says so (exit 2 otherwise, nothing written).
@@ -516,8 +517,10 @@ def cmd_merge(args) -> int:
     twice = sorted({(t, a) for t, a, _ in cells if [c[:2] for c in cells].count((t, a)) > 1})
     if twice:
         fail(f"the files give {twice[0][0]} / {twice[0][1]} more than once; merge one of them")
+    same = [c for c in cells if board.get(c[0], {}).get(c[1]) == c[2]]  # merged before
+    cells = [c for c in cells if c not in same]
     write_board(args.json, add_cells(board, cells, replace=args.replace))
-    print(f"merged {len(cells)} cell(s) into {args.json}")
+    print(f"merged {len(cells)} cell(s) into {args.json}; {len(same)} already there as they are")
     return 0
 
 
