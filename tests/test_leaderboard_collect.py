@@ -32,11 +32,12 @@ def source_cell(results: dict, task: str, algo: str) -> dict:
 
 @pytest.fixture()
 def board(tmp_path) -> Path:
-    """A copy of the committed leaderboard without its collected cells (its references kept)."""
+    """A copy of the committed leaderboard with its scripted references alone (the cells that
+    trained, collected or not, left out)."""
     data = json.loads((RESULTS / "leaderboard.json").read_text())
     for key, cells in data.items():
         if key not in ("suite", "protocol"):
-            for algo in [a for a, c in cells.items() if c["source"] == "collected"]:
+            for algo in [a for a, c in cells.items() if c["source"] != "reference"]:
                 del cells[algo]
     path = tmp_path / "leaderboard.json"
     path.write_text(json.dumps(data))
