@@ -202,17 +202,21 @@ def on_protocol(task: str, cell: dict) -> bool:
     )
 
 
-def aggregated_scores(board: dict) -> tuple[dict[str, dict[str, np.ndarray]], dict[str, list[str]]]:
+def aggregated_scores(
+    board: dict, tasks: list[str] | None = None
+) -> tuple[dict[str, dict[str, np.ndarray]], dict[str, list[str]]]:
     """({algorithm: {task: per-seed scores}} of every algorithm with an on-protocol cell on each
-    task the board holds, {algorithm: the tasks it lacks} of the others)."""
-    tasks = [task for task in suite_names() if board.get(task)]
-    algorithms = list(dict.fromkeys(algo for task in tasks for algo in board[task]))
+    of `tasks` (default: every task the board holds), {algorithm: the tasks it lacks} of the
+    others that have a cell on one of them)."""
+    if tasks is None:
+        tasks = [task for task in suite_names() if board.get(task)]
+    algorithms = list(dict.fromkeys(algo for task in tasks for algo in board.get(task, {})))
     scores, lacking = {}, {}
     for algo in algorithms:
         missing = [
             task
             for task in tasks
-            if algo not in board[task] or not on_protocol(task, board[task][algo])
+            if algo not in board.get(task, {}) or not on_protocol(task, board[task][algo])
         ]
         if missing:
             lacking[algo] = missing
@@ -222,3 +226,24 @@ def aggregated_scores(board: dict) -> tuple[dict[str, dict[str, np.ndarray]], di
                 for task in tasks
             }
     return scores, lacking
+
+
+def aggregate_task_sets(board: dict) -> list[list[str]]:
+    """The sets of tasks the page aggregates over, the first one plotted: each distinct set of
+    tasks on which a trained row (anything but a scripted reference) has its on-protocol cells,
+    so rows that ran on the same tasks are compared there even while others are missing. They
+    come ordered by how many cells each compares (its rows times its tasks, the references
+    included), then by size. With no trained row: every task the board holds."""
+    tasks = [task for task in suite_names() if board.get(task)]
+    covered: dict[str, list[str]] = {}
+    for task in tasks:
+        for algo, cell in board[task].items():
+            if algo not in REFERENCES and on_protocol(task, cell):
+                covered.setdefault(algo, []).append(task)
+    sets = list(dict.fromkeys(tuple(found) for found in covered.values())) or [tuple(tasks)]
+
+    def compared(task_set: tuple[str, ...]) -> tuple[int, int]:
+        rows = len(aggregated_scores(board, list(task_set))[0])
+        return (-rows * len(task_set), -len(task_set))
+
+    return [list(task_set) for task_set in sorted(sets, key=compared)]

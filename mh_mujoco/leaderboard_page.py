@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from mh_mujoco import aggregate
-from mh_mujoco.leaderboard import aggregated_scores, on_protocol
+from mh_mujoco.leaderboard import aggregate_task_sets, aggregated_scores, on_protocol
 from mh_mujoco.suite import EVAL_EPISODES, SCORE, SUITE, SUITE_NAME, SUITE_VERSION
 
 START = "<!-- generated: `python tools/leaderboard.py render` -->"
@@ -62,17 +62,40 @@ def suite_section() -> list[str]:
 
 
 def aggregate_section(board: dict, figure: str | None) -> list[str]:
-    scores, lacking = aggregated_scores(board)
-    tasks = [entry.task for entry in SUITE if board.get(entry.task)]
-    lines = [f"## Aggregates over {len(tasks)} tasks", ""]
-    if not scores:
-        return lines + ["No algorithm has an on-protocol cell on every task yet.", ""]
+    task_sets = aggregate_task_sets(board)
+    lines = ["## Aggregates", ""]
+    if not any(aggregated_scores(board, tasks)[0] for tasks in task_sets):
+        return lines + ["No algorithm has an on-protocol cell on every task of a set yet.", ""]
     lines += [
-        "Success at 0.1 m (%) of every run (seed) on every task the leaderboard holds: the "
-        "interquartile mean (IQM) and the mean over tasks, with 95 % stratified bootstrap "
-        f"intervals ({aggregate.INTERVAL_REPS:,} replicates, seed {aggregate.BOOTSTRAP_SEED}; "
-        "`mh_mujoco/aggregate.py`, rliable's definitions). A row of one run per task (a "
-        "scripted reference) has no spread over seeds to resample: its interval is a point.",
+        "Success at 0.1 m (%) of every run (seed) on every task of a set: the interquartile "
+        "mean (IQM) and the mean over tasks, with 95 % stratified bootstrap intervals "
+        f"({aggregate.INTERVAL_REPS:,} replicates, seed {aggregate.BOOTSTRAP_SEED}; "
+        "`mh_mujoco/aggregate.py`, rliable's definitions). Rows are compared only on tasks they "
+        "all ran: one table per set of tasks on which a trained row has its on-protocol cells "
+        "(the suite's budget and episodes, BenchMARL's published configuration), the set that "
+        "compares the most cells first. A row of one run per task (a scripted reference) has no "
+        "spread over seeds to resample: its interval is a point.",
+        "",
+    ]
+    for tasks in task_sets:
+        lines += aggregate_table(board, tasks)
+    if figure is not None:
+        lines += [
+            "Performance profile over the first set's tasks: the fraction of runs whose success "
+            "at 0.1 m is above each threshold, with its 95 % stratified bootstrap band "
+            f"({aggregate.PROFILE_REPS:,} replicates).",
+            "",
+            f"![performance profile]({figure})",
+            "",
+        ]
+    return lines
+
+
+def aggregate_table(board: dict, tasks: list[str]) -> list[str]:
+    scores, lacking = aggregated_scores(board, tasks)
+    names = ", ".join(f"`{task}`" for task in tasks)
+    lines = [
+        f"### Over {len(tasks)} task{'s' if len(tasks) != 1 else ''}: {names}",
         "",
         "| algorithm | tasks | runs | IQM [95 % CI] | mean [95 % CI] |",
         "| --- | --- | --- | --- | --- |",
@@ -87,17 +110,8 @@ def aggregate_section(board: dict, figure: str | None) -> list[str]:
             f"[{percent(row['mean_low'])}, {percent(row['mean_high'])}] |"
         )
     if lacking:
-        lines += ["", "Not aggregated (no on-protocol cell on every task):"]
+        lines += ["", "Not aggregated here (no on-protocol cell on each of these tasks):"]
         lines += [f"- {algo}: {', '.join(missing)}" for algo, missing in lacking.items()]
-    if figure is not None:
-        lines += [
-            "",
-            "Performance profile: the fraction of runs whose success at 0.1 m is above each "
-            "threshold, with its 95 % stratified bootstrap band "
-            f"({aggregate.PROFILE_REPS:,} replicates).",
-            "",
-            f"![performance profile]({figure})",
-        ]
     return lines + [""]
 
 
@@ -251,7 +265,8 @@ def page(board: dict, out: Path, figure: Path | None) -> str:
 def plot_profile(board: dict, path: Path) -> bool:
     """The performance profile of the aggregated algorithms into `path` (PNG); False (nothing
     written) when none is aggregated."""
-    scores, _ = aggregated_scores(board)
+    tasks = aggregate_task_sets(board)[0]
+    scores, _ = aggregated_scores(board, tasks)
     if not scores:
         return False
     import matplotlib
@@ -267,6 +282,7 @@ def plot_profile(board: dict, path: Path) -> bool:
     axes.set_xlabel("success at 0.1 m, threshold tau (%)")
     axes.set_ylabel("fraction of runs with score > tau")
     axes.set_ylim(0, 1.02)
+    axes.set_title(f"{len(tasks)} task{'s' if len(tasks) != 1 else ''}: {', '.join(tasks)}", fontsize=8)
     axes.grid(alpha=0.3)
     axes.legend(fontsize=8)
     figure.tight_layout()

@@ -188,6 +188,58 @@ def test_render_gives_the_iqm_and_intervals_of_a_handwritten_board(tmp_path):
     assert tool.main(argv) == 0 and out.read_text() == page  # seeded: the same page again
 
 
+def test_rows_are_aggregated_on_the_tasks_they_all_ran_while_others_are_missing(tmp_path):
+    """A sweep under way: ddpg on three tasks, maddpg on two of them, mhddpg on one. Each set
+    of tasks a trained row ran gets its table with every row that ran all of them; the set
+    comparing the most cells comes first and is the one plotted; no row is dropped from the
+    page because another task lacks it."""
+    from mh_mujoco.leaderboard import aggregate_task_sets, aggregated_scores
+
+    tool = load_tool()
+    reference = {"heuristic": cell([1.0], frames=None)}
+    board = {
+        "suite": {"name": SUITE_NAME, "version": SUITE_VERSION},
+        "spread_low": {"ddpg": cell([0.2]), "maddpg": cell([0.8]), "mhddpg": cell([0.9])},
+        "spread_mid": {"ddpg": cell([0.4]), "maddpg": cell([0.6])},
+        "spread_high": {"ddpg": cell([0.0])},
+        "warehouse": {},
+    }
+    for task in ("spread_low", "spread_mid", "spread_high", "warehouse"):
+        board[task].update(reference)
+    assert aggregate_task_sets(board) == [
+        ["spread_low", "spread_mid", "spread_high"],  # ddpg, heuristic: 2 rows x 3 tasks
+        ["spread_low", "spread_mid"],  # ddpg, maddpg, heuristic: 3 x 2, fewer tasks
+        ["spread_low"],  # 4 x 1
+    ]
+    scores, lacking = aggregated_scores(board, ["spread_low", "spread_mid"])
+    assert sorted(scores) == ["ddpg", "heuristic", "maddpg"]
+    assert lacking == {"mhddpg": ["spread_mid"]}
+    assert sorted(aggregated_scores(board, ["spread_low"])[0]) == [
+        "ddpg",
+        "heuristic",
+        "maddpg",
+        "mhddpg",
+    ]
+    # the references join the sets they cover; with no trained row, every task is one set
+    references = {"suite": board["suite"], "spread_high": reference, "warehouse": reference}
+    assert aggregate_task_sets(references) == [["spread_high", "warehouse"]]
+    path, out = tmp_path / "board.json", tmp_path / "page.md"
+    path.write_text(json.dumps(board))
+    argv = ["render", "--json", str(path), "--out", str(out), "--figure", str(tmp_path / "p.png")]
+    assert tool.main(argv) == 0
+    page = out.read_text()
+    tables = re.findall(r"^### Over (\d) tasks?: (.*)$", page, flags=re.MULTILINE)
+    assert [count for count, _ in tables] == ["3", "2", "1"]
+    for count, names in tables:
+        section = page.split(f"### Over {count} task")[1].split("###")[0]
+        rows = re.findall(r"^\| (\S+) \| (\d) \|", section, flags=re.MULTILINE)
+        assert {n for _, n in rows} == {count}, names
+        ran = {"3": {"ddpg"}, "2": {"ddpg", "maddpg"}, "1": {"ddpg", "maddpg", "mhddpg"}}[count]
+        assert {algo for algo, _ in rows} - {"heuristic", "random"} == ran
+    assert "- mhddpg: spread_mid, spread_high" in page  # lacking in the 3-task table
+    assert "warehouse" not in page.split("## Aggregates")[1].split("## Cost")[0]
+
+
 def test_render_refuses_a_broken_board_with_one_line(tmp_path, capsys):
     tool = load_tool()
     path = board_file(tmp_path)
