@@ -385,3 +385,23 @@ def test_merge_brings_another_files_cells_in_and_never_replaces_silently(tmp_pat
     other.write_text(json.dumps(broken))
     assert exit_code(tool.main, ["merge", str(other), "--json", str(target), "--replace"]) == 2
     assert "outside [0, 1]" in one_error_line(capsys) and target.read_bytes() == before
+
+
+def test_a_learner_cell_says_which_runs_a_cut_sweep_resumed(tmp_path):
+    """A sweep cut after seed 0's first 4 episodes, run again to 8 episodes and seed 1: seed 0
+    is resumed from its checkpoint and the cell says so (`resumed_from`); seed 1, trained
+    straight, is not listed; a sweep that resumes nothing records no such key."""
+    tool = load_tool()
+    board, runs = tmp_path / "leaderboard.json", tmp_path / "runs"
+    common = ["run", "--tasks", "spread_low", "--algos", "ddpg", "--eval-episodes", "4"]
+    common += ["--num-envs", "4", "--jobs", "1", "--out", str(runs)]
+    first = [*common, "--seeds", "0", "--frames", "160", "--json", str(tmp_path / "cut.json")]
+    assert tool.main(first) == 0
+    assert "resumed_from" not in json.loads((tmp_path / "cut.json").read_text())["spread_low"][
+        "ddpg"
+    ]["config"]
+    assert tool.main([*common, "--seeds", "0,1", "--frames", "320", "--json", str(board)]) == 0
+    cell = json.loads(board.read_text())["spread_low"]["ddpg"]
+    assert cell["seeds"] == 2 and cell["config"]["resumed_from"] == {"0": [4]}
+    evaluation = json.loads((runs / "ddpg/spread_low/ddpg/s0/eval.json").read_text())
+    assert evaluation["trained_episodes"] == 8

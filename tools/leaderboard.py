@@ -271,6 +271,7 @@ def run_learners(args, tasks: list[str], algos: list[str]) -> list[tuple[str, st
                     **learner_config(algo),
                     "num_envs": protocol.num_envs,
                     "train_commands": [shlex.join(["mh-mujoco", *a]) for a in train],
+                    **resumed_runs(run_dirs),
                 }
                 frames = protocol.episodes * suite_task(task).spec().episode_steps
                 cells.append(
@@ -289,6 +290,22 @@ def run_learners(args, tasks: list[str], algos: list[str]) -> list[tuple[str, st
                     )
                 )
     return cells
+
+
+def resumed_runs(run_dirs: list[Path]) -> dict:
+    """{"resumed_from": {seed: [episodes at each resume]}} for the runs that one command did
+    not train straight through (a cut sweep resumes them from their checkpoints; the trainer
+    makes that bit-identical to a straight run, but their wall seconds hold every leg); {} when
+    every run was trained straight."""
+    from mh_mujoco.learn import sweep
+
+    resumed = {}
+    for run_dir in run_dirs:
+        commands = sweep.training_commands(run_dir) or []
+        if not sweep.trained_straight(commands):
+            legs = [c["from_episodes"] for c in commands if 0 < c["from_episodes"] < c["episodes"]]
+            resumed[run_dir.name.removeprefix("s")] = legs
+    return {"resumed_from": resumed} if resumed else {}
 
 
 def run_benchmarl(args, tasks: list[str], algos: list[str]) -> list[tuple[str, str, dict]]:
