@@ -282,7 +282,9 @@ def plot_profile(board: dict, path: Path) -> bool:
     axes.set_xlabel("success at 0.1 m, threshold tau (%)")
     axes.set_ylabel("fraction of runs with score > tau")
     axes.set_ylim(0, 1.02)
-    axes.set_title(f"{len(tasks)} task{'s' if len(tasks) != 1 else ''}: {', '.join(tasks)}", fontsize=8)
+    axes.set_title(
+        f"{len(tasks)} task{'s' if len(tasks) != 1 else ''}: {', '.join(tasks)}", fontsize=8
+    )
     axes.grid(alpha=0.3)
     axes.legend(fontsize=8)
     figure.tight_layout()

@@ -397,9 +397,10 @@ def test_a_learner_cell_says_which_runs_a_cut_sweep_resumed(tmp_path):
     common += ["--num-envs", "4", "--jobs", "1", "--out", str(runs)]
     first = [*common, "--seeds", "0", "--frames", "160", "--json", str(tmp_path / "cut.json")]
     assert tool.main(first) == 0
-    assert "resumed_from" not in json.loads((tmp_path / "cut.json").read_text())["spread_low"][
-        "ddpg"
-    ]["config"]
+    assert (
+        "resumed_from"
+        not in json.loads((tmp_path / "cut.json").read_text())["spread_low"]["ddpg"]["config"]
+    )
     assert tool.main([*common, "--seeds", "0,1", "--frames", "320", "--json", str(board)]) == 0
     cell = json.loads(board.read_text())["spread_low"]["ddpg"]
     assert cell["seeds"] == 2 and cell["config"]["resumed_from"] == {"0": [4]}
