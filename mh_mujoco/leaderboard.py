@@ -247,3 +247,9 @@ def aggregate_task_sets(board: dict) -> list[list[str]]:
         return (-rows * len(task_set), -len(task_set))
 
     return [list(task_set) for task_set in sorted(sets, key=compared)]
+
+
+def profile_scores(board: dict) -> tuple[list[str], dict[str, dict[str, np.ndarray]]]:
+    """(the tasks, the scores) of the page's performance profile: its first aggregate set."""
+    tasks = aggregate_task_sets(board)[0]
+    return tasks, aggregated_scores(board, tasks)[0]

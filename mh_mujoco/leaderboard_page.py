@@ -14,7 +14,12 @@ from pathlib import Path
 import numpy as np
 
 from mh_mujoco import aggregate
-from mh_mujoco.leaderboard import aggregate_task_sets, aggregated_scores, on_protocol
+from mh_mujoco.leaderboard import (
+    aggregate_task_sets,
+    aggregated_scores,
+    on_protocol,
+    profile_scores,
+)
 from mh_mujoco.suite import EVAL_EPISODES, SCORE, SUITE, SUITE_NAME, SUITE_VERSION
 
 START = "<!-- generated: `python tools/leaderboard.py render` -->"
@@ -265,8 +270,7 @@ def page(board: dict, out: Path, figure: Path | None) -> str:
 def plot_profile(board: dict, path: Path) -> bool:
     """The performance profile of the aggregated algorithms into `path` (PNG); False (nothing
     written) when none is aggregated."""
-    tasks = aggregate_task_sets(board)[0]
-    scores, _ = aggregated_scores(board, tasks)
+    tasks, scores = profile_scores(board)
     if not scores:
         return False
     import matplotlib

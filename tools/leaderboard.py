@@ -542,14 +542,14 @@ def cmd_merge(args) -> int:
 
 
 def cmd_render(args) -> int:
-    from mh_mujoco.leaderboard import aggregate_task_sets, aggregated_scores
+    from mh_mujoco.leaderboard import profile_scores
     from mh_mujoco.leaderboard_page import page, plot_profile
 
     if not Path(args.json).is_file():
         fail(f"--json {args.json}: no such file (run or score writes it)")
     board = load_board(args.json)
     out, figure = Path(args.out), Path(args.figure)
-    drawn = bool(aggregated_scores(board, aggregate_task_sets(board)[0])[0])
+    drawn = bool(profile_scores(board)[1])
     text = page(board, out, figure if drawn else None)  # the whole page before any file
     if drawn:
         plot_profile(board, figure)
