@@ -178,6 +178,30 @@ def test_the_cartesian_features_option_widens_what_the_algorithms_see():
     assert torch.equal(wide, cartesian_features(polar))
 
 
+def test_without_the_global_state_a_centralised_critic_sees_every_observation(tmp_path):
+    """The shipped default hands BenchMARL the global state, which MADDPG's critic then takes
+    (with every action); `task.global_state=false` gives no state, and the critic takes every
+    agent's observation and action instead, as on VMAS's tasks."""
+    from benchmarl.algorithms import MaddpgConfig
+
+    register()
+    shipped = MhMujocoTask.SPREAD_LOW_NEAREST.get_task()
+    assert shipped.config["global_state"] is True
+    stateless = MhMujocoTask.SPREAD_LOW_NEAREST.get_task({**shipped.config, "global_state": False})
+    critic_inputs = []
+    for task in (shipped, stateless):
+        folder = tmp_path / str(len(critic_inputs))
+        folder.mkdir()
+        experiment = run(task, MaddpgConfig.get_from_yaml(), folder)
+        critic_inputs.append(set(experiment.losses["agents"].value_network.in_keys))
+    assert critic_inputs[0] == {"state", ("agents", "action")}
+    assert critic_inputs[1] == {("agents", "observation"), ("agents", "action")}
+    env = stateless.get_env_fun(num_envs=2, continuous_actions=True, seed=0, device="cpu")()
+    assert stateless.state_spec(env) is None and shipped.state_spec(env) is not None
+    with pytest.raises(ValueError, match="task.global_state must be true or false"):
+        MhMujocoTask.SPREAD_LOW.get_task({"global_state": "no"}).get_env_fun(2, True, 0, "cpu")()
+
+
 def test_episode_figures_at_the_reported_radii():
     """The per-episode figures of an evaluation: each episode's first done step, success
     at 0.1/0.2/0.3 m read off its worst-goal distance."""

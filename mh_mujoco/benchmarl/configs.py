@@ -41,6 +41,7 @@ def yaml_text(name: str) -> str:
             f"arena: {spec.arena}  # a name in assets/arenas/ or an MJCF .xml path",
             "options: {}",
             "cartesian_features: false  # true: (d cos a, d sin a) of each polar pair appended",
+            "global_state: true  # false: no state; centralised critics see all observations",
             "",
         ]
     )

@@ -53,6 +53,11 @@ class MhMujocoTaskConfig:
     cartesian_features: bool = False
     """Append `(d cos a, d sin a)` of every (distance, angle) pair to the observation, as the
     project's learners do for their networks (`cartesian_inputs`); the batched backend only."""
+    global_state: bool = True
+    """Give BenchMARL the global `state` (every robot's [x, y, vx, vy], every goal's [x, y]),
+    which centralised critics (MADDPG's, MASAC's, MAPPO's) then take as their input. False: no
+    state, and they take every agent's observation instead, as on VMAS's tasks, which have none
+    (docs/LEADERBOARD.md, "Why BenchMARL's MADDPG fails")."""
 
 
 def option_names() -> list[str]:
@@ -78,6 +83,8 @@ def task_options(config: dict[str, Any]) -> MhMujocoTaskConfig:
         raise UserError(
             f"task.cartesian_features must be true or false, got {options.cartesian_features!r}"
         )
+    if not isinstance(options.global_state, bool):
+        raise UserError(f"task.global_state must be true or false, got {options.global_state!r}")
     if options.cartesian_features and options.backend != "batched":
         raise UserError(
             "task.cartesian_features needs task.backend=batched (the PettingZoo adapter gives "
@@ -184,7 +191,7 @@ class MhMujocoClass(TaskClass):
             return PettingZooWrapper(
                 env,
                 group_map={"agents": list(env.possible_agents)},
-                return_state=True,
+                return_state=options.global_state,
                 use_mask=False,
                 device=device,
                 seed=seed,
@@ -229,6 +236,8 @@ class MhMujocoClass(TaskClass):
         return None
 
     def state_spec(self, env: EnvBase) -> Composite | None:
+        if not self.options.global_state:
+            return None
         return Composite({"state": env.full_observation_spec_unbatched["state"].clone()})
 
     def action_spec(self, env: EnvBase) -> Composite:

@@ -14,3 +14,4 @@ num_goals: null  # null: as many goals as robots
 arena: high  # a name in assets/arenas/ or an MJCF .xml path
 options: {}
 cartesian_features: false  # true: (d cos a, d sin a) of each polar pair appended
+global_state: true  # false: no state; centralised critics see all observations
