@@ -1,7 +1,8 @@
 """BenchMARL's cells of the leaderboard (`benchmarl/<algo>`): train, score, make the cell.
 
 One cell is one (task, algorithm, seed) run in its own folder `<out>/benchmarl/<algo>/<task>/
-s<seed>`, in two processes, as a learner's cell is (`mh_mujoco.learn.sweep`):
+s<seed>` (`s<seed>-<digest>` with `--benchmarl-set` changes), in two processes, as a learner's
+cell is (`mh_mujoco.learn.sweep`):
 - training: `python -m mh_mujoco.benchmarl algorithm=<algo> task=mh_mujoco/<task> seed=<seed>
   experiment.max_n_frames=<frames> ...`, BenchMARL's published configuration (its shipped YAMLs:
   experiment base_experiment, the algorithm's, model layers/mlp) with the task's shipped YAML,
@@ -20,6 +21,7 @@ This module does not import BenchMARL: the commands run in subprocesses that die
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import shlex
@@ -71,12 +73,21 @@ class BenchmarlCell:
     """OpenMP/BLAS threads and MuJoCo's batch threads (`task.nthread`)."""
 
     @property
+    def run_name(self) -> str:
+        """`s<seed>`, and for a run with changes `s<seed>-<digest of the changes>`: a changed
+        run never takes (or clears) the folder of the published configuration's run."""
+        if not self.changes:
+            return f"s{self.seed}"
+        digest = hashlib.sha256("\n".join(self.changes).encode()).hexdigest()[:8]
+        return f"s{self.seed}-{digest}"
+
+    @property
     def folder(self) -> Path:
-        return self.out / "benchmarl" / self.algorithm / self.task / f"s{self.seed}"
+        return self.out / "benchmarl" / self.algorithm / self.task / self.run_name
 
     @property
     def log(self) -> Path:
-        return self.out / "logs" / f"benchmarl_{self.algorithm}_{self.task}_s{self.seed}.log"
+        return self.out / "logs" / f"benchmarl_{self.algorithm}_{self.task}_{self.run_name}.log"
 
     def train_args(self) -> list[str]:
         """The `python -m mh_mujoco.benchmarl` hydra overrides of the run."""

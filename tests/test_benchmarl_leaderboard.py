@@ -156,13 +156,18 @@ def test_run_trains_and_scores_a_benchmarl_cell(tmp_path, capsys):
     """`run --algos benchmarl/mappo` at a tiny budget: BenchMARL trains in its own process, the
     checkpoint is scored in another, and the cell is that checkpoint's scored figures."""
     tool, board, runs = load_tool(), tmp_path / "leaderboard.json", tmp_path / "runs"
+    published = runs / "benchmarl" / "mappo" / TASK / "s0"  # a run of the published config
+    published.mkdir(parents=True)
+    (published / "eval.json").write_text("{}")
     argv = ["run", "--algos", "benchmarl/mappo", "--tasks", TASK, "--seeds", "0"]
     argv += ["--frames", "240", "--eval-episodes", "4", "--out", str(runs), "--json", str(board)]
     argv += [item for change in SMALL_ON_POLICY for item in ("--benchmarl-set", change)]
     assert tool.main(argv) == 0
     assert f"{TASK} benchmarl/mappo seed 0:" in capsys.readouterr().out
     cell = json.loads(board.read_text())[TASK]["benchmarl/mappo"]
-    folder = runs / "benchmarl" / "mappo" / TASK / "s0"
+    (folder,) = [path for path in published.parent.iterdir() if path != published]
+    assert folder.name.startswith("s0-")  # the changed run beside the published one, not on it
+    assert [path.name for path in published.iterdir()] == ["eval.json"]
     scored = score_experiment(folder, task=TASK, episodes=4)  # here, beside the tool's process
     assert cell["per_seed"] == {key: [scored[key]] for key in FIGURES}
     assert cell["source"] == "benchmarl" and cell["frames"] == scored["frames"] == 240
