@@ -199,6 +199,22 @@ def rewrite_config(folder: Path, **changes) -> None:
             pickle.dump(item, f)
 
 
+def test_an_experiment_without_the_global_state_is_a_change_from_published(trained, tmp_path):
+    """`task.global_state=false` changes what BenchMARL's centralised critics see: scored, the
+    experiment says so, and its cell is shown, not aggregated."""
+    _, folder = trained
+    stateless = tmp_path / "stateless"
+    shutil.copytree(folder, stateless)
+    task = MhMujocoTask[TASK.upper()].get_task()
+    rewrite_config(stateless, task_config={**task.config, "global_state": False})
+    scored = score_experiment(stateless, episodes=EPISODES)
+    assert scored["changes_from_published"]["task.global_state"] is False
+    assert (
+        "task.global_state"
+        not in score_experiment(folder, episodes=EPISODES)["changes_from_published"]
+    )
+
+
 def test_bad_input_is_one_error_line_and_nothing_written(trained, tmp_path, capsys):
     _, folder = trained
     (tmp_path / "empty").mkdir()

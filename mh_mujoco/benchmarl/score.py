@@ -18,7 +18,8 @@ checkpoint's `total_frames` and `total_time`: BenchMARL's iterations, its own ev
 included) and `changes_from_published`, every setting of the experiment that differs from
 BenchMARL's shipped YAML defaults for its algorithm (`experiment`, `algorithm`, `model` and
 `critic_model`; settings that do not change training, such as loggers, evaluation, devices
-and checkpointing, are left out), and `task.cartesian_features` where it is true.
+and checkpointing, are left out), `task.cartesian_features` where it is true and
+`task.global_state` where it is false.
 
 The experiment must have trained a suite task as shipped (`task=mh_mujoco/<task>` with the
 YAML's options; `--task` names the one expected); another task, or a suite task whose options
@@ -219,6 +220,8 @@ def changes_from_published(config: dict[str, Any]) -> dict[str, Any]:
     compare("critic_model", config["critic_model_config"], MlpConfig.get_from_yaml())
     if config["task_config"].get("cartesian_features", False):  # the task YAMLs' false
         changes["task.cartesian_features"] = True
+    if not config["task_config"].get("global_state", True):  # the task YAMLs' true
+        changes["task.global_state"] = False
     return changes
 
 
