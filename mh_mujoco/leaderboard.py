@@ -7,8 +7,9 @@ with the suite it was made on and its evaluation protocol:
      "spread_low": {"maddpg": CELL, "heuristic": CELL, "external/mine": CELL, ...}, ...}
 
 Algorithm keys: the project's learners (`ddpg`, `maddpg`, `mhddpg`), the scripted references
-(`heuristic`, `random`), BenchMARL's algorithms (`benchmarl/<algo>`) and outside rows
-(`external/<name>`). A cell is never replaced unless asked (`replace=True`, the tool's
+(`heuristic`, `random`), BenchMARL's algorithms (`benchmarl/<algo>`, and
+`benchmarl/<algo>-tuned` for the documented tuned configurations of `BENCHMARL_TUNED`) and
+outside rows (`external/<name>`). A cell is never replaced unless asked (`replace=True`, the tool's
 --replace); a cell of another suite version or of a changed task (its fingerprint) is refused.
 `tools/leaderboard.py` writes it, `mh_mujoco.leaderboard_page` renders it.
 """
@@ -17,6 +18,7 @@ from __future__ import annotations
 
 import json
 import re
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -38,6 +40,42 @@ REFERENCES = ("heuristic", "random")
 BENCHMARL_ALGORITHMS = ("mappo", "ippo", "masac", "isac", "maddpg", "iddpg", "qmix", "vdn", "iql")
 SOURCES = ("train", "collected", "reference", "score", "benchmarl")
 NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}")
+TUNED_SUFFIX = "-tuned"
+
+
+@dataclass(frozen=True)
+class TunedConfig:
+    """The one documented tuned configuration of a BenchMARL algorithm, its row
+    `benchmarl/<algo>-tuned` beside the published configuration's `benchmarl/<algo>`."""
+
+    overrides: tuple[str, ...]
+    """What `run` adds to BenchMARL's published configuration (hydra overrides)."""
+    recorded: dict
+    """The same as the scored experiment records it (`changes_from_published`)."""
+    why: str
+    """What it changes and the measurement that chose it."""
+
+
+BENCHMARL_TUNED = {
+    "maddpg": TunedConfig(
+        overrides=("task.global_state=false",),
+        recorded={"task.global_state": False},
+        why="no global state: the centralised critic takes every robot's observation and "
+        "action, as on VMAS's tasks (which have no state) and as the project's MADDPG does, "
+        "instead of the robots' and goals' absolute positions and velocities "
+        '(docs/LEADERBOARD.md, "Why BenchMARL\'s MADDPG fails")',
+    ),
+}
+"""The tuned configurations, by BenchMARL algorithm (at most one each)."""
+
+
+def benchmarl_row(algorithm: str, changes: dict) -> str:
+    """The row of a BenchMARL cell: `benchmarl/<algo>-tuned` when its changes from the published
+    configuration are the algorithm's tuned configuration, else `benchmarl/<algo>`."""
+    tuned = BENCHMARL_TUNED.get(algorithm)
+    if changes and tuned is not None and changes == tuned.recorded:
+        return f"benchmarl/{algorithm}{TUNED_SUFFIX}"
+    return f"benchmarl/{algorithm}"
 
 
 def check_algorithm(key: str) -> str:
@@ -46,12 +84,15 @@ def check_algorithm(key: str) -> str:
     valid = (
         key in LEARNERS + REFERENCES
         or (prefix == "benchmarl" and name in BENCHMARL_ALGORITHMS)
+        or (prefix == "benchmarl" and name.removesuffix(TUNED_SUFFIX) in BENCHMARL_TUNED)
         or (prefix == "external" and NAME_PATTERN.fullmatch(name) is not None)
     )
     if not valid:
+        tuned = ", ".join(f"benchmarl/{algo}{TUNED_SUFFIX}" for algo in BENCHMARL_TUNED)
         raise UserError(
             f"unknown algorithm {key!r}; valid: {', '.join(LEARNERS + REFERENCES)}, "
-            f"benchmarl/<{'|'.join(BENCHMARL_ALGORITHMS)}>, external/<name> (letters, digits, _.-)"
+            f"benchmarl/<{'|'.join(BENCHMARL_ALGORITHMS)}>, {tuned}, external/<name> (letters, "
+            "digits, _.-)"
         )
     return key
 
@@ -191,10 +232,14 @@ def write_board(path: Path, board: dict) -> None:
 def on_protocol(task: str, cell: dict) -> bool:
     """Whether a cell counts in the aggregates: the suite's 200 evaluation episodes, the
     task's budget in frames (a scripted reference trains on none) and, for a BenchMARL cell,
-    BenchMARL's published configuration (no `changes_from_published` in its config)."""
+    BenchMARL's published configuration (no `changes_from_published` in its config) or the
+    algorithm's documented tuned one (`BENCHMARL_TUNED`, the row `benchmarl/<algo>-tuned`)."""
     budget = suite_task(task).frames
     config = cell.get("config")
-    changed = isinstance(config, dict) and bool(config.get("changes_from_published"))
+    changed = False
+    if isinstance(config, dict) and config.get("changes_from_published"):
+        tuned = BENCHMARL_TUNED.get(config.get("algorithm"))
+        changed = tuned is None or config["changes_from_published"] != tuned.recorded
     return (
         cell["eval_episodes"] == EVAL_EPISODES
         and (cell["source"] == "reference" or cell["frames"] == budget)

@@ -35,6 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from mh_mujoco.errors import UserError
+from mh_mujoco.leaderboard import TUNED_SUFFIX
 
 TRAIN_SETTINGS = (
     "experiment.checkpoint_at_end=True",
@@ -71,6 +72,13 @@ class BenchmarlCell:
     """`--benchmarl-set` hydra overrides (KEY=VALUE): changes to the published configuration."""
     threads: int = 1
     """OpenMP/BLAS threads and MuJoCo's batch threads (`task.nthread`)."""
+    tuned: bool = False
+    """`changes` are the algorithm's documented tuned configuration (`BENCHMARL_TUNED`)."""
+
+    @property
+    def row(self) -> str:
+        """The leaderboard row: `benchmarl/<algo>`, or `benchmarl/<algo>-tuned`."""
+        return f"benchmarl/{self.algorithm}{TUNED_SUFFIX if self.tuned else ''}"
 
     @property
     def run_name(self) -> str:

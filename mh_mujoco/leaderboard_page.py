@@ -15,6 +15,8 @@ import numpy as np
 
 from mh_mujoco import aggregate
 from mh_mujoco.leaderboard import (
+    BENCHMARL_TUNED,
+    TUNED_SUFFIX,
     aggregate_task_sets,
     aggregated_scores,
     on_protocol,
@@ -190,6 +192,32 @@ def train_seconds(cell: dict) -> str:
     return "unknown" if seconds is None else f"{seconds:,.0f}"
 
 
+def tuned_section(board: dict) -> list[str]:
+    """What each documented tuned configuration on the board changes, and why (none: no
+    section)."""
+    rows = {
+        algo
+        for task in SUITE
+        for algo in board.get(task.task, {})
+        if algo.startswith("benchmarl/") and algo.endswith(TUNED_SUFFIX)
+    }
+    if not rows:
+        return []
+    lines = [
+        "## Tuned configurations",
+        "",
+        "Each of BenchMARL's algorithms runs its published configuration, and at most one "
+        "documented tuned one (`BENCHMARL_TUNED` in mh_mujoco/leaderboard.py), which is "
+        "aggregated as its own row:",
+        "",
+    ]
+    for algo in sorted(rows):
+        tuned = BENCHMARL_TUNED[algo.removeprefix("benchmarl/").removesuffix(TUNED_SUFFIX)]
+        changes = " ".join(f"`{item}`" for item in tuned.overrides)
+        lines.append(f"- {algo}: the published configuration with {changes}; {tuned.why}.")
+    return lines + [""]
+
+
 def cost_section(board: dict) -> list[str]:
     """The total training wall time and each cell's, from the cells' `train_wall_s_mean`."""
     known: list[tuple] = []
@@ -240,6 +268,7 @@ def cost_section(board: dict) -> list[str]:
 def generated_text(board: dict, figure: str | None) -> str:
     """The page's generated part, markers included."""
     lines = [START, "", *suite_section(), "", *aggregate_section(board, figure)]
+    lines += tuned_section(board)
     lines += [*cost_section(board), "## Per task", ""]
     empty = []
     for entry in SUITE:

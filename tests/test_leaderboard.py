@@ -406,3 +406,60 @@ def test_a_learner_cell_says_which_runs_a_cut_sweep_resumed(tmp_path):
     assert cell["seeds"] == 2 and cell["config"]["resumed_from"] == {"0": [4]}
     evaluation = json.loads((runs / "ddpg/spread_low/ddpg/s0/eval.json").read_text())
     assert evaluation["trained_episodes"] == 8
+
+
+def test_a_documented_tuned_configuration_is_its_own_aggregated_row(tmp_path, capsys):
+    """`benchmarl/maddpg-tuned` runs BenchMARL's MADDPG with its documented changes, in folders
+    of their own, and is aggregated beside the published row; any other change is shown, not
+    aggregated, and an algorithm without a tuned configuration has no such row."""
+    from mh_mujoco.errors import UserError
+    from mh_mujoco.leaderboard import BENCHMARL_TUNED, benchmarl_row, check_algorithm, on_protocol
+
+    tool, tuned = load_tool(), BENCHMARL_TUNED["maddpg"]
+    argv = ["run", "--dry-run", "--algos", "benchmarl/maddpg,benchmarl/maddpg-tuned"]
+    argv += ["--tasks", "spread_low", "--seeds", "0", "--out", str(tmp_path / "runs")]
+    assert tool.main(argv) == 0
+    trains = [
+        line for line in capsys.readouterr().out.splitlines() if "mh_mujoco.benchmarl " in line
+    ]
+    published, changed = trains
+    assert not any(item in published for item in tuned.overrides)
+    assert changed.endswith(" ".join(tuned.overrides))
+    folders = [re.search(r"save_folder=(\S+)", line).group(1) for line in trains]
+    assert Path(folders[0]).name == "s0" and Path(folders[1]).name.startswith("s0-")
+
+    assert benchmarl_row("maddpg", tuned.recorded) == "benchmarl/maddpg-tuned"
+    assert benchmarl_row("maddpg", {**tuned.recorded, "experiment.lr": 0.1}) == "benchmarl/maddpg"
+    assert benchmarl_row("mappo", tuned.recorded) == "benchmarl/mappo"
+    with pytest.raises(UserError, match="valid: .*benchmarl/maddpg-tuned"):
+        check_algorithm("benchmarl/mappo-tuned")
+
+    def benchmarl(scores, algorithm, changes):
+        config = {"algorithm": algorithm, "changes_from_published": changes}
+        return {**cell(scores), "source": "benchmarl", "config": config}
+
+    board = {
+        "suite": {"name": SUITE_NAME, "version": SUITE_VERSION},
+        "spread_low": {
+            "benchmarl/maddpg": benchmarl([0.0, 0.1], "maddpg", {}),
+            "benchmarl/maddpg-tuned": benchmarl([0.5, 0.7], "maddpg", tuned.recorded),
+            "benchmarl/mappo": benchmarl([0.9, 0.9], "mappo", tuned.recorded),
+        },
+    }
+    cells = board["spread_low"]
+    assert [on_protocol("spread_low", cells[algo]) for algo in cells] == [True, True, False]
+    path, out = tmp_path / "board.json", tmp_path / "page.md"
+    path.write_text(json.dumps(board))
+    argv = ["render", "--json", str(path), "--out", str(out), "--figure", str(tmp_path / "p.png")]
+    assert tool.main(argv) == 0
+    page = out.read_text()
+    aggregates = page.split("## Aggregates")[1].split("## Tuned configurations")[0]
+    assert "| benchmarl/maddpg-tuned | 1 | 2 | 60.0" in aggregates
+    assert "| benchmarl/maddpg | 1 | 2 |" in aggregates and "| benchmarl/mappo |" not in aggregates
+    assert "- benchmarl/mappo: spread_low" in aggregates  # changed, so not aggregated
+    tuned_part = page.split("## Tuned configurations")[1].split("## Cost")[0]
+    assert (
+        "- benchmarl/maddpg-tuned: the published configuration with `task.global_state=false`;"
+        in tuned_part
+    )
+    assert "| benchmarl/mappo * |" in page

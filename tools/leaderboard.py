@@ -67,9 +67,12 @@ from mh_mujoco.cli_args import OneLineParser, fail, positive_int  # noqa: E402
 from mh_mujoco.errors import UserError  # noqa: E402
 from mh_mujoco.leaderboard import (  # noqa: E402
     BENCHMARL_ALGORITHMS,
+    BENCHMARL_TUNED,
     LEARNERS,
     REFERENCES,
+    TUNED_SUFFIX,
     add_cells,
+    benchmarl_row,
     check_algorithm,
     load_board,
     make_cell,
@@ -155,22 +158,33 @@ def benchmarl_cells(args, tasks: list[str], algos: list[str]) -> list[BenchmarlC
         changes = check_changes(args.benchmarl_set)
     except UserError as exc:
         fail(str(exc))
-    return [
-        BenchmarlCell(
-            out=Path(args.out).resolve(),
-            task=task,
-            algorithm=algo.split("/")[1],
-            seed=seed,
-            frames=args.frames or suite_task(task).frames,
-            eval_episodes=args.eval_episodes,
-            changes=changes,
-            threads=args.cpus_per_cell,
-        )
-        for algo in algos
-        if algo.startswith("benchmarl/")
-        for task in tasks
-        for seed in args.seeds
-    ]
+    cells = []
+    for algo in algos:
+        if not algo.startswith("benchmarl/"):
+            continue
+        name = algo.split("/")[1]
+        tuned = name.endswith(TUNED_SUFFIX)
+        if tuned and changes:
+            fail(
+                f"{algo} is a documented configuration: drop --benchmarl-set, or run it on {algo.removesuffix(TUNED_SUFFIX)}"
+            )
+        name = name.removesuffix(TUNED_SUFFIX)
+        cells += [
+            BenchmarlCell(
+                out=Path(args.out).resolve(),
+                task=task,
+                algorithm=name,
+                seed=seed,
+                frames=args.frames or suite_task(task).frames,
+                eval_episodes=args.eval_episodes,
+                changes=BENCHMARL_TUNED[name].overrides if tuned else changes,
+                threads=args.cpus_per_cell,
+                tuned=tuned,
+            )
+            for task in tasks
+            for seed in args.seeds
+        ]
+    return cells
 
 
 def dry_run(args, tasks, algos) -> None:
@@ -203,8 +217,13 @@ def dry_run(args, tasks, algos) -> None:
                 print(shlex.join(["mh-mujoco", *sweep.reference_argv(protocol, task, algo)]))
         else:
             runs = benchmarl_cells(args, tasks, [algo])
-            changed = f", changed by {' '.join(args.benchmarl_set)}" if args.benchmarl_set else ""
-            print(f"# {algo}, BenchMARL's published configuration{changed}; scored by the project")
+            changes = " ".join(runs[0].changes) if runs else ""
+            if algo.endswith(TUNED_SUFFIX):
+                configuration = f"its documented tuned configuration ({changes})"
+            else:
+                changed = f", changed by {changes}" if changes else ""
+                configuration = f"BenchMARL's published configuration{changed}"
+            print(f"# {algo}, {configuration}; scored by the project")
             for cell in runs:
                 state = cell.state()
                 if state == "done":
@@ -317,8 +336,7 @@ def run_benchmarl(args, tasks: list[str], algos: list[str]) -> list[tuple[str, s
     def one(cell: BenchmarlCell) -> None:
         seconds = run_cell(cell, ROOT)
         if seconds is not None:
-            name = f"benchmarl/{cell.algorithm}"
-            print(f"{cell.task:12s} {name} seed {cell.seed}: {seconds:6.0f} s", flush=True)
+            print(f"{cell.task:12s} {cell.row} seed {cell.seed}: {seconds:6.0f} s", flush=True)
 
     try:
         with ThreadPoolExecutor(max_workers=args.jobs) as pool:
@@ -327,7 +345,7 @@ def run_benchmarl(args, tasks: list[str], algos: list[str]) -> list[tuple[str, s
         fail(str(exc))
     groups: dict[tuple[str, str], list[BenchmarlCell]] = {}
     for cell in runs:
-        groups.setdefault((cell.task, f"benchmarl/{cell.algorithm}"), []).append(cell)
+        groups.setdefault((cell.task, cell.row), []).append(cell)
     cells = []
     for (task, algo), group in groups.items():
         evals = [read_json(cell.folder / "eval.json") for cell in group]
@@ -342,6 +360,9 @@ def benchmarl_cell(args, evals: list[dict], train_commands: list[str] | None = N
 
     config = benchmarl_config(evals, train_commands)
     config["checkpoints"] = [relative(Path(path)) for path in config["checkpoints"]]
+    row = benchmarl_row(config["algorithm"], config["changes_from_published"])
+    if row.endswith(TUNED_SUFFIX):
+        config["tuned"] = BENCHMARL_TUNED[config["algorithm"]].why
     return make_cell(
         evals,
         task=evals[0]["task"],
@@ -482,7 +503,8 @@ def score_benchmarl(args) -> int:
     evals = [
         score_experiment(path, task=task, episodes=args.eval_episodes) for path in args.benchmarl
     ]
-    task, algo = evals[0]["task"], f"benchmarl/{evals[0]['algorithm']}"
+    task = evals[0]["task"]
+    algo = benchmarl_row(evals[0]["algorithm"], evals[0]["changes_from_published"])
     cell = benchmarl_cell(args, evals)
     board = load_board(args.json)
     write_board(args.json, add_cells(board, [(task, algo, cell)], replace=args.replace))
@@ -608,7 +630,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument(
         "--algos",
         default=algos,
-        help=f"comma-separated algorithms ({algos}, benchmarl/<{'|'.join(BENCHMARL_ALGORITHMS)}>)",
+        help=f"comma-separated algorithms ({algos}, benchmarl/<{'|'.join(BENCHMARL_ALGORITHMS)}>, "
+        "and the documented tuned configurations "
+        f"{', '.join(f'benchmarl/{name}{TUNED_SUFFIX}' for name in BENCHMARL_TUNED)})",
     )
     run.add_argument(
         "--benchmarl-set",
