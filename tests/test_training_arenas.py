@@ -158,3 +158,17 @@ def test_the_path_cache_is_capped_and_distances_do_not_change():
         assert capped.cached_fields <= cap_rows + goals.shape[0] * goals.shape[1]
         np.testing.assert_array_equal(capped(positions), free(positions))
     assert free.cached_fields > cap_rows + 48  # the uncapped cache did grow past the cap
+
+
+def test_arena_files_in_set_changes_are_kept_as_absolute_paths(tmp_path, monkeypatch):
+    """`--set task.training_arenas=low,mine.xml` (and `task.arena=mine.xml`) keep the file as
+    its absolute path, as `train --arena` does, so that a run's config.json finds it from any
+    working directory; names stay names."""
+    from mh_mujoco.learn.overrides import parse_overrides
+
+    monkeypatch.chdir(tmp_path)
+    changes = parse_overrides(["task.training_arenas=low, arenas/mine.xml", "task.arena=x.xml"])
+    assert changes["task.training_arenas"] == f"low,{tmp_path / 'arenas' / 'mine.xml'}"
+    assert changes["task.arena"] == str(tmp_path / "x.xml")
+    assert parse_overrides(["task.training_arenas=low,mid"]) == {"task.training_arenas": "low,mid"}
+    assert parse_overrides(["reward.credit=shared"]) == {"reward.credit": "shared"}

@@ -17,6 +17,7 @@ changes the hierarchy's horizons; note that it also changes the episode length, 
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 
 from mh_mujoco.errors import UserError
 from mh_mujoco.learn.profiles import Profile
@@ -49,13 +50,22 @@ def parse_value(text: str):
     return text
 
 
+ARENA_KEYS = ("task.arena", "task.training_arenas")
+"""Fields naming arenas: an .xml among them is kept as its absolute path."""
+
+
 def parse_overrides(pairs: list[str]) -> dict:
-    """['key=value', ...] -> {key: parsed value}; UserError for a pair without '='."""
+    """['key=value', ...] -> {key: parsed value}; UserError for a pair without '='. An arena
+    file in `task.arena` or `task.training_arenas` becomes its absolute path (as `train
+    --arena` makes it), so that the run's config.json finds it from anywhere: eval, --resume."""
     out: dict = {}
     for pair in pairs:
         key, sep, value = pair.partition("=")
         if not sep or not key:
             raise UserError(f"--set takes FIELD=VALUE, got {pair!r}")
+        if key in ARENA_KEYS and ".xml" in value:
+            names = [part.strip() for part in value.split(",")]
+            value = ",".join(str(Path(n).resolve()) if n.endswith(".xml") else n for n in names)
         out[key] = parse_value(value)
     return out
 
