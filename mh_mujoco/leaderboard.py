@@ -230,10 +230,13 @@ def write_board(path: Path, board: dict) -> None:
 
 
 def on_protocol(task: str, cell: dict) -> bool:
-    """Whether a cell counts in the aggregates: the suite's 200 evaluation episodes, the
+    """Whether a cell counts in the aggregates: the suite's 200 evaluation episodes (from its
+    test seed), the
     task's budget in frames (a scripted reference trains on none) and, for a BenchMARL cell,
     BenchMARL's published configuration (no `changes_from_published` in its config) or the
     algorithm's documented tuned one (`BENCHMARL_TUNED`, the row `benchmarl/<algo>-tuned`)."""
+    from mh_mujoco.evaluate import EVAL_SEED
+
     budget = suite_task(task).frames
     config = cell.get("config")
     changed = False
@@ -242,6 +245,7 @@ def on_protocol(task: str, cell: dict) -> bool:
         changed = tuned is None or config["changes_from_published"] != tuned.recorded
     return (
         cell["eval_episodes"] == EVAL_EPISODES
+        and cell.get("eval_seed", EVAL_SEED) == EVAL_SEED
         and (cell["source"] == "reference" or cell["frames"] == budget)
         and not changed
     )

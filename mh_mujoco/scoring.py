@@ -113,13 +113,17 @@ class CallablePolicy:
         return action
 
 
-def score_policy(task: str, function: Callable, episodes: int, name: str = "policy") -> dict:
+def score_policy(
+    task: str, function: Callable, episodes: int, name: str = "policy", *, validation=False
+) -> dict:
     """`summarise`'s figures of `function` on the first `episodes` of the suite's evaluation
-    episodes of `task` (with "task", "policy", "seed")."""
+    episodes of `task` (with "task", "policy", "seed"); `validation`: on the validation
+    episodes instead (reset seeds from `VALIDATION_SEED`), to choose a configuration on."""
     from mh_mujoco.env import make_env
-    from mh_mujoco.evaluate import EVAL_SEED, run_episodes, summarise
+    from mh_mujoco.evaluate import EVAL_SEED, VALIDATION_SEED, run_episodes, summarise
     from mh_mujoco.suite import EVAL_ROUND
 
-    env = make_env(task, num_envs=min(EVAL_ROUND, episodes), seed=EVAL_SEED, flat=True)
-    summary = summarise(run_episodes(env, CallablePolicy(function, name), episodes, EVAL_SEED))
-    return {"task": env.task.name, "policy": name, "seed": EVAL_SEED, **summary}
+    seed = VALIDATION_SEED if validation else EVAL_SEED
+    env = make_env(task, num_envs=min(EVAL_ROUND, episodes), seed=seed, flat=True)
+    summary = summarise(run_episodes(env, CallablePolicy(function, name), episodes, seed))
+    return {"task": env.task.name, "policy": name, "seed": seed, **summary}

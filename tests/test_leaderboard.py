@@ -123,6 +123,30 @@ def test_the_callable_sees_the_suites_episodes_as_pettingzoo_observations():
             np.testing.assert_array_equal(seen[b][f"robot_{i}"], first[b, i])
 
 
+def test_a_policy_scored_on_the_validation_episodes_is_never_aggregated():
+    """`validation=True` plays the validation episodes (reset seeds from VALIDATION_SEED), for
+    choosing a configuration; a cell of them is shown, not aggregated."""
+    from mh_mujoco.evaluate import VALIDATION_SEED
+    from mh_mujoco.leaderboard import make_cell, on_protocol
+
+    seen = []
+
+    def record(observations):
+        seen.append(observations)
+        return {agent: np.array([1.0, 0, 0, 0, 0]) for agent in observations}
+
+    scored = score_policy("spread_low", record, episodes=2, validation=True)
+    assert scored["seed"] == VALIDATION_SEED
+    env = make_env("spread_low", num_envs=2, seed=VALIDATION_SEED, flat=True)
+    np.testing.assert_array_equal(seen[0]["robot_0"], env.reset(seed=VALIDATION_SEED)[0, 0])
+    test = {**score_policy("spread_low", record, episodes=2), "episodes": 200}
+    for evaluation, counted in ((test, True), ({**scored, "episodes": 200}, False)):
+        cell = make_cell(
+            [evaluation], task="spread_low", source="score", frames=600_000, config={}, command=""
+        )
+        assert on_protocol("spread_low", cell) is counted
+
+
 def cell(scores: list[float], *, episodes: int = 200, frames: int | None = 600_000) -> dict:
     """A hand-written cell: success at every radius and coverage equal to the score."""
     per_seed = {key: list(scores) for key in FIGURES}

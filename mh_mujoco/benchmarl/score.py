@@ -1,6 +1,6 @@
 """A BenchMARL-trained policy scored on the suite's fixed episodes by the project's evaluation.
 
-    python -m mh_mujoco.benchmarl.score EXPERIMENT [--task TASK] [--episodes N]
+    python -m mh_mujoco.benchmarl.score EXPERIMENT [--task TASK] [--episodes N] [--validation]
 
 EXPERIMENT is what BenchMARL saved with `experiment.checkpoint_at_end=True` (or a
 `checkpoint_interval`): a checkpoint `<experiment>/checkpoints/checkpoint_<frames>.pt`, the
@@ -310,11 +310,15 @@ def inspect_experiment(path: Path | str, *, task: str | None = None) -> dict[str
 
 
 def score_experiment(
-    path: Path | str, *, task: str | None = None, episodes: int | None = None
+    path: Path | str,
+    *,
+    task: str | None = None,
+    episodes: int | None = None,
+    validation: bool = False,
 ) -> dict[str, Any]:
     """The scored evaluation of the experiment at `path` (see the module docstring): the
-    `score_policy` figures on the first `episodes` (default all 200) of the suite's episodes,
-    with its training record."""
+    `score_policy` figures on the first `episodes` (default all 200) of the suite's episodes
+    (`validation`: of the validation episodes), with its training record."""
     import benchmarl
 
     from mh_mujoco.scoring import score_policy
@@ -325,7 +329,11 @@ def score_experiment(
     experiment = reload(checkpoint)
     name = f"benchmarl/{record['algorithm']}"
     figures = score_policy(
-        record["task"], BenchmarlPolicy(experiment), episodes or EVAL_EPISODES, name
+        record["task"],
+        BenchmarlPolicy(experiment),
+        episodes or EVAL_EPISODES,
+        name,
+        validation=validation,
     )
     experiment.close()
     return {
@@ -347,9 +355,17 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--episodes", type=positive_int, default=None, help="evaluation episodes (the suite's 200)"
     )
+    parser.add_argument(
+        "--validation",
+        action="store_true",
+        help="score on the validation episodes (reset seeds from 50000), to choose a "
+        "configuration on; the leaderboard takes only the suite's test episodes",
+    )
     args = parser.parse_args(argv)
     try:
-        result = score_experiment(args.experiment, task=args.task, episodes=args.episodes)
+        result = score_experiment(
+            args.experiment, task=args.task, episodes=args.episodes, validation=args.validation
+        )
     except UserError as exc:
         fail(str(exc))
     print(json.dumps(result))
