@@ -58,12 +58,43 @@ class TunedConfig:
 
 BENCHMARL_TUNED = {
     "maddpg": TunedConfig(
-        overrides=("task.global_state=false",),
-        recorded={"task.global_state": False},
-        why="no global state: the centralised critic takes every robot's observation and "
-        "action, as on VMAS's tasks (which have no state) and as the project's MADDPG does, "
-        "instead of the robots' and goals' absolute positions and velocities "
-        '(docs/LEADERBOARD.md, "Why BenchMARL\'s MADDPG fails")',
+        overrides=(
+            "experiment.lr=0.001",
+            "experiment.gamma=0.97",
+            "experiment.off_policy_train_batch_size=256",
+            "experiment.off_policy_n_optimizer_steps=94",
+            "experiment.exploration_eps_init=0.3",
+            "experiment.exploration_eps_end=0.3",
+            "model.num_cells=[128,128]",
+            "critic_model.num_cells=[128,128]",
+            "model.activation_class=torch.nn.ReLU",
+            "critic_model.activation_class=torch.nn.ReLU",
+            "task.cartesian_features=true",
+            "task.global_state=false",
+            "algorithm.share_param_critic=False",
+        ),
+        recorded={
+            "experiment.gamma": 0.97,
+            "experiment.lr": 0.001,
+            "experiment.exploration_eps_init": 0.3,
+            "experiment.exploration_eps_end": 0.3,
+            "experiment.off_policy_n_optimizer_steps": 94,
+            "experiment.off_policy_train_batch_size": 256,
+            "algorithm.share_param_critic": False,
+            "model.num_cells": [128, 128],
+            "model.activation_class": "ReLU",
+            "critic_model.num_cells": [128, 128],
+            "critic_model.activation_class": "ReLU",
+            "task.cartesian_features": True,
+            "task.global_state": False,
+        },
+        why="the project's MADDPG settings as far as BenchMARL's options reach: its learning "
+        "rate, discount, batch, updates per frame (one per 64), constant exploration noise, "
+        "2 x 128 ReLU networks and Cartesian inputs, and a critic per robot on every robot's "
+        "observation and action instead of one critic on the global state (chosen on the "
+        'validation episodes among the diagnostic runs of docs/LEADERBOARD.md, "Why '
+        "BenchMARL's MADDPG fails\"; its twin critics, target smoothing and delayed actor "
+        "updates have no BenchMARL option)",
     ),
 }
 """The tuned configurations, by BenchMARL algorithm (at most one each)."""

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import re
+import shlex
 from pathlib import Path
 
 import numpy as np
@@ -448,7 +449,7 @@ def test_a_documented_tuned_configuration_is_its_own_aggregated_row(tmp_path, ca
     ]
     published, changed = trains
     assert not any(item in published for item in tuned.overrides)
-    assert changed.endswith(" ".join(tuned.overrides))
+    assert changed.endswith(shlex.join(tuned.overrides))
     folders = [re.search(r"save_folder=(\S+)", line).group(1) for line in trains]
     assert Path(folders[0]).name == "s0" and Path(folders[1]).name.startswith("s0-")
 
@@ -482,8 +483,6 @@ def test_a_documented_tuned_configuration_is_its_own_aggregated_row(tmp_path, ca
     assert "| benchmarl/maddpg | 1 | 2 |" in aggregates and "| benchmarl/mappo |" not in aggregates
     assert "- benchmarl/mappo: spread_low" in aggregates  # changed, so not aggregated
     tuned_part = page.split("## Tuned configurations")[1].split("## Cost")[0]
-    assert (
-        "- benchmarl/maddpg-tuned: the published configuration with `task.global_state=false`;"
-        in tuned_part
-    )
+    changes = " ".join(f"`{item}`" for item in tuned.overrides)
+    assert f"- benchmarl/maddpg-tuned: the published configuration with {changes};" in tuned_part
     assert "| benchmarl/mappo * |" in page
