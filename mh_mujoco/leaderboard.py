@@ -100,13 +100,17 @@ BENCHMARL_TUNED = {
 """The tuned configurations, by BenchMARL algorithm (at most one each)."""
 
 
+def is_tuned(algorithm: str | None, changes: dict) -> bool:
+    """Whether `changes` (a scored experiment's `changes_from_published`) are exactly the
+    algorithm's documented tuned configuration."""
+    tuned = BENCHMARL_TUNED.get(algorithm)
+    return bool(changes) and tuned is not None and changes == tuned.recorded
+
+
 def benchmarl_row(algorithm: str, changes: dict) -> str:
     """The row of a BenchMARL cell: `benchmarl/<algo>-tuned` when its changes from the published
     configuration are the algorithm's tuned configuration, else `benchmarl/<algo>`."""
-    tuned = BENCHMARL_TUNED.get(algorithm)
-    if changes and tuned is not None and changes == tuned.recorded:
-        return f"benchmarl/{algorithm}{TUNED_SUFFIX}"
-    return f"benchmarl/{algorithm}"
+    return f"benchmarl/{algorithm}{TUNED_SUFFIX if is_tuned(algorithm, changes) else ''}"
 
 
 def check_algorithm(key: str) -> str:
@@ -270,10 +274,8 @@ def on_protocol(task: str, cell: dict) -> bool:
 
     budget = suite_task(task).frames
     config = cell.get("config")
-    changed = False
-    if isinstance(config, dict) and config.get("changes_from_published"):
-        tuned = BENCHMARL_TUNED.get(config.get("algorithm"))
-        changed = tuned is None or config["changes_from_published"] != tuned.recorded
+    changes = config.get("changes_from_published") if isinstance(config, dict) else None
+    changed = bool(changes) and not is_tuned(config.get("algorithm"), changes)
     return (
         cell["eval_episodes"] == EVAL_EPISODES
         and cell.get("eval_seed", EVAL_SEED) == EVAL_SEED

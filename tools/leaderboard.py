@@ -166,7 +166,8 @@ def benchmarl_cells(args, tasks: list[str], algos: list[str]) -> list[BenchmarlC
         tuned = name.endswith(TUNED_SUFFIX)
         if tuned and changes:
             fail(
-                f"{algo} is a documented configuration: drop --benchmarl-set, or run it on {algo.removesuffix(TUNED_SUFFIX)}"
+                f"{algo} is a documented configuration: drop --benchmarl-set, or set it on "
+                f"{algo.removesuffix(TUNED_SUFFIX)}"
             )
         name = name.removesuffix(TUNED_SUFFIX)
         cells += [
